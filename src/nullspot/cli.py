@@ -1,0 +1,160 @@
+"""The ``nullspot`` command line (typer). Lab units at the edge; SI inside."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from enum import Enum
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+try:  # typer ≥ 0.29 vendors click
+    from typer._click import exceptions as _click_exc
+except ImportError:  # pragma: no cover - older typer depends on click
+    from click import exceptions as _click_exc
+
+from .contact import DEFAULT_CONE_STIFFNESS, DEFAULT_NORMAL_DAMPING, Contact
+from .errors import NullspotError, ParameterError
+from .nulls import DISPLACEMENT_WINDOW, QUASISTATIC_HZ, SLOPE_WINDOW, operating_points
+from .probe import Probe, load_probe, preset
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+    help="nullspot: where the null spots and electrostatic blind spots of a PFM probe sit.",
+)
+
+
+class ModelName(str, Enum):
+    m1 = "m1"
+    m2 = "m2"
+    m3 = "m3"
+    m4 = "m4"
+
+
+class ConeModel(str, Enum):
+    scalar = "scalar"
+    full = "full"
+
+
+def _probe(name: Optional[str], path: Optional[Path]) -> Probe:
+    if name is not None and path is not None:
+        raise ParameterError("give --probe or --probe-file, not both")
+    if path is not None:
+        return load_probe(path)
+    return preset(name or "multi75e-g")
+
+
+def _window(text: str, option: str) -> tuple[float, float]:
+    parts = text.split(":")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        return float(parts[0]), float(parts[1])
+    except ValueError:
+        raise ParameterError(f"{option} must be START:END in x/L, e.g. 0.8:1, got {text!r}") from None
+
+
+def build_contact(
+    model: str, k1: float, k2: Optional[float], k2_ratio: Optional[float], cone_model: Optional[str],
+    kcone: float, c1: float, c2: float, psi_deg: float,
+) -> Contact:
+    """The contact the CLI options describe (m4 defaults to the full cone)."""
+    if cone_model is None:
+        tip = "cone-full" if model == "m4" else "rigid"
+    else:
+        tip = f"cone-{cone_model}"
+    return Contact(
+        normal_stiffness=k1, lateral_stiffness=k2, lateral_ratio=k2_ratio, normal_damping=c1,
+        lateral_damping=c2, sample_slope=math.radians(psi_deg), tip_model=tip,
+        cone_lateral_stiffness=kcone,
+    )
+
+
+def _fmt(v: Optional[float], spec: str) -> str:
+    return "—" if v is None else format(v, spec)
+
+
+@app.command("operating-points")
+def operating_points_cmd(
+    probe: Optional[str] = typer.Option(None, "--probe", help="Built-in probe (default multi75e-g)."),
+    probe_file: Optional[Path] = typer.Option(None, "--probe-file", help="Probe TOML file (lab units)."),
+    model: ModelName = typer.Option(ModelName.m3, "--model", help="Beam model m1|m2|m3|m4."),
+    k1: float = typer.Option(1500.0, "--k1", help="Normal contact stiffness k1, N/m (Fig. 1: 1500)."),
+    k2: Optional[float] = typer.Option(None, "--k2", help="Lateral contact stiffness k2, N/m (default 0)."),
+    k2_ratio: Optional[float] = typer.Option(None, "--k2-ratio", help="k2 as a ratio of k1."),
+    cone_model: Optional[ConeModel] = typer.Option(None, "--cone-model",
+                                                   help="Tip cone: scalar (Eq. S18) or full (Eqs. S14–S17)."),
+    kcone: float = typer.Option(DEFAULT_CONE_STIFFNESS, "--kcone", help="Lateral cone stiffness, N/m."),
+    c1: float = typer.Option(DEFAULT_NORMAL_DAMPING, "--c1", help="Normal contact damping c1, N·s/m."),
+    c2: float = typer.Option(0.0, "--c2", help="Lateral contact damping c2, N·s/m."),
+    psi_deg: float = typer.Option(0.0, "--psi-deg", help="Sample slope ψ, degrees."),
+    quasistatic_hz: float = typer.Option(QUASISTATIC_HZ, "--quasistatic-hz",
+                                         help="Frequency of the electrostatic blind spots, Hz."),
+    overhang_width_ratio: float = typer.Option(1.0, "--overhang-width-ratio",
+                                               help="Electrostatic width of the overhang, w_oh/w."),
+    displacement_window: str = typer.Option("%g:%g" % DISPLACEMENT_WINDOW, "--displacement-window",
+                                            help="x/L window of D-NS and D-ESBS."),
+    slope_window: str = typer.Option("%g:%g" % SLOPE_WINDOW, "--slope-window",
+                                     help="x/L window of S-NS and S-ESBS."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    """Contact resonance and the four operating points (D-NS, S-NS, D-ESBS, S-ESBS)."""
+    pr = _probe(probe, probe_file)
+    contact = build_contact(model.value, k1, k2, k2_ratio, cone_model.value if cone_model else None,
+                            kcone, c1, c2, psi_deg)
+    ops = operating_points(
+        pr, contact, model.value, quasistatic_hz=quasistatic_hz, overhang_width_ratio=overhang_width_ratio,
+        displacement_window=_window(displacement_window, "--displacement-window"),
+        slope_window=_window(slope_window, "--slope-window"),
+    )
+    d = ops.to_dict()
+    if as_json:
+        typer.echo(json.dumps(d))
+        return
+    typer.echo(f"probe {pr.name}   model {d['model']} ({d['tip_model']} tip)   k1 = {contact.normal_stiffness:g} N/m, "
+               f"k2 = {contact.k2:g} N/m")
+    typer.echo(f"contact resonance f_CR = {d['f_cr_hz'] / 1e3:.3f} kHz   undamped {d['f_undamped_hz'] / 1e3:.3f} kHz   "
+               f"Q = {_fmt(d['q_factor'], '.1f')}")
+    typer.echo(f"contact at x/L = {d['contact_x_over_l']:.4f} ({pr.tip_setback * 1e6:.2f} µm from the end)   "
+               f"rebound |z(L)|/max = {d['rebound']:.3f}")
+    typer.echo(f"{'point':8s} {'x/L':>8s} {'from end (µm)':>14s} {'depth':>10s}  kind")
+    labels = {"d_ns": "D-NS", "s_ns": "S-NS", "d_esbs": "D-ESBS", "s_esbs": "S-ESBS"}
+    for key, label in labels.items():
+        p = d[key]
+        typer.echo(f"{label:8s} {_fmt(p['x_over_l'], '8.4f')} {_fmt(p['from_end_um'], '14.2f')} "
+                   f"{_fmt(p['depth'], '10.2e')}  {p['kind']}")
+    typer.echo(f"(NS at f_CR with piezo drive; ESBS at {quasistatic_hz / 1e3:g} kHz with body-electrostatic drive)")
+
+
+@app.callback()
+def _root() -> None:
+    """nullspot command line."""
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    """Console entry point: one-line errors and a non-zero exit code on bad input."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    if not args:
+        args = ["--help"]
+    try:
+        app(args=args, standalone_mode=False, prog_name="nullspot")
+    except NullspotError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        return 2
+    except _click_exc.ClickException as exc:
+        typer.echo(f"error: {' '.join(exc.format_message().split())}", err=True)
+        return 2
+    except _click_exc.Abort:
+        typer.echo("aborted", err=True)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,194 @@
+"""Contact resonance: undamped eigenfrequencies, complex eigenvalue (Q) and the damped peak.
+
+The first contact mode is bracketed from below by scanning the sign of the undamped system
+determinant (it is real and changes sign at each eigenfrequency), refined by a bracketed
+(Illinois) iteration, then the damped complex eigenfrequency ω* is found by a secant iteration
+on the analytic determinant started there, Q = |ω*|/(2 Im ω*). The contact-resonance frequency
+f_CR is the peak of the piezo-driven displacement at mid-lever searched only within a few
+line widths of Re ω* — never a global maximum over a wide band, where a higher mode can be taller.
+
+All routines are vectorised over a batch of contact stiffnesses (a :class:`BeamModel` whose
+stiffness arrays are 1-D).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .contact import Contact
+from .errors import ResonanceNotFoundError
+from .probe import BETA1_L, Probe
+from .solver import BeamModel
+
+#: Clamped–clamped eigenvalues βL of the first modes: the stiffest constraint a contact can add.
+_BETA_CC = (4.730040744862704, 7.853204624095838, 10.995607838001671, 14.137165491257464)
+
+#: Unit piezo drive (d1 = 1 m) in channel order.
+PIEZO_UNIT = np.array([1.0, 0.0, 0.0, 0.0, 0.0])
+
+
+@dataclass(frozen=True)
+class Resonance:
+    """First contact resonance of one contact (SI)."""
+
+    frequency: float  # f_CR, peak of |z(L/2)| under piezo drive, Hz
+    undamped_frequency: float  # undamped eigenfrequency, Hz
+    q_factor: float  # |ω*|/(2 Im ω*) of the damped eigenvalue (inf when undamped)
+    complex_frequency: complex  # ω*/2π, Hz
+
+
+def undamped(bm: BeamModel) -> BeamModel:
+    """The same beam with air damping and dashpots removed."""
+    p = bm.probe.replace(air_damping=0.0)
+    c = bm.contact.replace(normal_damping=0.0, lateral_damping=0.0)
+    return BeamModel(p, c, bm.model, bm.overhang_width_ratio, normal_stiffness=bm.k1,
+                     lateral_stiffness=bm.k2, normal_damping=np.zeros_like(bm.c1),
+                     lateral_damping=np.zeros_like(bm.c2))
+
+
+def _batch_size(bm: BeamModel) -> int:
+    return int(np.broadcast(bm.k1, bm.k2, bm.c1, bm.c2).size)
+
+
+def _illinois(fun, a, b, fa, fb, rtol=1e-13, maxiter=100):
+    """Vectorised bracketed root finding (Illinois variant of regula falsi)."""
+    a, b, fa, fb = (np.array(v, float) for v in (a, b, fa, fb))
+    side = np.zeros(a.shape, int)
+    for _ in range(maxiter):
+        done = np.abs(b - a) <= rtol * np.abs(b)
+        if np.all(done):
+            break
+        c = (a * fb - b * fa) / (fb - fa)
+        bad = ~np.isfinite(c) | (c <= np.minimum(a, b)) | (c >= np.maximum(a, b))
+        c = np.where(bad, 0.5 * (a + b), c)
+        fc = fun(c)
+        left = np.sign(fc) == np.sign(fa)
+        # replace a (same sign) or b; halve the stale end's value on repeated sides (Illinois)
+        new_a = np.where(left, c, a)
+        new_fa = np.where(left, fc, np.where(side == -1, fa / 2, fa))
+        new_b = np.where(left, b, c)
+        new_fb = np.where(left, np.where(side == 1, fb / 2, fb), fc)
+        side = np.where(left, 1, -1)
+        keep = done | (fc == 0)
+        a = np.where(done, a, np.where(fc == 0, c, new_a))
+        b = np.where(done, b, np.where(fc == 0, c, new_b))
+        fa = np.where(keep, fa, new_fa)
+        fb = np.where(keep, fb, new_fb)
+    return 0.5 * (a + b)
+
+
+def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
+    """Undamped eigenfrequencies (Hz) of the first ``n_modes`` modes, shape (batch, n_modes).
+
+    The scan starts well below the free resonance and stops above the n-th clamped–clamped
+    mode of the solved span, the stiffest boundary condition a contact can impose; with tip
+    mass or higher modes the window is extended until enough roots are found.
+    """
+    if not 1 <= n_modes <= len(_BETA_CC):
+        raise ValueError(f"n_modes must be in 1..{len(_BETA_CC)}")
+    bu = undamped(bm)
+    nb = _batch_size(bm)
+    f_free = bm.probe.free_resonance_hz
+    span = bm.layout.contact
+    f_hi = 1.3 * f_free * (_BETA_CC[n_modes - 1] / (BETA1_L * span)) ** 2
+    f_hi = min(f_hi, 0.999 * bu.max_frequency())
+    f_lo = 0.05 * f_free
+    grid = np.geomspace(f_lo, f_hi, int(math.log(f_hi / f_lo) / math.log(1.02)) + 2)
+    det = bu.determinant(2 * np.pi * np.broadcast_to(grid, (nb, grid.size))).real
+    sgn = np.sign(det)
+    change = sgn[:, 1:] * sgn[:, :-1] < 0
+    out = np.full((nb, n_modes), np.nan)
+    for m in range(n_modes):
+        has = change.sum(axis=1) > m
+        if not np.any(has):
+            continue
+        idx = np.argmax(np.cumsum(change, axis=1) > m, axis=1)
+        rows = np.nonzero(has)[0]
+        lo, hi = grid[idx[rows]], grid[idx[rows] + 1]
+        flo, fhi = det[rows, idx[rows]], det[rows, idx[rows] + 1]
+        sub = _subset(bu, rows)
+
+        def fun(f, sub=sub):
+            return sub.determinant(2 * np.pi * f).real
+
+        out[rows, m] = _illinois(fun, lo, hi, flo, fhi)
+    return out
+
+
+def _subset(bm: BeamModel, rows: np.ndarray) -> BeamModel:
+    """The beam restricted to some batch entries."""
+    nb = _batch_size(bm)
+
+    def pick(a):
+        return np.broadcast_to(a, (nb,))[rows] if nb > 1 or np.ndim(a) else a
+
+    return BeamModel(bm.probe, bm.contact, bm.model, bm.overhang_width_ratio,
+                     normal_stiffness=pick(bm.k1), lateral_stiffness=pick(bm.k2),
+                     normal_damping=pick(bm.c1), lateral_damping=pick(bm.c2))
+
+
+def complex_eigenfrequency(bm: BeamModel, f_start: np.ndarray, maxiter: int = 60) -> np.ndarray:
+    """Damped eigenfrequency ω*/2π (complex Hz) near ``f_start``, by secant iteration."""
+    f0 = np.asarray(f_start, complex)
+    w0 = 2 * np.pi * f0
+    w1 = w0 * (1 + 1e-5) + 1j * 1e-5 * np.abs(w0)
+    d0 = bm.determinant(w0, analytic=True)
+    d1 = bm.determinant(w1, analytic=True)
+    for _ in range(maxiter):
+        denom = d1 - d0
+        step = np.where(denom != 0, d1 * (w1 - w0) / np.where(denom != 0, denom, 1), 0)
+        w0, d0 = w1, d1
+        w1 = w1 - step
+        if np.all(np.abs(step) <= 1e-14 * np.abs(w1)):
+            break
+        d1 = bm.determinant(w1, analytic=True)
+    return w1 / (2 * np.pi)
+
+
+def damped_peak(bm: BeamModel, f_center: np.ndarray, half_width: np.ndarray,
+                x_over_l: float = 0.5, amplitudes: np.ndarray = PIEZO_UNIT) -> np.ndarray:
+    """Frequency of the maximum of |z(x)| within f_center ± half_width (vectorised zoom search)."""
+    fc = np.asarray(f_center, float)
+    hw = np.asarray(half_width, float)
+    lo, hi = fc - hw, fc + hw
+    npts = 33
+    best = fc
+    for _ in range(7):
+        grid = lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, npts)[None, :]
+        z = bm.point_fields(2 * np.pi * grid, x_over_l, amplitudes)[0]
+        a = np.abs(z)
+        i = np.clip(np.argmax(a, axis=1), 1, npts - 2)
+        rows = np.arange(grid.shape[0])
+        best = grid[rows, i]
+        step = (hi - lo) / (npts - 1)
+        lo, hi = best - step, best + step
+    # final parabolic step on |z|² around the best point
+    grid = np.stack([best - step / 4, best, best + step / 4], axis=1)
+    a = np.abs(bm.point_fields(2 * np.pi * grid, x_over_l, amplitudes)[0]) ** 2
+    den = a[:, 0] - 2 * a[:, 1] + a[:, 2]
+    shift = np.where(den < 0, 0.5 * (a[:, 0] - a[:, 2]) / np.where(den != 0, den, 1) * step / 4, 0.0)
+    return best + np.clip(shift, -step / 4, step / 4)
+
+
+def resonances(bm: BeamModel, x_over_l: float = 0.5) -> list[Resonance]:
+    """First contact resonance for every batch entry of ``bm``."""
+    if not np.any(np.broadcast_to(bm.k1, (_batch_size(bm),)) > 0) and not np.any(bm.c1 > 0):
+        raise ResonanceNotFoundError(
+            "the piezo drive couples through the normal contact (k1, c1); with k1 = c1 = 0 there is "
+            "no contact resonance to find"
+        )
+    fu = eigenfrequencies(bm, 1)[:, 0]
+    if np.any(~np.isfinite(fu)):
+        raise ResonanceNotFoundError("could not bracket the first contact mode")
+    fstar = complex_eigenfrequency(bm, fu)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = np.where(fstar.imag > 0, np.abs(fstar) / (2 * fstar.imag), np.inf)
+    ok = np.isfinite(fstar) & (np.abs(fstar.real - fu) < 0.5 * fu)
+    fr = np.where(ok, fstar.real, fu)
+    hw = np.where(np.isfinite(q) & ok, np.minimum(4 * fr / (2 * np.where(np.isfinite(q), q, 1)), 0.4 * fr),
+                  1e-6 * fr)
+    fcr = damped_peak(bm, fr, hw, x_over_l)
+    return [Resonance(float(a), float(b), float(c), complex(d)) for a, b, c, d in zip(fcr, fu, q, fstar)]

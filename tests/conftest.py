@@ -1,0 +1,26 @@
+import numpy as np
+import pytest
+
+import nullspot as ns
+
+
+@pytest.fixture(scope="session")
+def multi75():
+    return ns.preset("multi75e-g")
+
+
+@pytest.fixture(scope="session")
+def multi75_undamped(multi75):
+    return multi75.replace(air_damping=0.0)
+
+
+def first_root(bm, f_lo, f_hi, n=400):
+    """First sign change of the undamped determinant in [f_lo, f_hi], refined with brentq."""
+    from scipy.optimize import brentq
+
+    f = np.linspace(f_lo, f_hi, n)
+    d = bm.determinant(2 * np.pi * f).real
+    i = np.nonzero(np.sign(d[1:]) != np.sign(d[:-1]))[0]
+    assert i.size, "no eigenfrequency in the bracket"
+    i = i[0]
+    return brentq(lambda ff: bm.determinant(2 * np.pi * ff).real, f[i], f[i + 1], xtol=1e-12, rtol=1e-15)

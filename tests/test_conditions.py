@@ -1,0 +1,82 @@
+"""Jump and free-end conditions (Eq. S10) evaluated from the returned fields, with T, X, U, R_M,
+R_F written out from Eqs. S6–S9 in the test (not taken from the solver)."""
+
+import math
+
+import numpy as np
+import pytest
+
+import nullspot as ns
+
+
+def aux(probe, contact, omega):
+    """Bradler's T, X, U, R_M, R_F (Eqs. S6–S9) for unit d1 and the rigid tip."""
+    ei, H = probe.flexural_rigidity, probe.tip_height
+    th = probe.tilt + contact.sample_slope
+    s, c = math.sin(th), math.cos(th)
+    k1c = contact.normal_stiffness + 1j * omega * contact.normal_damping
+    k2c = contact.k2 + 1j * omega * contact.lateral_damping
+    a4L_mt = probe.lever_mass / (ei * probe.length) * (omega**2 - 1j * probe.air_damping * omega) * probe.length * probe.tip_mass / probe.lever_mass
+    T = H**2 / ei * (k1c * s * s + k2c * c * c) - (H / 4) ** 2 * a4L_mt
+    X = H / ei * s * c * (k2c - k1c)
+    U = 1 / ei * (k1c * c * c + k2c * s * s) - a4L_mt
+    fv, fl = k1c * 1.0, 0.0
+    RM = H / ei * (c * fl - s * fv)
+    RF = -1 / ei * (c * fv + s * fl)
+    return T, X, U, RM, RF
+
+
+@pytest.mark.parametrize("k1", [1.0, 1e2, 1e4, 1e6, 1e9, 1e12])
+@pytest.mark.parametrize("freq", [30e3, "cr", 2.0e6])
+def test_jump_conditions_m3(multi75, k1, freq):
+    probe = multi75.replace(tip_mass=1e-12)
+    contact = ns.Contact(normal_stiffness=k1, lateral_ratio=0.5, sample_slope=0.03)
+    if freq == "cr":
+        freq = ns.contact_resonance(probe, contact, "m3").frequency
+    omega = 2 * math.pi * freq
+    bm = ns.BeamModel(probe, contact, "m3")
+    xc = probe.contact_position / probe.length
+    amps = np.array([1.0, 0, 0, 0, 0])
+    left = bm.point_fields(omega, np.array([xc]), amps)[:, 0]
+    right = bm.point_fields(omega, np.array([xc * (1 + 1e-15) + 1e-15]), amps)[:, 0]
+    # the right limit: evaluate the overhang expansion at ξ → 0⁺ (1e-15 L changes z‴ by ~1e-15)
+    end = bm.point_fields(omega, np.array([1.0]), amps)[:, 0]
+    z, dz, d2l, d3l = left
+    d2r, d3r = right[2], right[3]
+    T, X, U, RM, RF = aux(probe, contact, omega)
+    m_terms = [d2l, d2r, T * dz, X * z, RM]
+    f_terms = [d3l, d3r, U * z, X * dz, RF]
+    moment = d2l - d2r + T * dz + X * z - RM
+    shear = d3l - d3r - U * z - X * dz - RF
+    # residuals relative to the largest term of each equation: ≤ 1e-9 (issue #2)
+    assert abs(moment) <= 1e-9 * max(abs(t) for t in m_terms)
+    assert abs(shear) <= 1e-9 * max(abs(t) for t in f_terms)
+    f = bm.fields(omega, np.linspace(0, 1, 401), amps[None])
+    zmax, dzmax, curv, third = (np.abs(f[j]).max() for j in range(4))
+    # continuity of z and z′ across x_c (the right point is 2e-15 L beyond it)
+    assert abs(right[0] - z) <= 1e-12 * zmax and abs(right[1] - dz) <= 1e-12 * dzmax
+    assert abs(end[2]) <= 1e-9 * curv
+    assert abs(end[3]) <= 1e-9 * third
+
+
+@pytest.mark.parametrize("k", [1e2, 1e5, 1e12])
+def test_free_end_m4_and_clamp(multi75, k):
+    bm = ns.BeamModel(multi75, ns.Contact.isotropic(k), "m4")
+    x = np.linspace(0, 1, 601)
+    f = bm.fields(2 * math.pi * np.array([30e3, 440e3]), x, np.array([[3e-12, 0, 1e-10, 1.0, 0]]))
+    for j in (2, 3):
+        scale = np.abs(f[j]).max(axis=-1)
+        assert np.all(np.abs(f[j][..., -1]) <= 1e-9 * scale)
+    for j in (0, 1):  # clamp
+        assert np.all(np.abs(f[j][..., 0]) <= 1e-12 * np.abs(f[j]).max(axis=-1))
+
+
+def test_m2_violates_free_end(multi75):
+    # the legacy cubic tail carries the contact curvature and shear: |z″(L)|, |z‴(L)| are O(1)
+    contact = ns.Contact(normal_stiffness=1e4, lateral_ratio=0.85, normal_damping=0)
+    f_cr = ns.contact_resonance(multi75, contact, "m2").frequency
+    bm = ns.BeamModel(multi75, contact, "m2")
+    x = np.linspace(0, 1, 601)
+    f = bm.fields(2 * math.pi * f_cr, x, np.array([[1.0, 0, 0, 0, 0]]), orders=(2, 3))
+    assert abs(f[2][0, -1]) / np.abs(f[2]).max() > 0.1
+    assert abs(f[3][0, -1]) / np.abs(f[3]).max() > 0.1

@@ -26,6 +26,8 @@ TIP_MODELS: tuple[str, ...] = ("rigid", "cone-scalar", "cone-full")
 
 #: Lateral cone stiffness fixed in the paper by matching the FE rebound (Fig. S10a), N/m.
 DEFAULT_CONE_STIFFNESS = 2.0e3
+#: Largest contact stiffness accepted (N/m); accuracy is tested up to 1e12.
+MAX_STIFFNESS = 1e15
 #: Vertical contact damping of Table S1, N·s/m (20 µN·s/m).
 DEFAULT_NORMAL_DAMPING = 20e-6
 
@@ -57,18 +59,18 @@ class Contact:
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         set_(self, "normal_stiffness",
-             check_range("normal_stiffness (k1)", self.normal_stiffness, 0.0, None, unit="N/m"))
+             check_range("normal_stiffness (k1)", self.normal_stiffness, 0.0, MAX_STIFFNESS, unit="N/m"))
         if self.lateral_stiffness is not None and self.lateral_ratio is not None:
             raise ParameterError("give lateral_stiffness (k2) or lateral_ratio (k2/k1), not both")
         if self.lateral_stiffness is not None:
             set_(self, "lateral_stiffness",
-                 check_range("lateral_stiffness (k2)", self.lateral_stiffness, 0.0, None, unit="N/m"))
+                 check_range("lateral_stiffness (k2)", self.lateral_stiffness, 0.0, MAX_STIFFNESS, unit="N/m"))
         if self.lateral_ratio is not None:
-            set_(self, "lateral_ratio", check_range("lateral_ratio (k2/k1)", self.lateral_ratio, 0.0, None))
+            set_(self, "lateral_ratio", check_range("lateral_ratio (k2/k1)", self.lateral_ratio, 0.0, 1e3))
         set_(self, "normal_damping",
-             check_range("normal_damping (c1)", self.normal_damping, 0.0, None, unit="N*s/m"))
+             check_range("normal_damping (c1)", self.normal_damping, 0.0, 1e3, unit="N*s/m"))
         set_(self, "lateral_damping",
-             check_range("lateral_damping (c2)", self.lateral_damping, 0.0, None, unit="N*s/m"))
+             check_range("lateral_damping (c2)", self.lateral_damping, 0.0, 1e3, unit="N*s/m"))
         set_(self, "sample_slope",
              check_range("sample_slope (psi)", self.sample_slope, -math.pi / 2, math.pi / 2,
                          low_inclusive=False, high_inclusive=False, unit="rad"))

@@ -36,6 +36,9 @@ class Probe:
       resonance, Hz, from which m = (β₁L)⁴·EI/(L³·ω_free²) (Table S1 footnote). Give exactly one.
     - ``tip_mass`` [m_T] lumped tip mass, kg (Eqs. S6, S8).
     - ``air_damping`` [g] viscous damping coefficient of Eq. S1, s⁻¹.
+
+    Valid ranges are wide physical bounds (e.g. 0.1 µm ≤ L ≤ 10 cm, 1 µN/m ≤ k ≤ 1 MN/m) that keep
+    every derived quantity inside floating-point range.
     """
 
     length: float
@@ -52,9 +55,9 @@ class Probe:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "length", check_range("length", self.length, 0.0, None, low_inclusive=False, unit="m"))
-        set_(self, "width", check_range("width", self.width, 0.0, None, low_inclusive=False, unit="m"))
-        set_(self, "tip_height", check_range("tip_height", self.tip_height, 0.0, None, unit="m"))
+        set_(self, "length", check_range("length", self.length, 1e-7, 0.1, unit="m"))
+        set_(self, "width", check_range("width", self.width, 0.0, 0.1, low_inclusive=False, unit="m"))
+        set_(self, "tip_height", check_range("tip_height", self.tip_height, 0.0, 1e-3, unit="m"))
         set_(
             self,
             "tilt",
@@ -69,20 +72,20 @@ class Probe:
         set_(
             self,
             "spring_constant",
-            check_range("spring_constant", self.spring_constant, 0.0, None, low_inclusive=False, unit="N/m"),
+            check_range("spring_constant", self.spring_constant, 1e-6, 1e6, unit="N/m"),
         )
         if (self.mass is None) == (self.free_resonance is None):
             raise ParameterError("give exactly one of mass (kg) or free_resonance (Hz) for the probe")
         if self.mass is not None:
-            set_(self, "mass", check_range("mass", self.mass, 0.0, None, low_inclusive=False, unit="kg"))
+            set_(self, "mass", check_range("mass", self.mass, 1e-20, 1e-3, unit="kg"))
         else:
             set_(
                 self,
                 "free_resonance",
-                check_range("free_resonance", self.free_resonance, 0.0, None, low_inclusive=False, unit="Hz"),
+                check_range("free_resonance", self.free_resonance, 1.0, 1e9, unit="Hz"),
             )
-        set_(self, "tip_mass", check_range("tip_mass", self.tip_mass, 0.0, None, unit="kg"))
-        set_(self, "air_damping", check_range("air_damping", self.air_damping, 0.0, None, unit="1/s"))
+        set_(self, "tip_mass", check_range("tip_mass", self.tip_mass, 0.0, 1e-3, unit="kg"))
+        set_(self, "air_damping", check_range("air_damping", self.air_damping, 0.0, 1e9, unit="1/s"))
 
     # -- derived quantities ------------------------------------------------------------------
     @property

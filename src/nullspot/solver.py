@@ -161,8 +161,9 @@ class BeamModel:
             raise ParameterError("frequencies must be finite (got NaN or inf)")
         if np.any(np.real(omega) <= 0):
             raise ParameterError("frequencies must be > 0 Hz")
-        s = np.max(np.abs(self.lam(omega))) ** 0.25
-        if s > ser.MAX_ALPHA_L:
+        with np.errstate(over="ignore", invalid="ignore"):
+            s = np.max(np.abs(self.lam(omega))) ** 0.25
+        if not np.isfinite(s) or s > ser.MAX_ALPHA_L:
             f_max = self.max_frequency()
             raise FrequencyRangeError(
                 f"frequency {np.max(np.abs(omega)) / (2 * math.pi):.6g} Hz is above the validated range "

@@ -53,8 +53,9 @@ def test_jump_conditions_m3(multi75, k1, freq):
     assert abs(shear) <= 1e-9 * max(abs(t) for t in f_terms)
     f = bm.fields(omega, np.linspace(0, 1, 401), amps[None])
     zmax, dzmax, curv, third = (np.abs(f[j]).max() for j in range(4))
-    # continuity of z and z′ across x_c (the right point is 2e-15 L beyond it)
-    assert abs(right[0] - z) <= 1e-12 * zmax and abs(right[1] - dz) <= 1e-12 * dzmax
+    # continuity of z and z′ across x_c (the right point is 2e-15 L beyond it); the two sides are
+    # summed differently, so they agree to the solver's precision ~1e-16·e^{|α|L} (≤ 1e-11 here)
+    assert abs(right[0] - z) <= 1e-10 * zmax and abs(right[1] - dz) <= 1e-10 * dzmax
     assert abs(end[2]) <= 1e-9 * curv
     assert abs(end[3]) <= 1e-9 * third
 

@@ -96,9 +96,10 @@ def _check_window(name: str, w: tuple[float, float]) -> tuple[float, float]:
 def _refine(bm, omega, x0, lo, hi, amps, order, iters=40):
     """Safeguarded Newton on g = Re(F̄ F′) for F = z^(order); vectorised over entries."""
     x, lo, hi = (np.array(v, float) for v in (x0, lo, hi))
+    sol = bm.pointwise(omega, amps, x.shape)
 
     def g_and_dg(xx):
-        f = bm.point_fields(omega, xx, amps)
+        f = sol.eval(xx)
         F, dF, d2F = f[order], f[order + 1], f[order + 2]
         L = bm.probe.length
         g = np.real(np.conj(F) * dF) * L

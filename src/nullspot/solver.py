@@ -38,6 +38,8 @@ from .errors import FrequencyRangeError, ParameterError
 from .probe import Probe
 
 MODELS: tuple[str, ...] = ("m1", "m2", "m3", "m4")
+#: Smallest lever–sample gap (m) for which the body-electrostatic load of Eq. S4 is evaluated.
+MIN_GAP = 1e-9
 N_CHANNELS = len(CHANNELS)
 _ES = CHANNELS.index("electrostatic")
 _U0 = CHANNELS.index("u0")
@@ -139,12 +141,21 @@ class BeamModel:
         dx = np.array([self.layout.overhang])
         self._pi_c = ser.power_table(xc, m_max)
         self._pi_d = ser.power_table(dx, m_max)
-        if self._gap_min > 0:
+        if self._gap_min * L >= MIN_GAP:
             self._mom_c = ser.moment_table(load1, 0.0, xc, m_max)
             self._mom_d = ser.moment_table(lambda xi: load2(xi), 0.0, dx, m_max)
         else:
             self._mom_c = np.zeros_like(self._pi_c)
             self._mom_d = np.zeros_like(self._pi_d)
+        # boundary values are Σ_k λ^k B[k, col]: one small matrix product per call
+        cols = []
+        for j in range(4):
+            cols += [(self._pi_c, 2 - j), (self._pi_c, 3 - j), (self._pi_c, -j), (self._mom_c, 3 - j)]
+        for j in (2, 3):
+            cols += [(self._pi_d, i - j) for i in range(4)] + [(self._mom_d, 3 - j)]
+        k = np.arange(self.n_max)
+        self._bc_matrix = np.stack(
+            [np.where(4 * k + r >= 0, tab[np.clip(4 * k + r, 0, None), 0], 0.0) for tab, r in cols], axis=1)
 
     # -- frequency handling ------------------------------------------------------------------
     def lam(self, omega: np.ndarray) -> np.ndarray:
@@ -178,10 +189,11 @@ class BeamModel:
         return math.sqrt(w2) / (2 * math.pi)
 
     def _require_load(self, amplitudes: np.ndarray) -> None:
-        if self._gap_min <= 0 and np.any(np.asarray(amplitudes)[..., _ES] != 0):
+        if self._gap_min * self.probe.length < MIN_GAP and np.any(np.asarray(amplitudes)[..., _ES] != 0):
             raise ParameterError(
-                "the electrostatic load needs a positive lever–sample gap d(x) = H cos φ + (x_c − x) sin φ "
-                "everywhere on the lever; increase tip_height or reduce tilt/tip_setback"
+                f"the electrostatic load needs a lever–sample gap d(x) = H cos φ + (x_c − x) sin φ of at least "
+                f"{MIN_GAP * 1e9:g} nm everywhere on the lever (smallest here: {self._gap_min * self.probe.length:.3g} m); "
+                "increase tip_height or reduce tilt/tip_setback"
             )
 
     def _batch(self, a: np.ndarray, omega: np.ndarray) -> np.ndarray:
@@ -270,19 +282,23 @@ class BeamModel:
         """Segment values at x_c and at the free end for all derivative orders."""
         s_max = float(np.max(np.abs(lam))) ** 0.25 if lam.size else 0.0
         n = min(ser.n_terms(s_max * max(self.layout.contact, self.layout.overhang)), self.n_max)
+        pw = np.cumprod(np.concatenate([np.ones(lam.shape + (1,), complex),
+                                        np.broadcast_to(lam[..., None], lam.shape + (n - 1,))], axis=-1), axis=-1)
+        bc = self._bc_matrix[:n]
+        v = pw.real @ bc + 1j * (pw.imag @ bc)  # (sh, 26)
         phi1 = np.empty(lam.shape + (4, 2), complex)
         p1 = np.zeros(lam.shape + (4, N_CHANNELS), complex)
         for j in range(4):
-            phi1[..., j, 0] = ser.lseries(lam, self._pi_c, 2 - j, n)[..., 0]
-            phi1[..., j, 1] = ser.lseries(lam, self._pi_c, 3 - j, n)[..., 0]
-            p1[..., j, _U0] = ser.lseries(lam, self._pi_c, -j, n)[..., 0]
-            p1[..., j, _ES] = ser.lseries(lam, self._mom_c, 3 - j, n)[..., 0]
+            phi1[..., j, 0] = v[..., 4 * j]
+            phi1[..., j, 1] = v[..., 4 * j + 1]
+            p1[..., j, _U0] = v[..., 4 * j + 2]
+            p1[..., j, _ES] = v[..., 4 * j + 3]
         g = np.empty(lam.shape + (2, 4), complex)
         p2 = np.zeros(lam.shape + (2, N_CHANNELS), complex)
-        for row, j in enumerate((2, 3)):
-            for i in range(4):
-                g[..., row, i] = ser.lseries(lam, self._pi_d, i - j, n)[..., 0]
-            p2[..., row, _ES] = ser.lseries(lam, self._mom_d, 3 - j, n)[..., 0]
+        for row in range(2):
+            base = 16 + 5 * row
+            g[..., row, :] = v[..., base:base + 4]
+            p2[..., row, _ES] = v[..., base + 4]
         return phi1, p1, g, p2
 
     def assemble(self, omega: np.ndarray, return_factor: bool = False):
@@ -349,53 +365,18 @@ class BeamModel:
         ``omega`` and ``x_over_l`` broadcast to a common shape ``sh``; ``amplitudes`` is (5,) or
         sh + (5,). Returns an array of shape (4,) + sh. Used for resonance peaks and refinement.
         """
+        return self.pointwise(omega, amplitudes, np.shape(x_over_l)).eval(x_over_l)
+
+    def pointwise(self, omega: np.ndarray, amplitudes: np.ndarray, x_shape: tuple = ()) -> "PointSolution":
+        """Solve once at ``omega`` and return an evaluator of the fields at varying positions."""
         omega = np.asarray(omega)
         amps = np.asarray(amplitudes, float)
         self._require_load(amps)
         coef = self.solve(omega)
-        sh = np.broadcast_shapes(coef.shape[:-2], np.shape(x_over_l), amps.shape[:-1])
-        coef = np.broadcast_to(coef, sh + coef.shape[-2:])
-        amps = np.broadcast_to(amps, sh + (N_CHANNELS,))
-        lam = np.broadcast_to(self.lam(omega), sh)
-        x = np.broadcast_to(np.asarray(x_over_l, float), sh)
-        c = np.einsum("...ik,...k->...i", coef, amps)
-        phi1, p1, _, _ = self._boundary(lam)
-        left = np.einsum("...jk,...k->...j", phi1, c[..., 0:2]) + np.einsum("...jk,...k->...j", p1, amps)
-        xc = self.layout.contact
-        s_max = float(np.max(np.abs(lam))) ** 0.25
-        n = min(ser.n_terms(s_max), self.n_max)
-        m = 4 * n + 3
-        x1 = np.minimum(x, xc)
-        xi = np.maximum(x - xc, 0.0)
-        pi1 = ser.power_table(x1.ravel(), m).reshape((m + 1,) + sh)
-        e_amp, u0_amp = amps[..., _ES], amps[..., _U0]
-        mom1 = ser.moment_table(self._load1, 0.0, x1.ravel(), m).reshape((m + 1,) + sh) if np.any(e_amp) else None
-        out = np.empty((4,) + sh, complex)
-        in_seg1 = x <= xc * (1 + 1e-15)
-        if self.layout.cubic:
-            poly = (left[..., 0] + left[..., 1] * xi + left[..., 2] * xi**2 / 2 + left[..., 3] * xi**3 / 6,
-                    left[..., 1] + left[..., 2] * xi + left[..., 3] * xi**2 / 2,
-                    left[..., 2] + left[..., 3] * xi,
-                    left[..., 3])
-        else:
-            pi2 = ser.power_table(xi.ravel(), m).reshape((m + 1,) + sh)
-            mom2 = ser.moment_table(self._load2, 0.0, xi.ravel(), m).reshape((m + 1,) + sh) if np.any(e_amp) else None
-        L = self.probe.length
-        for j in range(4):
-            z1 = c[..., 0] * _hseries(lam, pi1, 2 - j, n) + c[..., 1] * _hseries(lam, pi1, 3 - j, n)
-            if np.any(u0_amp):
-                z1 = z1 + u0_amp * _hseries(lam, pi1, -j, n)
-            if mom1 is not None:
-                z1 = z1 + e_amp * _hseries(lam, mom1, 3 - j, n)
-            if self.layout.cubic:
-                z2 = poly[j]
-            else:
-                z2 = (left[..., 0] * _hseries(lam, pi2, -j, n) + left[..., 1] * _hseries(lam, pi2, 1 - j, n)
-                      + c[..., 2] * _hseries(lam, pi2, 2 - j, n) + c[..., 3] * _hseries(lam, pi2, 3 - j, n))
-                if mom2 is not None:
-                    z2 = z2 + e_amp * _hseries(lam, mom2, 3 - j, n)
-            out[j] = np.where(in_seg1, z1, z2) / L**j
-        return out
+        sh = np.broadcast_shapes(coef.shape[:-2], x_shape, amps.shape[:-1])
+        return PointSolution(self, np.broadcast_to(self.lam(omega), sh),
+                             np.broadcast_to(coef, sh + coef.shape[-2:]),
+                             np.broadcast_to(amps, sh + (N_CHANNELS,)))
 
     def fields(
         self,
@@ -465,6 +446,58 @@ class BeamModel:
                     blocks.append((np.broadcast_to(e_amp, sh + (n_out,)), mom, 3))
                 for j in orders:
                     out[j][..., ~seg1] = _series_matmul(lam, blocks, j, n2) / L**j
+        return out
+
+
+class PointSolution:
+    """Fields of one solved system (per frequency/batch entry) at positions that may change."""
+
+    def __init__(self, bm: BeamModel, lam: np.ndarray, coef: np.ndarray, amps: np.ndarray) -> None:
+        self.bm, self.lam, self.amps = bm, lam, amps
+        self.sh = lam.shape
+        self.c = np.einsum("...ik,...k->...i", coef, amps)
+        phi1, p1, _, _ = bm._boundary(lam)
+        self.left = (np.einsum("...jk,...k->...j", phi1, self.c[..., 0:2])
+                     + np.einsum("...jk,...k->...j", p1, amps))
+        s_max = float(np.max(np.abs(lam))) ** 0.25 if lam.size else 0.0
+        self.n = min(ser.n_terms(s_max), bm.n_max)
+        self.e_amp, self.u0_amp = amps[..., _ES], amps[..., _U0]
+
+    def eval(self, x_over_l: np.ndarray) -> np.ndarray:
+        """(4,) + sh array of z, z′, z″, z‴ in SI at x/L (broadcast to sh)."""
+        bm, sh, lam, c, left, n = self.bm, self.sh, self.lam, self.c, self.left, self.n
+        x = np.broadcast_to(np.asarray(x_over_l, float), sh)
+        xc = bm.layout.contact
+        m = 4 * n + 3
+        x1 = np.minimum(x, xc)
+        xi = np.maximum(x - xc, 0.0)
+        has_e, has_u0 = bool(np.any(self.e_amp)), bool(np.any(self.u0_amp))
+        pi1 = ser.power_table(x1.ravel(), m).reshape((m + 1,) + sh)
+        mom1 = ser.moment_table(bm._load1, 0.0, x1.ravel(), m).reshape((m + 1,) + sh) if has_e else None
+        in_seg1 = x <= xc * (1 + 1e-15)
+        need2 = not bool(np.all(in_seg1))
+        if need2 and not bm.layout.cubic:
+            pi2 = ser.power_table(xi.ravel(), m).reshape((m + 1,) + sh)
+            mom2 = ser.moment_table(bm._load2, 0.0, xi.ravel(), m).reshape((m + 1,) + sh) if has_e else None
+        out = np.empty((4,) + sh, complex)
+        L = bm.probe.length
+        for j in range(4):
+            z1 = c[..., 0] * _hseries(lam, pi1, 2 - j, n) + c[..., 1] * _hseries(lam, pi1, 3 - j, n)
+            if has_u0:
+                z1 = z1 + self.u0_amp * _hseries(lam, pi1, -j, n)
+            if mom1 is not None:
+                z1 = z1 + self.e_amp * _hseries(lam, mom1, 3 - j, n)
+            if not need2:
+                out[j] = z1 / L**j
+                continue
+            if bm.layout.cubic:
+                z2 = sum(left[..., j + k] * xi**k / math.factorial(k) for k in range(4 - j))
+            else:
+                z2 = (left[..., 0] * _hseries(lam, pi2, -j, n) + left[..., 1] * _hseries(lam, pi2, 1 - j, n)
+                      + c[..., 2] * _hseries(lam, pi2, 2 - j, n) + c[..., 3] * _hseries(lam, pi2, 3 - j, n))
+                if mom2 is not None:
+                    z2 = z2 + self.e_amp * _hseries(lam, mom2, 3 - j, n)
+            out[j] = np.where(in_seg1, z1, z2) / L**j
         return out
 
 

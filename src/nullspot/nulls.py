@@ -115,9 +115,9 @@ def _refine(bm, omega, x0, lo, hi, amps, order, iters=40):
         hi = np.where(bracketed & (g > 0), x, hi)
         with np.errstate(divide="ignore", invalid="ignore"):
             xn = x - g / dg
-        bad = ~np.isfinite(xn) | (xn <= lo) | (xn >= hi) | (dg <= 0)
+        bad = ~np.isfinite(xn) | (xn < lo) | (xn > hi) | (dg <= 0)
         xn = np.where(bad, 0.5 * (lo + hi), xn)
-        conv = np.abs(xn - x) < 1e-13
+        conv = np.abs(xn - x) < 1e-12
         x = xn
         if np.all(conv):
             break

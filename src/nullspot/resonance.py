@@ -96,7 +96,8 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     f_hi = 1.3 * f_free * (_BETA_CC[n_modes - 1] / (BETA1_L * span)) ** 2
     f_hi = min(f_hi, 0.999 * bu.max_frequency())
     f_lo = 0.05 * f_free
-    grid = np.geomspace(f_lo, f_hi, int(math.log(f_hi / f_lo) / math.log(1.02)) + 2)
+    # 5 % steps: contact modes of a cantilever are never that close (f2/f1 > 2.5)
+    grid = np.geomspace(f_lo, f_hi, int(math.log(f_hi / f_lo) / math.log(1.05)) + 2)
     det = bu.determinant(2 * np.pi * np.broadcast_to(grid, (nb, grid.size))).real
     sgn = np.sign(det)
     change = sgn[:, 1:] * sgn[:, :-1] < 0
@@ -154,9 +155,9 @@ def damped_peak(bm: BeamModel, f_center: np.ndarray, half_width: np.ndarray,
     fc = np.asarray(f_center, float)
     hw = np.asarray(half_width, float)
     lo, hi = fc - hw, fc + hw
-    npts = 33
+    npts = 17
     best = fc
-    for _ in range(7):
+    for _ in range(5):
         grid = lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, npts)[None, :]
         z = bm.point_fields(2 * np.pi * grid, x_over_l, amplitudes)[0]
         a = np.abs(z)

@@ -111,3 +111,22 @@ def test_m4_full_cone_stiff_is_pinned_with_rotational_spring(multi75_undamped):
     bm = ns.BeamModel(p, contact, "m4")
     f = first_root(bm, 300e3, 600e3)
     assert f == pytest.approx(freq_from_beta_l(p, beta), rel=1e-8)
+
+
+def test_higher_modes_free_lever(multi75_undamped):
+    # free cantilever: β_n L = 1.8751, 4.6941, 7.8548 (roots of 1 + cos cosh = 0)
+    betas = [brentq(lambda b: 1 + math.cos(b) * math.cosh(b), a, b) for a, b in ((1, 3), (4, 5.5), (7, 8.5))]
+    bm = ns.BeamModel(multi75_undamped, ns.Contact(normal_stiffness=0, normal_damping=0), "m3")
+    f = ns.eigenfrequencies(bm, 3)[0]
+    for fn, b in zip(f, betas):
+        assert fn == pytest.approx(freq_from_beta_l(multi75_undamped, b), rel=1e-9)
+
+
+def test_second_contact_mode_peak(multi75):
+    c = ns.Contact(normal_stiffness=1e4)
+    r2 = ns.contact_resonance(multi75, c, "m3", mode=2, x_over_l=0.3)
+    bm = ns.BeamModel(multi75, c, "m3")
+    f_u = ns.eigenfrequencies(bm, 2)[0]
+    assert r2.undamped_frequency == pytest.approx(f_u[1], rel=1e-12)
+    # a weakly damped mode: the damped peak sits within a line width of the eigenfrequency
+    assert abs(r2.frequency - r2.undamped_frequency) < r2.frequency / r2.q_factor

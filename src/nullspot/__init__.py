@@ -17,9 +17,13 @@ from .solver import MODELS, BeamModel
 __version__ = "0.1.0"
 
 
-def contact_resonance(probe: Probe, contact: Contact, model: str = "m3") -> Resonance:
-    """First contact resonance f_CR (peak of the piezo-driven |z(L/2)|), undamped f and Q."""
-    return resonances(BeamModel(probe, contact, model))[0]
+def contact_resonance(probe: Probe, contact: Contact, model: str = "m3", mode: int = 1,
+                      x_over_l: float = 0.5) -> Resonance:
+    """Contact resonance f_CR (peak of the piezo-driven |z(x)|, default mid-lever), undamped f and Q.
+
+    ``mode`` 1 is the first contact mode (the f_CR of the paper); 2 and 3 on request.
+    """
+    return resonances(BeamModel(probe, contact, model), x_over_l, mode)[0]
 
 
 __all__ = [

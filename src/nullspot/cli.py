@@ -69,6 +69,8 @@ def build_contact(
         tip = "cone-full" if model == "m4" else "rigid"
     else:
         tip = f"cone-{cone_model}"
+    if k2 is None and k2_ratio is None and model == "m4":
+        k2_ratio = 1.0  # the elastic-tip contact of Table S1: isotropic k1 = k2 = k* through the cone
     return Contact(
         normal_stiffness=k1, lateral_stiffness=k2, lateral_ratio=k2_ratio, normal_damping=c1,
         lateral_damping=c2, sample_slope=math.radians(psi_deg), tip_model=tip,
@@ -86,7 +88,8 @@ def operating_points_cmd(
     probe_file: Optional[Path] = typer.Option(None, "--probe-file", help="Probe TOML file (lab units)."),
     model: ModelName = typer.Option(ModelName.m3, "--model", help="Beam model m1|m2|m3|m4."),
     k1: float = typer.Option(1500.0, "--k1", help="Normal contact stiffness k1, N/m (Fig. 1: 1500)."),
-    k2: Optional[float] = typer.Option(None, "--k2", help="Lateral contact stiffness k2, N/m (default 0)."),
+    k2: Optional[float] = typer.Option(None, "--k2", help="Lateral contact stiffness k2, N/m "
+                                       "(default 0; for m4 k2 = k1, the elastic-tip contact of Table S1)."),
     k2_ratio: Optional[float] = typer.Option(None, "--k2-ratio", help="k2 as a ratio of k1."),
     cone_model: Optional[ConeModel] = typer.Option(None, "--cone-model",
                                                    help="Tip cone: scalar (Eq. S18) or full (Eqs. S14–S17)."),

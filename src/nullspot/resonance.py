@@ -174,16 +174,22 @@ def damped_peak(bm: BeamModel, f_center: np.ndarray, half_width: np.ndarray,
     return best + np.clip(shift, -step / 4, step / 4)
 
 
-def resonances(bm: BeamModel, x_over_l: float = 0.5) -> list[Resonance]:
-    """First contact resonance for every batch entry of ``bm``."""
+def resonances(bm: BeamModel, x_over_l: float = 0.5, mode: int = 1) -> list[Resonance]:
+    """Contact resonance ``mode`` (1 = first contact mode) for every batch entry of ``bm``.
+
+    The peak is searched in |z(x_over_l)| under piezo drive; for mode 2 at mid-lever (a node of
+    the second mode is close by) pass another position, e.g. 0.3.
+    """
     if not np.any(np.broadcast_to(bm.k1, (_batch_size(bm),)) > 0) and not np.any(bm.c1 > 0):
         raise ResonanceNotFoundError(
             "the piezo drive couples through the normal contact (k1, c1); with k1 = c1 = 0 there is "
             "no contact resonance to find"
         )
-    fu = eigenfrequencies(bm, 1)[:, 0]
+    if mode not in (1, 2, 3):
+        raise ResonanceNotFoundError(f"mode must be 1, 2 or 3, got {mode!r}")
+    fu = eigenfrequencies(bm, mode)[:, mode - 1]
     if np.any(~np.isfinite(fu)):
-        raise ResonanceNotFoundError("could not bracket the first contact mode")
+        raise ResonanceNotFoundError(f"could not bracket contact mode {mode}")
     fstar = complex_eigenfrequency(bm, fu)
     with np.errstate(divide="ignore", invalid="ignore"):
         q = np.where(fstar.imag > 0, np.abs(fstar) / (2 * fstar.imag), np.inf)

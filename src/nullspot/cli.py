@@ -135,6 +135,85 @@ def operating_points_cmd(
     typer.echo(f"(NS at f_CR with piezo drive; ESBS at {quasistatic_hz / 1e3:g} kHz with body-electrostatic drive)")
 
 
+def _k1_range(text: str) -> "np.ndarray":
+    import numpy as np
+
+    parts = text.split(":")
+    try:
+        if len(parts) != 3:
+            raise ValueError
+        lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
+    except ValueError:
+        raise ParameterError(f"--k1-range must be MIN:MAX:N (N/m, N points), got {text!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi)) or lo <= 0 or hi <= 0:
+        raise ParameterError(f"--k1-range bounds must be positive stiffnesses in N/m, got {lo:g}:{hi:g}")
+    if hi <= lo:
+        raise ParameterError(f"--k1-range is empty or inverted: MIN = {lo:g} must be below MAX = {hi:g}")
+    if n < 2:
+        raise ParameterError(f"--k1-range needs N ≥ 2 points, got {n}")
+    return np.geomspace(lo, hi, n)
+
+
+@app.command("sweep")
+def sweep_cmd(
+    probe: Optional[str] = typer.Option(None, "--probe", help="Built-in probe (default multi75e-g)."),
+    probe_file: Optional[Path] = typer.Option(None, "--probe-file", help="Probe TOML file (lab units)."),
+    model: ModelName = typer.Option(ModelName.m4, "--model", help="Beam model m1|m2|m3|m4."),
+    cone_model: Optional[ConeModel] = typer.Option(None, "--cone-model", help="Tip cone: scalar or full."),
+    kcone: float = typer.Option(DEFAULT_CONE_STIFFNESS, "--kcone", help="Lateral cone stiffness, N/m."),
+    k2_ratio: Optional[float] = typer.Option(None, "--k2-ratio",
+                                             help="k2/k1 (default 1 for m4, the elastic-tip contact; else 0)."),
+    k1_range: str = typer.Option("1e2:1e6:60", "--k1-range", help="MIN:MAX:N log-spaced k1 grid, N/m."),
+    c1: float = typer.Option(DEFAULT_NORMAL_DAMPING, "--c1", help="Normal contact damping c1, N·s/m."),
+    quasistatic_hz: float = typer.Option(QUASISTATIC_HZ, "--quasistatic-hz", help="ESBS frequency, Hz."),
+    second_mode: bool = typer.Option(False, "--second-mode", help="Also track the second mode (crossing/veering)."),
+    refine: bool = typer.Option(True, "--refine/--no-refine", help="Locate transitions to 1 % in k1."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Write the sweep to this netCDF file."),
+    resume: bool = typer.Option(False, "--resume", help="Continue an interrupted sweep written with --out."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="dask scheduler, e.g. tcp://host:8786."),
+    workers: Optional[int] = typer.Option(None, "--workers", help="Local pool size (default: all CPUs)."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    """Resonance and operating points over a k1 grid, with transitions located to 1 %."""
+    from .store import ChunkStore
+    from .studies.sweeps import SweepSpec, stiffness_sweep, sweep_json
+
+    pr = _probe(probe, probe_file)
+    grid = _k1_range(k1_range)
+    ratio = k2_ratio if k2_ratio is not None else (1.0 if model.value == "m4" else 0.0)
+    contact = build_contact(model.value, 1.0, None, ratio, cone_model.value if cone_model else None, kcone, c1, 0.0, 0.0)
+    spec = SweepSpec(pr, contact, model.value, k2_ratio=ratio, quasistatic_hz=quasistatic_hz,
+                     second_mode=second_mode, refine=refine)
+    if resume and out is None:
+        raise ParameterError("--resume needs --out (the file of the interrupted sweep)")
+    store = ChunkStore(out, {"spec": spec.params(), "k1": grid.tolist()}, resume) if out is not None else None
+    ds = stiffness_sweep(spec, grid, scheduler=scheduler, workers=workers, progress=not quiet and not as_json,
+                         store=store)
+    if store is not None:
+        store.finish(ds)
+    d = sweep_json(ds)
+    if as_json:
+        typer.echo(json.dumps(d))
+        return
+    typer.echo(f"probe {pr.name}   model {model.value}   k2/k1 = {ratio:g}   {ds.sizes['k1']} points "
+               f"({int(ds.refined.sum())} from refinement)")
+    typer.echo(f"{'k1 (N/m)':>11s} {'f_CR (kHz)':>11s} {'D-NS':>8s} {'D-ESBS':>8s} {'S-NS x/L':>9s} {'S-ESBS x/L':>10s}"
+               "   (D-* in µm from the free end)")
+    step = max(1, ds.sizes["k1"] // 25)
+    for i in range(0, ds.sizes["k1"], step):
+        def pos(p):
+            v = d[p]["from_end_um"][i]
+            return "—" if v is None else f"{v:.2f}" + ("" if d[p]["kind"][i] == "interior" else "×")
+        typer.echo(f"{d['k1'][i]:11.4g} {d['f_cr_hz'][i] / 1e3:11.3f} {pos('d_ns'):>8s} {pos('d_esbs'):>8s} "
+                   f"{_fmt(d['s_ns']['x_over_l'][i], '9.3f')} {_fmt(d['s_esbs']['x_over_l'][i], '10.3f')}")
+    typer.echo("× = boundary minimum (not an interior null)")
+    for t in d["transitions"]:
+        typer.echo(f"transition: {t['point']} {t['event']} at k1 = {t['k1']:.4g} N/m")
+    if out is not None:
+        typer.echo(f"wrote {out}")
+
+
 @app.callback()
 def _root() -> None:
     """nullspot command line."""

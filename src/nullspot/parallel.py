@@ -1,0 +1,105 @@
+"""Run independent tasks serially, on a local process pool (default) or a dask.distributed cluster.
+
+Studies split their work into picklable tasks (a top-level function and its arguments) and hand
+them here. ``scheduler=None`` uses a local process pool sized to the machine, or runs serially
+when the work is small; ``scheduler="tcp://host:port"`` sends the same tasks to an existing
+dask.distributed scheduler. Results come back in task order; ``on_result`` sees each one as it
+finishes (used to append finished points to an output store).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Any
+
+from .errors import NullspotError
+
+
+class SchedulerError(NullspotError, ConnectionError):
+    """The dask scheduler could not be reached or failed."""
+
+
+def default_workers() -> int:
+    """Worker processes for the local pool: the CPUs this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - non-Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def run_tasks(
+    func: Callable[[Any], Any],
+    tasks: Sequence[Any],
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: bool = False,
+    desc: str = "tasks",
+    on_result: Callable[[int, Any], None] | None = None,
+    serial_below: int = 2,
+) -> list[Any]:
+    """``[func(t) for t in tasks]`` on the chosen executor, in task order."""
+    n = len(tasks)
+    results: list[Any] = [None] * n
+    if n == 0:
+        return results
+    client = _connect(scheduler) if scheduler else None
+    bar = _progress(n, desc) if progress else None
+
+    def done(i: int, r: Any) -> None:
+        results[i] = r
+        if on_result is not None:
+            on_result(i, r)
+        if bar is not None:
+            bar.update(1)
+
+    try:
+        if client is not None:
+            _run_dask(client, func, tasks, done)
+        else:
+            w = min(workers or default_workers(), n)
+            if w <= 1 or n < serial_below:
+                for i, t in enumerate(tasks):
+                    done(i, func(t))
+            else:
+                with ProcessPoolExecutor(max_workers=w) as pool:
+                    futures = {pool.submit(func, t): i for i, t in enumerate(tasks)}
+                    for fut in as_completed(futures):
+                        done(futures[fut], fut.result())
+    finally:
+        if bar is not None:
+            bar.close()
+    return results
+
+
+def _progress(total: int, desc: str):
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, unit="task", leave=False)
+
+
+def _connect(address: str):
+    try:
+        from dask.distributed import Client
+    except ImportError as exc:  # pragma: no cover - dask is a dependency
+        raise SchedulerError(f"dask.distributed is not installed ({exc})") from None
+    try:
+        return Client(address, timeout="5s")
+    except (OSError, TimeoutError) as exc:
+        raise SchedulerError(f"cannot reach the dask scheduler at {address} ({exc})") from None
+    except ValueError as exc:
+        raise SchedulerError(f"invalid dask scheduler address {address!r}: {exc}") from None
+
+
+def _run_dask(client, func, tasks, done) -> None:
+    from dask.distributed import as_completed as dask_completed
+
+    try:
+        futures = client.map(func, list(tasks), pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        for fut in dask_completed(futures):
+            done(index[fut.key], client.gather(fut))
+    finally:
+        client.close()

@@ -214,6 +214,243 @@ def sweep_cmd(
         typer.echo(f"wrote {out}")
 
 
+def _dump(obj) -> str:
+    def clean(v):
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        if hasattr(v, "item"):
+            return clean(v.item())
+        return v
+
+    return json.dumps(clean(obj))
+
+
+def _finish(ds, out: Optional[Path]) -> None:
+    if out is not None:
+        from .store import write_netcdf
+
+        write_netcdf(ds, out)
+
+
+@app.command("figures")
+def figures_cmd(
+    out: Path = typer.Option(..., "--out", help="Output folder for NAME.png and NAME.nc."),
+    only: Optional[str] = typer.Option(None, "--only", help="Comma-separated figure names (default: all)."),
+    workers: Optional[int] = typer.Option(None, "--workers", help="Local pool size (default: all CPUs)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="dask scheduler address."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+) -> None:
+    """Regenerate the paper's model figures as PNG plus the netCDF behind each."""
+    from .figures.render import render
+
+    chosen = [n.strip() for n in only.split(",") if n.strip()] if only else None
+    for name, png, nc in render(out, chosen, workers=workers, scheduler=scheduler, progress=not quiet):
+        typer.echo(f"{name}: {png} {nc}")
+
+
+@app.command("map")
+def map_cmd(
+    probe: Optional[str] = typer.Option(None, "--probe"),
+    probe_file: Optional[Path] = typer.Option(None, "--probe-file"),
+    model: ModelName = typer.Option(ModelName.m4, "--model"),
+    k1: float = typer.Option(1e4, "--k1", help="Normal contact stiffness, N/m."),
+    k2_ratio: Optional[float] = typer.Option(None, "--k2-ratio", help="k2/k1 (default 1 for m4, else 0)."),
+    cone_model: Optional[ConeModel] = typer.Option(None, "--cone-model"),
+    kcone: float = typer.Option(DEFAULT_CONE_STIFFNESS, "--kcone"),
+    f_range_khz: Optional[str] = typer.Option(None, "--f-range-khz", help="FMIN:FMAX in kHz (default 0.5–1.5 f_CR)."),
+    n_frequencies: int = typer.Option(400, "--n-frequencies"),
+    drive: str = typer.Option("piezo", "--drive", help="piezo | electrostatic | combined (Table S2, Fig. 2)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="netCDF output."),
+    png: Optional[Path] = typer.Option(None, "--png", help="PNG of the map."),
+    as_json: bool = typer.Option(False, "--json"),
+) -> None:
+    """Frequency–position map of slope and displacement (Fig. 2A)."""
+    from .drive import Drive
+    from .studies.maps import frequency_position_map
+
+    pr = _probe(probe, probe_file)
+    ratio = k2_ratio if k2_ratio is not None else (1.0 if model.value == "m4" else 0.0)
+    contact = build_contact(model.value, k1, None, ratio, cone_model.value if cone_model else None, kcone,
+                            DEFAULT_NORMAL_DAMPING, 0.0, 0.0)
+    drives = {"piezo": Drive.piezo(), "electrostatic": Drive.body_electrostatic(),
+              "combined": Drive.piezo() + Drive.body_electrostatic() + Drive(tip_force=1e-12)}
+    if drive not in drives:
+        raise ParameterError(f"--drive must be one of {', '.join(drives)}, got {drive!r}")
+    fr = None
+    if f_range_khz is not None:
+        a, b = _pair(f_range_khz, "--f-range-khz")
+        fr = (a * 1e3, b * 1e3)
+    ds = frequency_position_map(pr, contact, model.value, drives[drive], fr, n_frequencies)
+    _finish(ds, out)
+    if png is not None:
+        from .figures.single import map_png
+
+        map_png(ds, png, pr.length)
+    summary = {k: ds.attrs[k] for k in ("f_cr_hz", "contact_x_over_l", "s_ns_x_over_l", "d_ns_x_over_l")}
+    summary.update({"n_frequencies": ds.sizes["frequency"], "n_positions": ds.sizes["x"],
+                    "f_min_hz": float(ds.frequency[0]), "f_max_hz": float(ds.frequency[-1])})
+    if as_json:
+        typer.echo(_dump(summary))
+    else:
+        for k, v in summary.items():
+            typer.echo(f"{k:18s} {v:.6g}" if isinstance(v, float) else f"{k:18s} {v}")
+
+
+def _pair(text: str, option: str) -> tuple[float, float]:
+    parts = text.split(":")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        a, b = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise ParameterError(f"{option} must be MIN:MAX, got {text!r}") from None
+    if not (math.isfinite(a) and math.isfinite(b)) or a <= 0 or b <= a:
+        raise ParameterError(f"{option} must satisfy 0 < MIN < MAX, got {text!r}")
+    return a, b
+
+
+@app.command("benchmark-models")
+def benchmark_models_cmd(
+    probe: Optional[str] = typer.Option(None, "--probe"),
+    probe_file: Optional[Path] = typer.Option(None, "--probe-file"),
+    k1_range: str = typer.Option("1e2:1e9:57", "--k1-range", help="MIN:MAX:N log grid, N/m."),
+    kcone: float = typer.Option(DEFAULT_CONE_STIFFNESS, "--kcone"),
+    out: Optional[Path] = typer.Option(None, "--out"),
+    as_json: bool = typer.Option(False, "--json"),
+) -> None:
+    """Four-model benchmark m1–m4 (Suppl. Note 2, Fig. S16, Table S3)."""
+    from .studies.benchmark import four_model_benchmark
+
+    pr = _probe(probe, probe_file)
+    ds = four_model_benchmark(pr, _k1_range(k1_range), kcone)
+    _finish(ds, out)
+    summary = {}
+    for m in ds.model.values:
+        sel = ds.sel(model=m, ratio=0.85)
+        inner = sel.d_ns_kind.values == "interior"
+        summary[str(m)] = {
+            "f_cr_plateau_hz": float(sel.f_cr_hz.values[-1]),
+            "d_ns_interior_k1_min": float(ds.k1.values[inner][0]) if inner.any() else None,
+            "d_ns_interior_k1_max": float(ds.k1.values[inner][-1]) if inner.any() else None,
+            "d_ns_at_max_k1_um": float(sel.d_ns_from_end_um.values[-1]),
+            "d_ns_kind_at_max_k1": str(sel.d_ns_kind.values[-1]),
+        }
+    if as_json:
+        typer.echo(_dump({"k2_ratio": 0.85, "models": summary}))
+        return
+    typer.echo("four-model benchmark, k2 = 0.85 k1 (zero contact damping)")
+    for m, s in summary.items():
+        typer.echo(f"{m}: plateau {s['f_cr_plateau_hz'] / 1e3:.1f} kHz; interior D-NS for k1 in "
+                   f"[{_fmt(s['d_ns_interior_k1_min'], '.3g')}, {_fmt(s['d_ns_interior_k1_max'], '.3g')}] N/m; "
+                   f"at the top of the grid {s['d_ns_at_max_k1_um']:.2f} µm ({s['d_ns_kind_at_max_k1']})")
+
+
+@app.command("design")
+def design_cmd(
+    vary: list[str] = typer.Option(..., "--vary", help="Axis as FIELD=START:STOP:N in lab units, e.g. tilt_deg=0:20:21 "
+                                   "(repeat for a full grid)."),
+    probe: Optional[str] = typer.Option(None, "--probe"),
+    probe_file: Optional[Path] = typer.Option(None, "--probe-file"),
+    k_star: float = typer.Option(1e4, "--kstar", help="Contact stiffness k* (isotropic, through the cone), N/m."),
+    kcone: float = typer.Option(DEFAULT_CONE_STIFFNESS, "--kcone"),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler"),
+    workers: Optional[int] = typer.Option(None, "--workers"),
+    quiet: bool = typer.Option(False, "--quiet"),
+    out: Optional[Path] = typer.Option(None, "--out"),
+    as_json: bool = typer.Option(False, "--json"),
+) -> None:
+    """D-NS, D-ESBS and their separation over probe-geometry axes (Fig. S11)."""
+    from .studies.design import design_study, parse_axis
+
+    pr = _probe(probe, probe_file)
+    axes = dict(parse_axis(v) for v in vary)
+    contact = Contact.isotropic(k_star, tip_model="cone-full", cone_lateral_stiffness=kcone)
+    ds = design_study(pr, axes, contact, "m4", scheduler=scheduler, workers=workers, progress=not quiet and not as_json)
+    _finish(ds, out)
+    flat = ds.stack(point=list(axes)) if len(axes) > 1 else ds.rename({list(axes)[0]: "point"})
+    rows = []
+    for i in range(flat.sizes["point"]):
+        pt = flat.isel(point=i)
+        coords = {n: float(pt[n]) for n in axes}
+        rows.append({**coords, "d_ns_from_end_um": float(pt.d_ns_from_end_um), "d_ns_kind": str(pt.d_ns_kind.values),
+                     "d_esbs_from_end_um": float(pt.d_esbs_from_end_um), "d_esbs_kind": str(pt.d_esbs_kind.values),
+                     "separation_um": float(pt.separation_um), "error": str(pt.error.values)})
+    if as_json:
+        typer.echo(_dump({"axes": list(axes), "units": "SI (m, rad)", "points": rows}))
+        return
+    typer.echo("  ".join(f"{n:>12s}" for n in axes) + f"  {'D-NS µm':>8s} {'D-ESBS µm':>10s} {'sep µm':>8s}")
+    for r in rows:
+        typer.echo("  ".join(f"{r[n]:12.4g}" for n in axes) + f"  {r['d_ns_from_end_um']:8.2f} "
+                   f"{r['d_esbs_from_end_um']:10.2f}{'' if r['d_esbs_kind'] == 'interior' else '×'} "
+                   f"{_fmt(r['separation_um'] if math.isfinite(r['separation_um']) else None, '8.2f')}")
+    typer.echo("× = no interior D-ESBS (it runs off the free end)")
+
+
+@app.command("dc-ramp")
+def dc_ramp_cmd(
+    probe: Optional[str] = typer.Option(None, "--probe"),
+    probe_file: Optional[Path] = typer.Option(None, "--probe-file"),
+    model: ModelName = typer.Option(ModelName.m4, "--model"),
+    k1: float = typer.Option(5e3, "--k1"),
+    k2_ratio: Optional[float] = typer.Option(None, "--k2-ratio"),
+    bias_range: str = typer.Option("-6:6:13", "--bias-range", help="MIN:MAX:N of V_DC − V_CPD, V."),
+    quasistatic_hz: float = typer.Option(QUASISTATIC_HZ, "--quasistatic-hz"),
+    out: Optional[Path] = typer.Option(None, "--out"),
+    as_json: bool = typer.Option(False, "--json"),
+) -> None:
+    """Quasistatic profiles over a DC-bias ramp; the pinch point is the D-ESBS (Fig. S3a)."""
+    import numpy as np
+
+    from .studies.dc_ramp import dc_ramp
+
+    pr = _probe(probe, probe_file)
+    parts = bias_range.split(":")
+    try:
+        lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
+    except (ValueError, IndexError):
+        raise ParameterError(f"--bias-range must be MIN:MAX:N in volts, got {bias_range!r}") from None
+    if len(parts) != 3 or not (hi > lo) or n < 2:
+        raise ParameterError(f"--bias-range needs MIN < MAX and N ≥ 2, got {bias_range!r}")
+    ratio = k2_ratio if k2_ratio is not None else (1.0 if model.value == "m4" else 0.0)
+    contact = build_contact(model.value, k1, None, ratio, None, DEFAULT_CONE_STIFFNESS, DEFAULT_NORMAL_DAMPING, 0.0, 0.0)
+    ds = dc_ramp(pr, contact, model.value, np.linspace(lo, hi, n), quasistatic_hz=quasistatic_hz)
+    _finish(ds, out)
+    keys = ("pinch_x_over_l", "pinch_from_end_um", "d_esbs_x_over_l", "d_esbs_from_end_um", "d_esbs_kind",
+            "d_ns_from_end_um", "grid_step_um")
+    summary = {k: ds.attrs[k] for k in keys}
+    if as_json:
+        typer.echo(_dump(summary))
+    else:
+        typer.echo(f"DC pinch at {summary['pinch_from_end_um']:.2f} µm from the end; direct D-ESBS "
+                   f"{summary['d_esbs_from_end_um']:.2f} µm ({summary['d_esbs_kind']}); D-NS {summary['d_ns_from_end_um']:.2f} µm; "
+                   f"grid step {summary['grid_step_um']:.3f} µm")
+
+
+@app.command("calibrate-cone")
+def calibrate_cone_cmd(
+    probe: Optional[str] = typer.Option(None, "--probe"),
+    probe_file: Optional[Path] = typer.Option(None, "--probe-file"),
+    target_rebound: float = typer.Option(0.17, "--target-rebound", help="Rebound |z(L)|/max to match (FE: 0.17)."),
+    k_star: float = typer.Option(1e5, "--kstar", help="Contact stiffness k*, N/m."),
+    vary: str = typer.Option("kcone", "--vary", help="kcone (explicit cone, m4) or k2 (scalar spring, rigid tip)."),
+    as_json: bool = typer.Option(False, "--json"),
+) -> None:
+    """The k_cone (or scalar k2) that reproduces a target on-resonance rebound (Fig. S10a)."""
+    from .studies.calibration import calibrate_cone
+
+    pr = _probe(probe, probe_file)
+    res = calibrate_cone(pr, target_rebound, k_star, vary)
+    if as_json:
+        typer.echo(_dump(res))
+    else:
+        typer.echo(f"{vary} = {res['value_n_per_m']:.4g} N/m gives rebound {res['rebound']:.4f} at k* = {k_star:g} N/m "
+                   f"(D-NS {res['d_ns_from_end_um']:.2f} µm, D-ESBS {res['d_esbs_from_end_um']:.2f} µm from the end)")
+
+
 @app.callback()
 def _root() -> None:
     """nullspot command line."""

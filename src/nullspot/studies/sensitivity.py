@@ -1,0 +1,131 @@
+"""Detected response per unit drive, two-frequency DHO fit (DART), and laser-position errors.
+
+- :func:`channel_sensitivities`: for each excitation channel, the displacement (interferometer)
+  and the optical-beam-deflection signal at a laser position, per unit drive: pm/pm for d1, d2 and
+  u0, pm/nN for f0, pm/V² for the body electrostatic load. OBD converts slope to an apparent
+  displacement with the static optical-lever calibration C(x) = z(x_c)/z′(x) of a lever pressed at
+  the tip (a force curve on a hard sample), C = 2x_c/(3) at x = x_c.
+- :func:`dho_two_frequency`: the damped-harmonic-oscillator parameters from amplitude and phase at
+  two frequencies (dual AC resonance tracking, Gannepalli et al. 2011), solved exactly.
+- :func:`laser_position_error`: near an ESBS, the apparent piezoresponse error versus laser
+  position (pm/V per µm and %/µm) and the effect of a finite Gaussian spot.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import xarray as xr
+
+from ..contact import Contact
+from ..drive import CHANNELS, Drive
+from ..errors import ParameterError
+from ..nulls import QUASISTATIC_HZ
+from ..probe import Probe
+from ..response import solve
+
+_UNIT_DRIVES = {"d1": (Drive(sample_normal=1e-12), "pm/pm"), "d2": (Drive(sample_lateral=1e-12), "pm/pm"),
+                "f0": (Drive(tip_force=1e-9), "pm/nN"), "electrostatic": (Drive(ac_voltage=1.0, potential_difference=1.0), "pm/V^2"),
+                "u0": (Drive(base_displacement=1e-12), "pm/pm")}
+
+
+def obd_calibration(probe: Probe, x: np.ndarray) -> np.ndarray:
+    """Static optical-lever factor C(x) = z(x_c)/z′(x) for a point load at the contact (m/rad)."""
+    x = np.asarray(x, float)
+    xc = probe.contact_position
+    with np.errstate(divide="ignore"):
+        inner = 2 * xc**3 / (3 * x * (2 * xc - x))  # z = P x²(3x_c − x)/6EI for x ≤ x_c
+    outer = (xc**3 / 3) / (xc**2 / 2) * np.ones_like(x)  # beyond x_c the statically loaded lever is straight
+    return np.where(x <= xc, inner, outer)
+
+
+def channel_sensitivities(probe: Probe, contact: Contact, frequencies: np.ndarray, x: np.ndarray,
+                          model: str = "m4") -> xr.Dataset:
+    """Complex detected response per unit drive for each channel, displacement and OBD."""
+    f = np.atleast_1d(np.asarray(frequencies, float))
+    x = np.atleast_1d(np.asarray(x, float))
+    cal = obd_calibration(probe, x)
+    disp, obd = [], []
+    for name in CHANNELS:
+        drive, _ = _UNIT_DRIVES[name]
+        ds = solve(probe, contact, drive, f, x, model, orders=(0, 1))
+        disp.append(ds.z.values / 1e-12)  # pm per unit (pm, nN, V²)
+        obd.append(ds.dz_dx.values * cal[None, :] / 1e-12)
+    return xr.Dataset(
+        {"displacement": (("channel", "frequency", "x"), np.array(disp)),
+         "obd_apparent": (("channel", "frequency", "x"), np.array(obd))},
+        coords={"channel": list(CHANNELS), "frequency": ("frequency", f, {"units": "Hz"}),
+                "x": ("x", x, {"units": "m"}), "unit": ("channel", [_UNIT_DRIVES[c][1] for c in CHANNELS])},
+        attrs={"model": model, "obd_calibration": "C(x) = z(x_c)/z'(x), static point load at the contact"},
+    )
+
+
+def dho_two_frequency(f1: float, a1: float, phase1_deg: float, f2: float, a2: float, phase2_deg: float) -> dict:
+    """DHO f0, Q, drive amplitude and phase from the response at two frequencies.
+
+    Model (e^{iωt}): H(f) = A_d e^{iφ_d} f0² / (f0² − f² + i f0 f/Q). The ratio H1/H2 depends only on
+    (f0², f0/Q), which enter linearly: one complex equation, two real unknowns, solved exactly.
+    """
+    if not (f1 > 0 and f2 > 0 and f1 != f2 and a1 > 0 and a2 > 0):
+        raise ParameterError("DHO fit needs two distinct positive frequencies and positive amplitudes")
+    h1 = a1 * np.exp(1j * math.radians(phase1_deg))
+    h2 = a2 * np.exp(1j * math.radians(phase2_deg))
+    r = h1 / h2
+    # (r − 1) u + i v (r f1 − f2) = r f1² − f2²  with u = f0², v = f0/Q
+    b = r * f1 - f2  # i v b = v (−Im b + i Re b)
+    m = np.array([[(r - 1).real, -b.imag], [(r - 1).imag, b.real]])
+    rhs = np.array([(r * f1**2 - f2**2).real, (r * f1**2 - f2**2).imag])
+    u, v = np.linalg.solve(m, rhs)
+    if u <= 0 or v <= 0:
+        raise ParameterError("the two responses are not consistent with a damped harmonic oscillator")
+    f0 = math.sqrt(u)
+    q = f0 / v
+    drive = h1 * (u - f1**2 + 1j * v * f1) / u
+    return {"f0_hz": f0, "q_factor": q, "drive_amplitude": abs(drive), "drive_phase_deg": math.degrees(np.angle(drive))}
+
+
+def laser_position_error(
+    probe: Probe,
+    contact: Contact,
+    model: str = "m4",
+    d33_pm_per_v: float = 12.0,
+    ac_voltage: float = 1.0,
+    potential_difference: float = 1.0,
+    frequency: float = QUASISTATIC_HZ,
+    spot_diameter_um: float = 4.0,
+    x_over_l: np.ndarray | None = None,
+) -> xr.Dataset:
+    """Apparent piezoresponse (pm/V) vs laser position for a ±d33 sample and its electrostatic error.
+
+    The displacement detected at x is d33·V·T(x) + E(x), with T the response to unit surface
+    displacement and E the body-electrostatic response. The error E/V (pm/V) and its gradient are
+    reported, absolute and relative to the local piezo signal. A Gaussian spot of 1/e² diameter
+    ``spot_diameter_um`` averages the complex signal over the lever.
+    """
+    if spot_diameter_um <= 0:
+        raise ParameterError("spot_diameter_um must be > 0")
+    xl = np.linspace(0.8, 1.0, 801) if x_over_l is None else np.asarray(x_over_l, float)
+    x = xl * probe.length
+    by = solve(probe, contact, Drive.piezo(1.0) + Drive.body_electrostatic(ac_voltage, potential_difference),
+               [frequency], x, model, orders=(0,), by_channel=True)
+    t = by.z.sel(channel="d1").values[0]  # m per m of surface displacement
+    e = by.z.sel(channel="electrostatic").values[0]  # m at the given V_AC, ΔV
+    piezo = d33_pm_per_v * t  # pm/V (d33 pm/V × V / V)
+    err = e / 1e-12 / ac_voltage  # pm/V
+    x_um = x * 1e6
+    grad = np.gradient(err.real, x_um)
+    rel = 100 * grad / np.abs(piezo)
+    sigma = spot_diameter_um / 4.0  # 1/e² radius = 2σ
+    w = np.exp(-0.5 * ((x_um[:, None] - x_um[None, :]) / sigma) ** 2)
+    w /= w.sum(axis=1, keepdims=True)
+    spot_err = w @ err
+    spot_piezo = w @ piezo
+    return xr.Dataset(
+        {"piezo_pm_per_v": ("x", piezo), "es_error_pm_per_v": ("x", err),
+         "es_error_gradient_pm_per_v_per_um": ("x", grad), "es_error_gradient_pct_per_um": ("x", rel),
+         "spot_es_error_pm_per_v": ("x", spot_err), "spot_piezo_pm_per_v": ("x", spot_piezo)},
+        coords={"x": ("x", x, {"units": "m"}), "x_over_l": ("x", xl)},
+        attrs={"model": model, "d33_pm_per_v": d33_pm_per_v, "spot_diameter_um": spot_diameter_um,
+               "frequency_hz": frequency},
+    )

@@ -366,25 +366,28 @@ def design_cmd(
     """D-NS, D-ESBS and their separation over probe-geometry axes (Fig. S11)."""
     from .studies.design import design_study, parse_axis
 
+    from .probe import LAB_FIELDS
+
     pr = _probe(probe, probe_file)
     axes = dict(parse_axis(v) for v in vary)
+    lab = {a: (k, sc) for k, (a, sc) in LAB_FIELDS.items() if a in axes and k in {v.split("=")[0].strip() for v in vary}}
     contact = Contact.isotropic(k_star, tip_model="cone-full", cone_lateral_stiffness=kcone)
     ds = design_study(pr, axes, contact, "m4", scheduler=scheduler, workers=workers, progress=not quiet and not as_json)
     _finish(ds, out)
-    flat = ds.stack(point=list(axes)) if len(axes) > 1 else ds.rename({list(axes)[0]: "point"})
+    flat = ds.stack(point=list(axes))
     rows = []
     for i in range(flat.sizes["point"]):
         pt = flat.isel(point=i)
-        coords = {n: float(pt[n]) for n in axes}
+        coords = {lab[n][0]: float(pt[n]) / lab[n][1] for n in axes}
         rows.append({**coords, "d_ns_from_end_um": float(pt.d_ns_from_end_um), "d_ns_kind": str(pt.d_ns_kind.values),
                      "d_esbs_from_end_um": float(pt.d_esbs_from_end_um), "d_esbs_kind": str(pt.d_esbs_kind.values),
                      "separation_um": float(pt.separation_um), "error": str(pt.error.values)})
     if as_json:
-        typer.echo(_dump({"axes": list(axes), "units": "SI (m, rad)", "points": rows}))
+        typer.echo(_dump({"axes": [lab[n][0] for n in axes], "points": rows}))
         return
-    typer.echo("  ".join(f"{n:>12s}" for n in axes) + f"  {'D-NS µm':>8s} {'D-ESBS µm':>10s} {'sep µm':>8s}")
+    typer.echo("  ".join(f"{lab[n][0]:>14s}" for n in axes) + f"  {'D-NS µm':>8s} {'D-ESBS µm':>10s} {'sep µm':>8s}")
     for r in rows:
-        typer.echo("  ".join(f"{r[n]:12.4g}" for n in axes) + f"  {r['d_ns_from_end_um']:8.2f} "
+        typer.echo("  ".join(f"{r[lab[n][0]]:14.4g}" for n in axes) + f"  {r['d_ns_from_end_um']:8.2f} "
                    f"{r['d_esbs_from_end_um']:10.2f}{'' if r['d_esbs_kind'] == 'interior' else '×'} "
                    f"{_fmt(r['separation_um'] if math.isfinite(r['separation_um']) else None, '8.2f')}")
     typer.echo("× = no interior D-ESBS (it runs off the free end)")

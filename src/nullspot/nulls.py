@@ -148,8 +148,31 @@ def _find(bm, omega, grid, values, lever_max, window, amps, order, kink):
         for r, xx, ff in zip(rows_i, xr, fr):
             if kind[r] == "none" or ff < f_out[r]:
                 x_out[r], f_out[r], kind[r] = xx, ff, "interior"
-    rest = good & (kind == "none")
-    for r in np.nonzero(rest)[0]:
+    # a minimum inside the first or last grid interval shows up as an edge minimum on the grid:
+    # look at the sign of d|F|²/dx at that edge before calling it a boundary minimum
+    rest = np.nonzero(good & (kind == "none"))[0]
+    if rest.size and gx.size >= 2:
+        edge = np.array([int(np.argmin(v[r])) for r in rest])
+        at_edge = (edge == 0) | (edge == gx.size - 1)
+        rows_e, idx_e = rest[at_edge], edge[at_edge]
+        if rows_e.size:
+            sub = bm if nb == 1 else _sub(bm, rows_e)
+            om = omega[rows_e] if np.ndim(omega) else omega
+            f = sub.point_fields(om, gx[idx_e], amps)
+            g = np.real(np.conj(f[order]) * f[order + 1])
+            inward = np.where(idx_e == 0, g < 0, g > 0)
+            if np.any(inward):
+                rr, ii = rows_e[inward], idx_e[inward]
+                lo = np.where(ii == 0, gx[0], gx[-2])
+                hi = np.where(ii == 0, gx[1], gx[-1])
+                sub = bm if nb == 1 else _sub(bm, rr)
+                om = omega[rr] if np.ndim(omega) else omega
+                xr = _refine(sub, om, 0.5 * (lo + hi), lo, hi, amps, order)
+                fr = np.abs(sub.point_fields(om, xr, amps)[order])
+                for r, xx, ff, l_, h_ in zip(rr, xr, fr, lo, hi):
+                    if l_ + 1e-12 < xx < h_ - 1e-12 and ff <= v[r].min():
+                        x_out[r], f_out[r], kind[r] = xx, ff, "interior"
+    for r in np.nonzero(good & (kind == "none"))[0]:
         i = int(np.argmin(v[r]))
         x_out[r], f_out[r], kind[r] = gx[i], v[r, i], "boundary"
     return x_out, f_out, kind

@@ -152,3 +152,15 @@ def test_cli_bad_input(capsys, args, words):
     code = main(["sweep", *args])
     err = capsys.readouterr().err.strip().splitlines()
     assert code != 0 and len(err) == 1 and words in err[0]
+
+
+def test_cli_profiles_in_output(tmp_path, capsys):
+    out = tmp_path / "p.nc"
+    assert main(["sweep", "--k1-range", "1e2:1e6:6", "--profiles", "1e3,1e5", "--out", str(out), "--quiet",
+                 "--workers", "1", "--no-refine"]) == 0
+    ds = read_netcdf(out)
+    assert ds.profile_on_resonance.dims == ("k_star", "profile_x")
+    # normalised profiles: max 1, and the resonant one dips to ~0 at the D-NS
+    assert np.allclose(ds.profile_on_resonance.max("profile_x"), 1.0)
+    assert float(ds.profile_on_resonance.sel(k_star=1e5).min()) < 1e-2
+    assert main(["sweep", "--profiles", "-3"]) != 0

@@ -168,6 +168,8 @@ def sweep_cmd(
     quasistatic_hz: float = typer.Option(QUASISTATIC_HZ, "--quasistatic-hz", help="ESBS frequency, Hz."),
     second_mode: bool = typer.Option(False, "--second-mode", help="Also track the second mode (crossing/veering)."),
     refine: bool = typer.Option(True, "--refine/--no-refine", help="Locate transitions to 1 % in k1."),
+    profiles: Optional[str] = typer.Option(None, "--profiles", help="Comma-separated k1 values (N/m) at which to "
+                                           "add normalised on/off-resonance displacement profiles (Fig. 2B)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Write the sweep to this netCDF file."),
     resume: bool = typer.Option(False, "--resume", help="Continue an interrupted sweep written with --out."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="dask scheduler, e.g. tcp://host:8786."),
@@ -188,8 +190,22 @@ def sweep_cmd(
     if resume and out is None:
         raise ParameterError("--resume needs --out (the file of the interrupted sweep)")
     store = ChunkStore(out, {"spec": spec.params(), "k1": grid.tolist()}, resume) if out is not None else None
+    prof_k = None
+    if profiles:
+        try:
+            prof_k = [float(v) for v in profiles.split(",") if v.strip()]
+        except ValueError:
+            raise ParameterError(f"--profiles must be comma-separated stiffnesses in N/m, got {profiles!r}") from None
+        if not prof_k or any(not (math.isfinite(v) and v > 0) for v in prof_k):
+            raise ParameterError(f"--profiles stiffnesses must be positive numbers, got {profiles!r}")
     ds = stiffness_sweep(spec, grid, scheduler=scheduler, workers=workers, progress=not quiet and not as_json,
                          store=store)
+    if prof_k:
+        from .studies.maps import normalized_profiles
+
+        prof = normalized_profiles(pr, prof_k, model.value, contact, quasistatic_hz)
+        prof = prof.rename({"x": "profile_x"})
+        ds = ds.assign({f"profile_{k}": v for k, v in prof.data_vars.items()})
     if store is not None:
         store.finish(ds)
     d = sweep_json(ds)
@@ -472,7 +488,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     except _click_exc.ClickException as exc:
         typer.echo(f"error: {' '.join(exc.format_message().split())}", err=True)
         return 2
-    except _click_exc.Abort:
+    except (KeyboardInterrupt, getattr(_click_exc, "Abort", KeyboardInterrupt)):
         typer.echo("aborted", err=True)
         return 130
     return 0

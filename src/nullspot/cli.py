@@ -7,7 +7,7 @@ import math
 import sys
 from enum import Enum
 from pathlib import Path
-from typing import Optional
+from typing import Annotated, Optional
 
 import typer
 
@@ -28,6 +28,19 @@ app = typer.Typer(
     rich_markup_mode=None,
     help="nullspot: where the null spots and electrostatic blind spots of a PFM probe sit.",
 )
+
+
+ProbeOpt = Annotated[Optional[str], typer.Option("--probe", help="Built-in probe (default multi75e-g).")]
+ProbeFileOpt = Annotated[Optional[Path], typer.Option("--probe-file", help="Probe TOML file (lab units).")]
+OutOpt = Annotated[Optional[Path], typer.Option("--out", help="Write the result to this netCDF file.")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object.")]
+
+
+def default_k2_ratio(model: str, k2_ratio: Optional[float]) -> float:
+    """k2/k1 when none is given: the elastic-tip contact (1) for m4, frictionless (0) otherwise."""
+    if k2_ratio is not None:
+        return k2_ratio
+    return 1.0 if model == "m4" else 0.0
 
 
 class ModelName(str, Enum):
@@ -69,8 +82,8 @@ def build_contact(
         tip = "cone-full" if model == "m4" else "rigid"
     else:
         tip = f"cone-{cone_model}"
-    if k2 is None and k2_ratio is None and model == "m4":
-        k2_ratio = 1.0  # the elastic-tip contact of Table S1: isotropic k1 = k2 = k* through the cone
+    if k2 is None:
+        k2_ratio = default_k2_ratio(model, k2_ratio)
     return Contact(
         normal_stiffness=k1, lateral_stiffness=k2, lateral_ratio=k2_ratio, normal_damping=c1,
         lateral_damping=c2, sample_slope=math.radians(psi_deg), tip_model=tip,
@@ -84,8 +97,8 @@ def _fmt(v: Optional[float], spec: str) -> str:
 
 @app.command("operating-points")
 def operating_points_cmd(
-    probe: Optional[str] = typer.Option(None, "--probe", help="Built-in probe (default multi75e-g)."),
-    probe_file: Optional[Path] = typer.Option(None, "--probe-file", help="Probe TOML file (lab units)."),
+    probe: ProbeOpt = None,
+    probe_file: ProbeFileOpt = None,
     model: ModelName = typer.Option(ModelName.m3, "--model", help="Beam model m1|m2|m3|m4."),
     k1: float = typer.Option(1500.0, "--k1", help="Normal contact stiffness k1, N/m (Fig. 1: 1500)."),
     k2: Optional[float] = typer.Option(None, "--k2", help="Lateral contact stiffness k2, N/m "
@@ -105,7 +118,7 @@ def operating_points_cmd(
                                             help="x/L window of D-NS and D-ESBS."),
     slope_window: str = typer.Option("%g:%g" % SLOPE_WINDOW, "--slope-window",
                                      help="x/L window of S-NS and S-ESBS."),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+    as_json: JsonOpt = False,
 ) -> None:
     """Contact resonance and the four operating points (D-NS, S-NS, D-ESBS, S-ESBS)."""
     pr = _probe(probe, probe_file)
@@ -156,8 +169,8 @@ def _k1_range(text: str) -> "np.ndarray":
 
 @app.command("sweep")
 def sweep_cmd(
-    probe: Optional[str] = typer.Option(None, "--probe", help="Built-in probe (default multi75e-g)."),
-    probe_file: Optional[Path] = typer.Option(None, "--probe-file", help="Probe TOML file (lab units)."),
+    probe: ProbeOpt = None,
+    probe_file: ProbeFileOpt = None,
     model: ModelName = typer.Option(ModelName.m4, "--model", help="Beam model m1|m2|m3|m4."),
     cone_model: Optional[ConeModel] = typer.Option(None, "--cone-model", help="Tip cone: scalar or full."),
     kcone: float = typer.Option(DEFAULT_CONE_STIFFNESS, "--kcone", help="Lateral cone stiffness, N/m."),
@@ -170,12 +183,12 @@ def sweep_cmd(
     refine: bool = typer.Option(True, "--refine/--no-refine", help="Locate transitions to 1 % in k1."),
     profiles: Optional[str] = typer.Option(None, "--profiles", help="Comma-separated k1 values (N/m) at which to "
                                            "add normalised on/off-resonance displacement profiles (Fig. 2B)."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Write the sweep to this netCDF file."),
+    out: OutOpt = None,
     resume: bool = typer.Option(False, "--resume", help="Continue an interrupted sweep written with --out."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="dask scheduler, e.g. tcp://host:8786."),
     workers: Optional[int] = typer.Option(None, "--workers", help="Local pool size (default: all CPUs)."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+    as_json: JsonOpt = False,
 ) -> None:
     """Resonance and operating points over a k1 grid, with transitions located to 1 %."""
     from .store import ChunkStore
@@ -183,7 +196,7 @@ def sweep_cmd(
 
     pr = _probe(probe, probe_file)
     grid = _k1_range(k1_range)
-    ratio = k2_ratio if k2_ratio is not None else (1.0 if model.value == "m4" else 0.0)
+    ratio = default_k2_ratio(model.value, k2_ratio)
     contact = build_contact(model.value, 1.0, None, ratio, cone_model.value if cone_model else None, kcone, c1, 0.0, 0.0)
     spec = SweepSpec(pr, contact, model.value, k2_ratio=ratio, quasistatic_hz=quasistatic_hz,
                      second_mode=second_mode, refine=refine)
@@ -270,8 +283,8 @@ def figures_cmd(
 
 @app.command("map")
 def map_cmd(
-    probe: Optional[str] = typer.Option(None, "--probe"),
-    probe_file: Optional[Path] = typer.Option(None, "--probe-file"),
+    probe: ProbeOpt = None,
+    probe_file: ProbeFileOpt = None,
     model: ModelName = typer.Option(ModelName.m4, "--model"),
     k1: float = typer.Option(1e4, "--k1", help="Normal contact stiffness, N/m."),
     k2_ratio: Optional[float] = typer.Option(None, "--k2-ratio", help="k2/k1 (default 1 for m4, else 0)."),
@@ -280,16 +293,16 @@ def map_cmd(
     f_range_khz: Optional[str] = typer.Option(None, "--f-range-khz", help="FMIN:FMAX in kHz (default 0.5–1.5 f_CR)."),
     n_frequencies: int = typer.Option(400, "--n-frequencies"),
     drive: str = typer.Option("piezo", "--drive", help="piezo | electrostatic | combined (Table S2, Fig. 2)."),
-    out: Optional[Path] = typer.Option(None, "--out", help="netCDF output."),
+    out: OutOpt = None,
     png: Optional[Path] = typer.Option(None, "--png", help="PNG of the map."),
-    as_json: bool = typer.Option(False, "--json"),
+    as_json: JsonOpt = False,
 ) -> None:
     """Frequency–position map of slope and displacement (Fig. 2A)."""
     from .drive import Drive
     from .studies.maps import frequency_position_map
 
     pr = _probe(probe, probe_file)
-    ratio = k2_ratio if k2_ratio is not None else (1.0 if model.value == "m4" else 0.0)
+    ratio = default_k2_ratio(model.value, k2_ratio)
     contact = build_contact(model.value, k1, None, ratio, cone_model.value if cone_model else None, kcone,
                             DEFAULT_NORMAL_DAMPING, 0.0, 0.0)
     drives = {"piezo": Drive.piezo(), "electrostatic": Drive.body_electrostatic(),
@@ -331,12 +344,12 @@ def _pair(text: str, option: str) -> tuple[float, float]:
 
 @app.command("benchmark-models")
 def benchmark_models_cmd(
-    probe: Optional[str] = typer.Option(None, "--probe"),
-    probe_file: Optional[Path] = typer.Option(None, "--probe-file"),
+    probe: ProbeOpt = None,
+    probe_file: ProbeFileOpt = None,
     k1_range: str = typer.Option("1e2:1e9:57", "--k1-range", help="MIN:MAX:N log grid, N/m."),
     kcone: float = typer.Option(DEFAULT_CONE_STIFFNESS, "--kcone"),
-    out: Optional[Path] = typer.Option(None, "--out"),
-    as_json: bool = typer.Option(False, "--json"),
+    out: OutOpt = None,
+    as_json: JsonOpt = False,
 ) -> None:
     """Four-model benchmark m1–m4 (Suppl. Note 2, Fig. S16, Table S3)."""
     from .studies.benchmark import four_model_benchmark
@@ -369,15 +382,15 @@ def benchmark_models_cmd(
 def design_cmd(
     vary: list[str] = typer.Option(..., "--vary", help="Axis as FIELD=START:STOP:N in lab units, e.g. tilt_deg=0:20:21 "
                                    "(repeat for a full grid)."),
-    probe: Optional[str] = typer.Option(None, "--probe"),
-    probe_file: Optional[Path] = typer.Option(None, "--probe-file"),
+    probe: ProbeOpt = None,
+    probe_file: ProbeFileOpt = None,
     k_star: float = typer.Option(1e4, "--kstar", help="Contact stiffness k* (isotropic, through the cone), N/m."),
     kcone: float = typer.Option(DEFAULT_CONE_STIFFNESS, "--kcone"),
     scheduler: Optional[str] = typer.Option(None, "--scheduler"),
     workers: Optional[int] = typer.Option(None, "--workers"),
     quiet: bool = typer.Option(False, "--quiet"),
-    out: Optional[Path] = typer.Option(None, "--out"),
-    as_json: bool = typer.Option(False, "--json"),
+    out: OutOpt = None,
+    as_json: JsonOpt = False,
 ) -> None:
     """D-NS, D-ESBS and their separation over probe-geometry axes (Fig. S11)."""
     from .studies.design import design_study, parse_axis
@@ -411,15 +424,15 @@ def design_cmd(
 
 @app.command("dc-ramp")
 def dc_ramp_cmd(
-    probe: Optional[str] = typer.Option(None, "--probe"),
-    probe_file: Optional[Path] = typer.Option(None, "--probe-file"),
+    probe: ProbeOpt = None,
+    probe_file: ProbeFileOpt = None,
     model: ModelName = typer.Option(ModelName.m4, "--model"),
     k1: float = typer.Option(5e3, "--k1"),
     k2_ratio: Optional[float] = typer.Option(None, "--k2-ratio"),
     bias_range: str = typer.Option("-6:6:13", "--bias-range", help="MIN:MAX:N of V_DC − V_CPD, V."),
     quasistatic_hz: float = typer.Option(QUASISTATIC_HZ, "--quasistatic-hz"),
-    out: Optional[Path] = typer.Option(None, "--out"),
-    as_json: bool = typer.Option(False, "--json"),
+    out: OutOpt = None,
+    as_json: JsonOpt = False,
 ) -> None:
     """Quasistatic profiles over a DC-bias ramp; the pinch point is the D-ESBS (Fig. S3a)."""
     import numpy as np
@@ -434,7 +447,7 @@ def dc_ramp_cmd(
         raise ParameterError(f"--bias-range must be MIN:MAX:N in volts, got {bias_range!r}") from None
     if len(parts) != 3 or not (hi > lo) or n < 2:
         raise ParameterError(f"--bias-range needs MIN < MAX and N ≥ 2, got {bias_range!r}")
-    ratio = k2_ratio if k2_ratio is not None else (1.0 if model.value == "m4" else 0.0)
+    ratio = default_k2_ratio(model.value, k2_ratio)
     contact = build_contact(model.value, k1, None, ratio, None, DEFAULT_CONE_STIFFNESS, DEFAULT_NORMAL_DAMPING, 0.0, 0.0)
     ds = dc_ramp(pr, contact, model.value, np.linspace(lo, hi, n), quasistatic_hz=quasistatic_hz)
     _finish(ds, out)
@@ -451,12 +464,12 @@ def dc_ramp_cmd(
 
 @app.command("calibrate-cone")
 def calibrate_cone_cmd(
-    probe: Optional[str] = typer.Option(None, "--probe"),
-    probe_file: Optional[Path] = typer.Option(None, "--probe-file"),
+    probe: ProbeOpt = None,
+    probe_file: ProbeFileOpt = None,
     target_rebound: float = typer.Option(0.17, "--target-rebound", help="Rebound |z(L)|/max to match (FE: 0.17)."),
     k_star: float = typer.Option(1e5, "--kstar", help="Contact stiffness k*, N/m."),
     vary: str = typer.Option("kcone", "--vary", help="kcone (explicit cone, m4) or k2 (scalar spring, rigid tip)."),
-    as_json: bool = typer.Option(False, "--json"),
+    as_json: JsonOpt = False,
 ) -> None:
     """The k_cone (or scalar k2) that reproduces a target on-resonance rebound (Fig. S10a)."""
     from .studies.calibration import calibrate_cone

@@ -483,6 +483,18 @@ def calibrate_cone_cmd(
                    f"(D-NS {res['d_ns_from_end_um']:.2f} µm, D-ESBS {res['d_esbs_from_end_um']:.2f} µm from the end)")
 
 
+def _register_extensions() -> None:
+    """Commands of the packages that sit beside the model (they import the core, not vice versa)."""
+    from .experiment.cli import register as register_experiment
+    from .sem.cli import register as register_sem
+
+    register_experiment(app)
+    register_sem(app)
+
+
+_register_extensions()
+
+
 @app.callback()
 def _root() -> None:
     """nullspot command line."""

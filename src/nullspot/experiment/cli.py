@@ -1,0 +1,159 @@
+"""CLI commands ``analyze-sweep``, ``analyze-contrast``, ``analyze-load``.
+
+``register(app)`` adds them to a ``typer.Typer``; errors are raised as
+:class:`nullspot.errors.NullspotError` subclasses so the main entry point prints one line.
+Matplotlib is imported only when ``--png`` is given.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from .errors import AnalysisError, DataWarning
+
+__all__ = ["register"]
+
+
+def _clean(o):
+    if isinstance(o, float):
+        return o if math.isfinite(o) else None
+    if isinstance(o, dict):
+        return {str(k): _clean(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_clean(v) for v in o]
+    if hasattr(o, "item") and not isinstance(o, (str, bytes)):
+        try:
+            return _clean(o.item())
+        except (ValueError, AttributeError):
+            pass
+    return o
+
+
+def _positions(text: Optional[str]) -> Optional[list[float]]:
+    if text is None:
+        return None
+    try:
+        return [float(v) for v in text.replace(";", ",").split(",") if v.strip()]
+    except ValueError:
+        raise AnalysisError(f"--positions must be comma-separated numbers in µm, got {text!r}") from None
+
+
+def _fmt(v, spec=".2f"):
+    return "—" if v is None else format(v, spec)
+
+
+def register(app: typer.Typer) -> None:
+    """Add the experiment commands to ``app``."""
+
+    @app.command("analyze-sweep")
+    def analyze_sweep_cmd(
+        paths: List[Path] = typer.Argument(..., help="tune files (Igor text) or folders"),
+        log: Optional[Path] = typer.Option(None, "--log", help="laser-sweep log CSV (positions, InvOLS)"),
+        positions: Optional[str] = typer.Option(None, "--positions", help="explicit positions in µm, comma-separated, in file order"),
+        as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
+        png: Optional[Path] = typer.Option(None, "--png", help="write the spectrogram figure"),
+        out: Optional[Path] = typer.Option(None, "--out", help="write spectrogram + branches to netCDF"),
+        metres: bool = typer.Option(False, "--metres", help="amplitude in metres via InvOLS"),
+        bootstrap: int = typer.Option(0, "--bootstrap", help="bootstrap resamples for the interval (0: fit covariance)"),
+    ) -> None:
+        """Resonance/antiresonance branches of a laser sweep and the D-NS with its interval."""
+        from .pipeline import analyze_sweep, to_netcdf
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DataWarning)  # skips are reported in the output
+            res = analyze_sweep(paths, log=log, positions_um=_positions(positions),
+                                to_metres=metres, bootstrap=bootstrap)
+        if out is not None:
+            to_netcdf(res, out)
+        if png is not None:
+            from .figures import plot_sweep
+
+            plot_sweep(res, png)
+        d = res.to_dict()
+        if as_json:
+            typer.echo(json.dumps(_clean(d)))
+            return
+        typer.echo(f"positions: {d['n_positions']} ({min(d['positions_um']):g}–{max(d['positions_um']):g} µm, "
+                   f"from {d['position_source']})")
+        for p, fr, fa in zip(d["positions_um"], d["resonance_hz"], d["antiresonance_hz"]):
+            typer.echo(f"  {p:8.2f} µm  f_res {_fmt(fr and fr / 1e3, '.3f'):>9} kHz  "
+                       f"f_anti {_fmt(fa and fa / 1e3, '.3f'):>9} kHz")
+        ci = d["d_ns_ci_um"]
+        where = "inside the span" if d["d_ns_inside_span"] else "OUTSIDE the span (extrapolated)"
+        typer.echo(f"D-NS: {_fmt(d['d_ns_um'])} µm, 95% CI [{_fmt(ci and ci[0])}, {_fmt(ci and ci[1])}] "
+                   f"({d['d_ns_method']}, {where})")
+        for n in d["notes"]:
+            typer.echo(f"note: {n}")
+        for s in d["skipped"]:
+            typer.echo(f"skipped {Path(s['file']).name}: {s['reason']}")
+
+    @app.command("analyze-contrast")
+    def analyze_contrast_cmd(
+        paths: List[Path] = typer.Argument(..., help=".ibw PFM images or folders, or one CSV table of per-domain means"),
+        positions: Optional[str] = typer.Option(None, "--positions", help="positions in µm, comma-separated, in file order"),
+        log: Optional[Path] = typer.Option(None, "--log", help="sweep log CSV (image_path → position)"),
+        as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
+        png: Optional[Path] = typer.Option(None, "--png", help="write the contrast figure"),
+        spot: float = typer.Option(4.0, "--spot-um", help="laser spot 1/e² diameter (µm)"),
+        projection: str = typer.Option("axis", "--projection", help="axis (dominant phase axis) or cos (amplitude·cos phase)"),
+    ) -> None:
+        """D-ESBS (trace, retrace, average) from domain contrast, with gradient and spot variation."""
+        from .pipeline import analyze_contrast
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DataWarning)
+            res, skipped = analyze_contrast(paths, positions_um=_positions(positions), log=log,
+                                            spot_um=spot, projection=projection)
+        if png is not None:
+            from .figures import plot_contrast
+
+            plot_contrast(res, png)
+        d = res.to_dict()
+        d["skipped"] = skipped
+        if as_json:
+            typer.echo(json.dumps(_clean(d)))
+            return
+        for k in ("trace", "retrace", "average"):
+            if k in d["d_esbs_um"]:
+                ci = d["d_esbs_um"][f"{k}_ci"]
+                typer.echo(f"D-ESBS {k:8s}: {_fmt(d['d_esbs_um'][k])} µm, 95% CI "
+                           f"[{_fmt(ci and ci[0])}, {_fmt(ci and ci[1])}]")
+        typer.echo(f"gradient (average): {_fmt(d['gradient_pm_per_um'], '+.3f')} pm/µm = "
+                   f"{_fmt(d['gradient_pct_per_um'], '+.2f')} %/µm; signal {_fmt(d['signal_pm'])} pm; "
+                   f"variation over a {spot:g} µm spot {_fmt(d['spot_variation_pct'], '.1f')} %")
+        for n in d["notes"]:
+            typer.echo(f"note: {n}")
+
+    @app.command("analyze-load")
+    def analyze_load_cmd(
+        run_dir: Path = typer.Argument(..., help="run folder with one sub-folder per load"),
+        as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
+        png: Optional[Path] = typer.Option(None, "--png", help="write the load-dependence figure"),
+        slope_fraction: float = typer.Option(0.2, "--slope-fraction", help="saturation: slope below this fraction of the steepest"),
+    ) -> None:
+        """D-NS and D-ESBS versus load, contact resonance versus load with saturation onset."""
+        from .load import analyze_load
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DataWarning)
+            series = analyze_load(run_dir, slope_fraction=slope_fraction)
+        if png is not None:
+            from .figures import plot_load
+
+            plot_load(series, png)
+        d = series.to_dict()
+        if as_json:
+            typer.echo(json.dumps(_clean(d)))
+            return
+        for r in d["loads"]:
+            e = r.get("d_esbs_um") or {}
+            typer.echo(f"{_fmt(r['load_nN'], 'g'):>7} nN  f_CR {_fmt(r['f_cr_hz'] and r['f_cr_hz'] / 1e3, '.2f')} kHz  "
+                       f"D-NS {_fmt(r.get('d_ns_um'))} µm  D-ESBS avg {_fmt(e.get('average'))} µm")
+        s = d["saturation"]
+        typer.echo(f"saturation onset: {_fmt(s.get('onset_nN'), 'g')} nN ({s.get('note', '')})")

@@ -1,0 +1,128 @@
+"""D-NS from the branches of a spectrogram.
+
+Two estimates, both from smooth fits versus position so the answer does not sit on a grid point:
+
+* **signed resonant response** (primary): the resonant peak R(x) of every position projected on
+  its dominant phase axis (θ = ½ arg Σ R², the axis the mode keeps up to its sign flip), so the
+  resonant amplitude collapses and changes sign at the null; the D-NS is the zero of a
+  weighted polynomial fit of this signed response. Uses every position, including those where the
+  resonance has vanished, and extrapolates beyond the span when the null lies outside it.
+* **branch crossing**: where a smooth fit of the antiresonance branch meets the one of the
+  resonance branch (their difference is fitted, so the interval includes both).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import xarray as xr
+
+from .errors import AnalysisError
+from .roots import PolyFit, ZeroCrossing, fit_poly, zero_crossing
+
+__all__ = ["DNSResult", "d_ns", "signed_response"]
+
+
+def signed_response(branches: xr.Dataset) -> tuple[np.ndarray, np.ndarray, float]:
+    """Signed resonant response s(x), its standard error and the phase axis θ (deg).
+
+    s = Re(R e^{−iθ}), positive at the first position.
+    """
+    R = branches["peak_re"].values + 1j * branches["peak_im"].values
+    cov = branches["peak_cov"].values
+    if R.size == 0:
+        raise AnalysisError("no positions")
+    theta = 0.5 * np.angle(np.sum(R**2))
+    s = (R * np.exp(-1j * theta)).real
+    first = np.flatnonzero(np.abs(s) > 0)
+    if first.size and s[first[0]] < 0:
+        s, theta = -s, theta + np.pi
+    u = np.array([np.cos(theta), np.sin(theta)])
+    se = np.sqrt(np.maximum(np.einsum("i,kij,j->k", u, cov, u), 0.0))
+    return s, se, float(np.degrees(theta))
+
+
+@dataclass
+class DNSResult:
+    """D-NS (µm, in the positions' coordinate) with interval and the branch-crossing estimate."""
+
+    position_um: float | None
+    ci_um: tuple[float, float] | None
+    inside_span: bool
+    method: str
+    signed: ZeroCrossing
+    branches: ZeroCrossing | None
+    signed_fit: PolyFit
+    gap_fit: PolyFit | None
+    resonance_fit: PolyFit | None
+    antiresonance_fit: PolyFit | None
+    signed_response: np.ndarray
+    signed_response_se: np.ndarray
+    phase_axis_deg: float
+    notes: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {
+            "d_ns_um": self.position_um,
+            "d_ns_ci_um": None if self.ci_um is None else [float(v) for v in self.ci_um],
+            "d_ns_inside_span": bool(self.inside_span),
+            "d_ns_method": self.method,
+            "d_ns_signed_response": self.signed.to_dict(),
+            "d_ns_branch_crossing": None if self.branches is None else self.branches.to_dict(),
+            "notes": list(self.notes),
+        }
+
+
+def d_ns(
+    branches: xr.Dataset, *, degree: int | str = "auto", max_degree: int = 3,
+    level: float = 0.95, extrapolate: float = 1.0, bootstrap: int = 0,
+) -> DNSResult:
+    """D-NS from fitted branches (see module doc). ``extrapolate``: accepted distance beyond the
+    measured span in span lengths; ``bootstrap`` > 0: bootstrap interval instead of the delta method."""
+    pos = branches["position"].values.astype(float)
+    if pos.size < 2:
+        raise AnalysisError(f"the D-NS needs at least 2 positions, have {pos.size}")
+    s, se, theta = signed_response(branches)
+    zc, sfit = zero_crossing(pos, s, se, degree=degree, max_degree=max_degree, level=level,
+                             extrapolate=extrapolate, bootstrap=bootstrap)
+    notes = []
+    # branch crossing: fit f_ar − f_r where both exist, f_r smooth over valid positions
+    fr = branches["resonance_hz"].values
+    fr_se = branches["resonance_hz_se"].values
+    fa = branches["antiresonance_hz"].values
+    fa_se = branches["antiresonance_hz_se"].values
+    okr = np.isfinite(fr) & np.isfinite(fr_se)
+    oka = np.isfinite(fa) & np.isfinite(fa_se)
+    bz = gfit = rfit = afit = None
+    if okr.sum() >= 2:
+        rfit = fit_poly(pos[okr], fr[okr], fr_se[okr], degree="auto", max_degree=2)
+    if oka.sum() >= 2:
+        afit = fit_poly(pos[oka], fa[oka], fa_se[oka], degree="auto", max_degree=max_degree)
+    if rfit is not None and oka.sum() >= 2:
+        gap = fa[oka] - rfit(pos[oka])
+        gse = np.sqrt(fa_se[oka] ** 2 + rfit.std(pos[oka]) ** 2)
+        try:
+            bz, gfit = zero_crossing(pos[oka], gap, gse, degree=degree, max_degree=max_degree,
+                                     level=level, extrapolate=extrapolate, bootstrap=bootstrap)
+        except AnalysisError as exc:
+            notes.append(f"branch crossing: {exc}")
+    else:
+        notes.append("branch crossing not estimated: fewer than 2 positions with both branches")
+    if zc.position is None and bz is not None and bz.position is not None:
+        main, method = bz, "branch crossing"
+    else:
+        main, method = zc, "signed resonant response"
+    if bz is not None and bz.position is not None and zc.position is not None and zc.ci and bz.ci:
+        if not (bz.ci[0] <= zc.ci[1] and zc.ci[0] <= bz.ci[1]):
+            notes.append(f"the branch-crossing estimate {bz.position:.3g} µm disagrees with the "
+                         f"signed-response estimate {zc.position:.3g} µm (intervals do not overlap)")
+    if main.position is not None and not main.inside_span:
+        notes.append("D-NS outside the measured span: extrapolated")
+    return DNSResult(
+        position_um=main.position, ci_um=main.ci, inside_span=main.inside_span, method=method,
+        signed=zc, branches=bz, signed_fit=sfit, gap_fit=gfit, resonance_fit=rfit,
+        antiresonance_fit=afit, signed_response=s, signed_response_se=se, phase_axis_deg=theta,
+        notes=notes,
+    )
+

@@ -1,0 +1,183 @@
+"""Load series: D-NS and D-ESBS versus load, contact resonance versus load with the onset of
+frequency saturation (the paper's criterion for the hard-indentation regime, Fig. S4), and the
+domain-averaged amplitude versus position per load (Figs. 3e, 4e).
+
+A run folder holds one sub-folder per load (``…1000nN…``) with the tunes, their log and
+optionally the PFM images; a flat folder whose file names carry ``_L<load>nN`` works too.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .contrast import DESBSResult
+from .errors import AnalysisError, DataFormatError, DataWarning
+from .io import find_log, load_from_name, read_log
+from .pipeline import SweepResult, analyze_contrast, analyze_sweep
+
+__all__ = ["LoadSeries", "analyze_load", "saturation_onset"]
+
+
+def saturation_onset(loads, freqs, *, slope_fraction: float = 0.2) -> dict:
+    """Onset of contact-resonance saturation: the first load from which the local slope
+    df/dload stays below ``slope_fraction`` of the steepest slope of the series.
+
+    Returns ``{"onset_nN": value or None, "saturated": bool, "slopes_hz_per_nN": [...]}``;
+    needs ≥ 3 loads. None when the slope never falls that low (not yet saturated).
+    """
+    L = np.asarray(loads, float)
+    F = np.asarray(freqs, float)
+    ok = np.isfinite(L) & np.isfinite(F)
+    L, F = L[ok], F[ok]
+    o = np.argsort(L)
+    L, F = L[o], F[o]
+    if L.size < 3:
+        return {"onset_nN": None, "saturated": False, "slopes_hz_per_nN": [],
+                "note": "fewer than 3 loads"}
+    slopes = np.diff(F) / np.diff(L)
+    smax = np.max(slopes)
+    if smax <= 0:
+        return {"onset_nN": float(L[0]), "saturated": True, "slopes_hz_per_nN": slopes.tolist(),
+                "note": "no stiffening over the series"}
+    low = slopes < slope_fraction * smax
+    onset = None
+    for i in range(slopes.size):
+        if low[i:].all():
+            onset = float(L[i])
+            break
+    return {"onset_nN": onset, "saturated": onset is not None,
+            "slopes_hz_per_nN": slopes.tolist(),
+            "note": f"slope below {slope_fraction:.0%} of the steepest ({smax:.3g} Hz/nN)"}
+
+
+@dataclass
+class LoadSeries:
+    loads_nn: np.ndarray
+    sweeps: list[SweepResult | None]
+    contrasts: list[DESBSResult | None]
+    f_cr_hz: np.ndarray
+    f_cr_se_hz: np.ndarray
+    saturation: dict
+    folders: list[str]
+    skipped: list[dict] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        def n(v):
+            return None if v is None or not math.isfinite(float(v)) else float(v)
+
+        rows = []
+        for k, L in enumerate(self.loads_nn):
+            sw, ct = self.sweeps[k], self.contrasts[k]
+            row = {"load_nN": n(L), "folder": self.folders[k], "f_cr_hz": n(self.f_cr_hz[k]),
+                   "f_cr_se_hz": n(self.f_cr_se_hz[k])}
+            if sw is not None:
+                d = sw.dns
+                row.update({"d_ns_um": d.position_um,
+                            "d_ns_ci_um": None if d.ci_um is None else list(d.ci_um),
+                            "d_ns_inside_span": bool(d.inside_span),
+                            "n_positions": int(sw.branches.sizes["position"])})
+            if ct is not None:
+                cd = ct.to_dict()
+                row["d_esbs_um"] = cd["d_esbs_um"]
+                row["gradient_pm_per_um"] = cd["gradient_pm_per_um"]
+                row["gradient_pct_per_um"] = cd["gradient_pct_per_um"]
+                t = ct.table
+                row["domain_amplitude_pm"] = {
+                    "positions_um": [float(v) for v in t["position"].values],
+                    **{f"{s}_{d}": [n(v) for v in t[f"{s}_amp_{d}"].values]
+                       for s in t.attrs.get("scans", []) for d in ("a", "b")}}
+            rows.append(row)
+        return {"loads": rows, "loads_nN": [n(v) for v in self.loads_nn],
+                "d_ns_um": [r.get("d_ns_um") for r in rows],
+                "d_esbs_um": [r.get("d_esbs_um") for r in rows],
+                "f_cr_hz": [n(v) for v in self.f_cr_hz], "saturation": self.saturation,
+                "skipped": self.skipped}
+
+
+def _load_of(folder: Path) -> float | None:
+    log = find_log(folder)
+    if log is not None:
+        try:
+            df = read_log(log)
+            if "load_nN" in df.columns and np.isfinite(df["load_nN"]).any():
+                return float(np.nanmedian(df["load_nN"].to_numpy(float)))
+        except DataFormatError:
+            pass
+    v = load_from_name("_L" + folder.name) if re.search(r"\d+nN", folder.name, re.I) else None
+    if v is None:
+        m = re.search(r"(\d+(?:p\d+)?)\s*nN", folder.name, re.I)
+        v = float(m.group(1).replace("p", ".")) if m else None
+    if v is None:
+        tunes = sorted(folder.glob("Tune*.txt"))
+        v = load_from_name(tunes[0].name) if tunes else None
+    return v
+
+
+def analyze_load(run_dir: str | Path, *, slope_fraction: float = 0.2) -> LoadSeries:
+    """Analyse every load folder of a run (see module doc)."""
+    run = Path(run_dir)
+    if not run.is_dir():
+        raise DataFormatError("not a folder", run)
+    subs = sorted(p for p in run.iterdir() if p.is_dir() and any(p.glob("*.txt")))
+    groups: list[tuple[float, Path, list[Path]]] = []
+    skipped: list[dict] = []
+    if subs:
+        for p in subs:
+            L = _load_of(p)
+            if L is None:
+                skipped.append({"file": str(p), "reason": "no load (log load_nN, folder or file name)"})
+                continue
+            groups.append((L, p, [p]))
+    else:
+        by: dict[float, list[Path]] = {}
+        for t in sorted(run.glob("Tune*.txt")):
+            L = load_from_name(t.name)
+            if L is None:
+                skipped.append({"file": str(t), "reason": "no _L<load>nN in the file name"})
+                continue
+            by.setdefault(L, []).append(t)
+        groups = [(L, run, files) for L, files in sorted(by.items())]
+    if not groups:
+        raise AnalysisError(f"no load folders with tunes in {run}")
+    groups.sort(key=lambda g: g[0])
+    loads, sweeps, contrasts, fcr, fse, folders = [], [], [], [], [], []
+    for L, folder, inputs in groups:
+        sw = ct = None
+        try:
+            sw = analyze_sweep(inputs, log=find_log(folder) if inputs == [folder] else None)
+            skipped.extend(sw.skipped)
+        except (DataFormatError, AnalysisError) as exc:
+            warnings.warn(f"load {L:g} nN: sweep not analysed ({exc})", DataWarning, stacklevel=2)
+            skipped.append({"file": str(folder), "reason": f"sweep: {exc}"})
+        if inputs == [folder] and any(folder.glob("*.ibw")):
+            try:
+                ct, sk = analyze_contrast([folder], log=find_log(folder))
+                skipped.extend(sk)
+            except (DataFormatError, AnalysisError) as exc:
+                skipped.append({"file": str(folder), "reason": f"contrast: {exc}"})
+        f, s = math.nan, math.nan
+        if sw is not None:
+            fr = sw.branches["resonance_hz"].values
+            se = sw.branches["resonance_hz_se"].values
+            ok = np.isfinite(fr) & np.isfinite(se) & (se > 0)
+            if ok.any():
+                w = 1 / se[ok] ** 2
+                f = float(np.sum(w * fr[ok]) / np.sum(w))
+                # spread over positions (drift) dominates the fit errors: use it when larger
+                s = float(max(math.sqrt(1 / np.sum(w)),
+                              np.std(fr[ok], ddof=1) / math.sqrt(ok.sum()) if ok.sum() > 1 else 0.0))
+        loads.append(L)
+        sweeps.append(sw)
+        contrasts.append(ct)
+        fcr.append(f)
+        fse.append(s)
+        folders.append(str(folder))
+    sat = saturation_onset(loads, fcr, slope_fraction=slope_fraction)
+    return LoadSeries(np.asarray(loads, float), sweeps, contrasts, np.asarray(fcr), np.asarray(fse),
+                      sat, folders, skipped)

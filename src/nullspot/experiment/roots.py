@@ -1,0 +1,243 @@
+"""Zero crossing of a smooth (polynomial) fit of y(x), with a confidence interval.
+
+Used for both the D-NS (signed resonant response, or resonance − antiresonance branch gap) and the
+D-ESBS (domain contrast). The fit is weighted least squares, its degree chosen by BIC among
+1…``max_degree``; the covariance is inflated by the reduced χ² when the scatter exceeds the stated
+errors. The root's interval is the delta method with a Student-t quantile (default) or a pairs
+bootstrap over positions. A root outside the measured span is an explicit extrapolation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy import stats
+
+from .errors import AnalysisError
+
+__all__ = ["PolyFit", "ZeroCrossing", "fit_poly", "zero_crossing"]
+
+
+@dataclass(frozen=True)
+class PolyFit:
+    """Weighted polynomial fit; ``coef`` highest power first (numpy.polyval order), in units of
+    the centred/scaled variable u = (x − x_mid)/x_scale."""
+
+    coef: np.ndarray
+    cov: np.ndarray
+    x_mid: float
+    x_scale: float
+    dof: int
+    red_chi2: float
+
+    @property
+    def degree(self) -> int:
+        return len(self.coef) - 1
+
+    def _u(self, x):
+        return (np.asarray(x, float) - self.x_mid) / self.x_scale
+
+    def __call__(self, x):
+        return np.polyval(self.coef, self._u(x))
+
+    def derivative(self, x):
+        return np.polyval(np.polyder(self.coef), self._u(x)) / self.x_scale
+
+    def std(self, x):
+        """Standard error of the fitted curve at x."""
+        u = np.atleast_1d(self._u(x))
+        V = np.vander(u, self.degree + 1)
+        return np.sqrt(np.einsum("ij,jk,ik->i", V, self.cov, V)).reshape(np.shape(x))
+
+
+def fit_poly(x, y, sigma=None, degree: int | str = "auto", max_degree: int = 3) -> PolyFit:
+    """Weighted polynomial fit of y(x); ``degree="auto"`` picks by BIC (needs ≥ degree+3 points)."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    if sigma is not None:
+        sigma = np.asarray(sigma, float)
+        ok &= np.isfinite(sigma) & (sigma > 0)
+    x, y = x[ok], y[ok]
+    n = x.size
+    if n < 2:
+        raise AnalysisError(f"need at least 2 usable points for a fit, have {n}")
+    if sigma is None:
+        w = np.ones(n)
+    else:
+        s = sigma[ok]
+        floor = 0.01 * np.median(np.abs(y)) if np.any(y != 0) else 0.0
+        w = 1.0 / np.maximum(s, max(floor, 1e-300))
+    x_mid = 0.5 * (x.min() + x.max())
+    x_scale = max(0.5 * (x.max() - x.min()), 1e-12)
+    u = (x - x_mid) / x_scale
+    if degree == "auto":
+        cands = [d for d in range(1, max_degree + 1) if n >= d + 3] or [1]
+    else:
+        cands = [int(degree)]
+        if n < cands[0] + 1:
+            raise AnalysisError(f"degree {cands[0]} needs at least {cands[0] + 1} points, have {n}")
+    best = None
+    for d in cands:
+        V = np.vander(u, d + 1) * w[:, None]
+        coef, *_ = np.linalg.lstsq(V, y * w, rcond=None)
+        rss = float(np.sum((V @ coef - y * w) ** 2))
+        bic = n * math.log(max(rss, 1e-300) / n) + (d + 1) * math.log(n)
+        if best is None or bic < best[0] - 1e-9:
+            best = (bic, d, coef, rss, V)
+    _, d, coef, rss, V = best
+    dof = n - (d + 1)
+    try:
+        cov = np.linalg.inv(V.T @ V)
+    except np.linalg.LinAlgError:
+        raise AnalysisError("the fit is singular (positions repeated?)") from None
+    red = rss / dof if dof > 0 else float("nan")
+    if sigma is None:
+        scale = red if dof > 0 else float("inf")
+    else:
+        scale = max(red, 1.0) if dof > 0 else 1.0
+    return PolyFit(coef=coef, cov=cov * scale, x_mid=x_mid, x_scale=x_scale, dof=dof, red_chi2=red)
+
+
+@dataclass(frozen=True)
+class ZeroCrossing:
+    """Where the fitted curve crosses zero (None when it does not within the allowed range)."""
+
+    position: float | None
+    ci: tuple[float, float] | None
+    stderr: float | None
+    inside_span: bool
+    span: tuple[float, float]
+    slope: float | None  # dy/dx at the root
+    degree: int
+    method: str
+    note: str
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["ci"] = None if self.ci is None else [float(self.ci[0]), float(self.ci[1])]
+        d["span"] = [float(self.span[0]), float(self.span[1])]
+        return d
+
+
+def _roots(fit: PolyFit, lo: float, hi: float) -> np.ndarray:
+    r = np.roots(fit.coef) if fit.degree > 0 else np.array([])
+    r = r[np.abs(r.imag) < 1e-9 * max(1.0, np.max(np.abs(r)) if r.size else 1.0)].real
+    x = fit.x_mid + fit.x_scale * r
+    return np.sort(x[(x >= lo) & (x <= hi)])
+
+
+def _pick_root(fit: PolyFit, x: np.ndarray, y: np.ndarray, lo: float, hi: float) -> float | None:
+    roots = _roots(fit, lo, hi)
+    if roots.size == 0:
+        return None
+    span = (x.min(), x.max())
+    # where the data change sign (first change, in position order)
+    order = np.argsort(x)
+    xs, ys = x[order], y[order]
+    ch = np.flatnonzero(np.sign(ys[:-1]) * np.sign(ys[1:]) < 0)
+    if ch.size:
+        target = 0.5 * (xs[ch[0]] + xs[ch[0] + 1])
+    else:
+        target = span[0] if abs(ys[0]) < abs(ys[-1]) else span[1]
+    return float(roots[np.argmin(np.abs(roots - target))])
+
+
+def zero_crossing(
+    x, y, sigma=None, *, degree: int | str = "auto", max_degree: int = 3, level: float = 0.95,
+    extrapolate: float = 1.0, bootstrap: int = 0, seed: int = 0, local: int | str | None = "auto",
+) -> tuple[ZeroCrossing, PolyFit]:
+    """Zero of a smooth fit of y(x) with a ``level`` confidence interval.
+
+    ``local``: fit only the ``local`` positions nearest to a first global estimate of the root
+    (``"auto"``: max(8, n/3) of them when n ≥ 12, else all). A lever response has a kink at the
+    tip contact, so one low-order polynomial over a long span is biased; the local fit is not.
+
+    ``extrapolate``: how far beyond the measured span (in units of the span length) a root is
+    accepted. ``bootstrap`` > 0 replaces the delta-method interval by percentiles of that many
+    pairs-bootstrap refits (same degree).
+    """
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    if sigma is not None:
+        ok &= np.isfinite(np.asarray(sigma, float))
+    xs, ys = x[ok], y[ok]
+    sg = None if sigma is None else np.asarray(sigma, float)[ok]
+    if xs.size < 2:
+        raise AnalysisError(f"need at least 2 positions with a value, have {xs.size}")
+    fit = fit_poly(xs, ys, sg, degree=degree, max_degree=max_degree)
+    span = (float(xs.min()), float(xs.max()))
+    width = span[1] - span[0]
+    lo, hi = span[0] - extrapolate * width, span[1] + extrapolate * width
+    x0 = _pick_root(fit, xs, ys, lo, hi)
+    m = None
+    if local == "auto":
+        m = max(8, xs.size // 3) if xs.size >= 12 else None
+    elif local is not None:
+        m = int(local)
+    if m is not None and m < xs.size:
+        centre = x0 if x0 is not None else 0.5 * (span[0] + span[1])
+        order = np.argsort(xs)
+        ysorted = ys[order]
+        ch = np.flatnonzero(np.sign(ysorted[:-1]) * np.sign(ysorted[1:]) < 0)
+        if x0 is None and ch.size:
+            centre = 0.5 * (xs[order][ch[0]] + xs[order][ch[0] + 1])
+        centre = min(max(centre, span[0]), span[1])
+        near = np.sort(np.argsort(np.abs(xs - centre), kind="stable")[:m])
+        xs_l, ys_l = xs[near], ys[near]
+        sg_l = None if sg is None else sg[near]
+        fit = fit_poly(xs_l, ys_l, sg_l, degree=degree, max_degree=min(max_degree, 2))
+        x0 = _pick_root(fit, xs_l, ys_l, lo, hi)
+        xs, ys, sg = xs_l, ys_l, sg_l
+    method = "delta" if bootstrap <= 0 else f"bootstrap({bootstrap})"
+    if x0 is None:
+        return ZeroCrossing(None, None, None, False, span, None, fit.degree, method,
+                            f"no zero crossing of the degree-{fit.degree} fit within "
+                            f"[{lo:.4g}, {hi:.4g}]"), fit
+    slope = float(fit.derivative(x0))
+    se = float(fit.std(x0) / abs(slope)) if slope != 0 else float("inf")
+    inside = span[0] <= x0 <= span[1]
+    if bootstrap > 0 and xs.size >= fit.degree + 3:
+        rng = np.random.default_rng(seed)
+        vals = []
+        for _ in range(int(bootstrap)):
+            idx = rng.integers(0, xs.size, xs.size)
+            if np.unique(xs[idx]).size < fit.degree + 1:
+                continue
+            try:
+                f2 = fit_poly(xs[idx], ys[idx], None if sg is None else sg[idx], degree=fit.degree)
+            except AnalysisError:
+                continue
+            r = _roots(f2, lo, hi)
+            if r.size:
+                vals.append(float(r[np.argmin(np.abs(r - x0))]))
+        if len(vals) >= 20:
+            a = (1 - level) / 2
+            ci = (float(np.quantile(vals, a)), float(np.quantile(vals, 1 - a)))
+            se = float(np.std(vals))
+        else:
+            method = "delta"
+            ci = None
+    else:
+        ci = None
+    if ci is None:
+        if math.isfinite(se) and fit.dof > 0:
+            q = stats.t.ppf(0.5 + level / 2, fit.dof) if sigma is None or fit.red_chi2 > 1 else \
+                stats.norm.ppf(0.5 + level / 2)
+        else:
+            q = stats.norm.ppf(0.5 + level / 2)
+        half = q * se if math.isfinite(se) else float("inf")
+        ci = (x0 - half, x0 + half)
+    if inside:
+        note = "inside the measured span"
+    else:
+        side = "below" if x0 < span[0] else "above"
+        note = (f"outside the measured span ({side} {span[0]:.4g}–{span[1]:.4g}); "
+                f"extrapolated with the degree-{fit.degree} fit")
+    if fit.dof == 0:
+        note += "; exact fit (no residual degrees of freedom): interval from the stated errors only"
+    return ZeroCrossing(float(x0), (float(ci[0]), float(ci[1])), se, inside, span, slope,
+                        fit.degree, method, note), fit

@@ -1,0 +1,5 @@
+import pytest
+
+pytest.importorskip("skimage")
+pytest.importorskip("tifffile")
+pytest.importorskip("trimesh")

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import nullspot as ns
+from nullspot.drive import unit_amplitudes
 
 
 def aux(probe, contact, omega):
@@ -36,7 +37,7 @@ def test_jump_conditions_m3(multi75, k1, freq):
     omega = 2 * math.pi * freq
     bm = ns.BeamModel(probe, contact, "m3")
     xc = probe.contact_position / probe.length
-    amps = np.array([1.0, 0, 0, 0, 0])
+    amps = unit_amplitudes("d1")
     left = bm.point_fields(omega, np.array([xc]), amps)[:, 0]
     right = bm.point_fields(omega, np.array([xc * (1 + 1e-15) + 1e-15]), amps)[:, 0]
     # the right limit: evaluate the overhang expansion at ξ → 0⁺ (1e-15 L changes z‴ by ~1e-15)
@@ -64,7 +65,7 @@ def test_jump_conditions_m3(multi75, k1, freq):
 def test_free_end_m4_and_clamp(multi75, k):
     bm = ns.BeamModel(multi75, ns.Contact.isotropic(k), "m4")
     x = np.linspace(0, 1, 601)
-    f = bm.fields(2 * math.pi * np.array([30e3, 440e3]), x, np.array([[3e-12, 0, 1e-10, 1.0, 0]]))
+    f = bm.fields(2 * math.pi * np.array([30e3, 440e3]), x, np.array([ns.Drive(sample_normal=3e-12, tip_force=1e-10, ac_voltage=1.0, potential_difference=1.0, tip_lateral_force=2e-10).amplitudes()]))
     for j in (2, 3):
         scale = np.abs(f[j]).max(axis=-1)
         assert np.all(np.abs(f[j][..., -1]) <= 1e-9 * scale)
@@ -78,6 +79,17 @@ def test_m2_violates_free_end(multi75):
     f_cr = ns.contact_resonance(multi75, contact, "m2").frequency
     bm = ns.BeamModel(multi75, contact, "m2")
     x = np.linspace(0, 1, 601)
-    f = bm.fields(2 * math.pi * f_cr, x, np.array([[1.0, 0, 0, 0, 0]]), orders=(2, 3))
+    f = bm.fields(2 * math.pi * f_cr, x, unit_amplitudes("d1")[None], orders=(2, 3))
     assert abs(f[2][0, -1]) / np.abs(f[2]).max() > 0.1
     assert abs(f[3][0, -1]) / np.abs(f[3]).max() > 0.1
+
+
+@pytest.mark.parametrize("tip", ["rigid", "cone-full"])
+def test_lateral_tip_force_equals_lateral_sample_drive(multi75, tip):
+    # a lateral apex force F along t is what a lateral sample displacement d2 = F/k2 applies through
+    # the lateral spring (rigid tip), or through the cone's filter S (full cone): the two must agree
+    c = ns.Contact(normal_stiffness=5e3, lateral_stiffness=2e3, tip_model=tip)
+    f = [30e3, 400e3]
+    a = ns.solve(multi75, c, ns.Drive(tip_lateral_force=1e-9), f, model="m4" if tip != "rigid" else "m3").z.values
+    b = ns.solve(multi75, c, ns.Drive(sample_lateral=1e-9 / 2e3), f, model="m4" if tip != "rigid" else "m3").z.values
+    assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(a))

@@ -76,7 +76,7 @@ def test_channel_sensitivity_units(probe):
     s = channel_sensitivities(probe, c, [30e3], [0.5 * probe.length], "m4")
     direct = ns.solve(probe, c, ns.Drive(tip_force=2e-9), [30e3], [0.5 * probe.length], "m4").z.values[0, 0]
     assert s.displacement.sel(channel="f0").values[0, 0] == pytest.approx(direct / 2e-9 * 1e-9 / 1e-12, rel=1e-12)
-    assert list(s.unit.values) == ["pm/pm", "pm/pm", "pm/nN", "pm/V^2", "pm/pm"]
+    assert list(s.unit.values) == ["pm/pm", "pm/pm", "pm/nN", "pm/V^2", "pm/pm", "pm/nN"]
 
 
 def test_laser_position_error(probe):

@@ -9,14 +9,26 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from .errors import ParameterError, check_range
 
 #: ε0 in F/m (CODATA 2018).
 VACUUM_PERMITTIVITY = 8.8541878128e-12
 
 #: Channel names in solver order; the amplitude of each is given by :meth:`Drive.amplitudes`.
-CHANNELS: tuple[str, ...] = ("d1", "d2", "f0", "electrostatic", "u0")
-CHANNEL_UNITS: dict[str, str] = {"d1": "m", "d2": "m", "f0": "N", "electrostatic": "V^2", "u0": "m"}
+CHANNELS: tuple[str, ...] = ("d1", "d2", "f0", "electrostatic", "u0", "f0_lateral")
+CHANNEL_UNITS: dict[str, str] = {"d1": "m", "d2": "m", "f0": "N", "electrostatic": "V^2", "u0": "m",
+                                 "f0_lateral": "N"}
+
+
+def unit_amplitudes(name: str, value: float = 1.0) -> np.ndarray:
+    """Amplitude vector (in :data:`CHANNELS` order) with only channel ``name`` set."""
+    if name not in CHANNELS:
+        raise ParameterError(f"unknown drive channel {name!r}; channels: {', '.join(CHANNELS)}")
+    a = np.zeros(len(CHANNELS))
+    a[CHANNELS.index(name)] = value
+    return a
 
 
 @dataclass(frozen=True)
@@ -33,6 +45,8 @@ class Drive:
     - ``overhang_width_ratio`` [w_oh/w] electrostatic width of the overhang relative to w.
     - ``base_displacement`` [u0] displacement of the clamped base perpendicular to the lever
       (acoustic excitation), m. Reported z is the absolute displacement.
+    - ``tip_lateral_force`` local force on the apex along the sample tangent t (e.g. an AC
+      friction force that reverses with scan direction), N.
     """
 
     sample_normal: float = 0.0
@@ -43,11 +57,12 @@ class Drive:
     relative_permittivity: float = 1.0
     overhang_width_ratio: float = 1.0
     base_displacement: float = 0.0
+    tip_lateral_force: float = 0.0
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         for name in ("sample_normal", "sample_lateral", "tip_force", "ac_voltage",
-                     "potential_difference", "base_displacement"):
+                     "potential_difference", "base_displacement", "tip_lateral_force"):
             set_(self, name, check_range(name, getattr(self, name)))
         set_(self, "relative_permittivity",
              check_range("relative_permittivity", self.relative_permittivity, 0.0, None, low_inclusive=False))
@@ -71,10 +86,10 @@ class Drive:
         """εr·V_AC·ΔV, V² — the factor that scales the body load."""
         return self.relative_permittivity * self.ac_voltage * self.potential_difference
 
-    def amplitudes(self) -> tuple[float, float, float, float, float]:
+    def amplitudes(self) -> tuple[float, ...]:
         """Amplitudes in :data:`CHANNELS` order (electrostatic as εr·V_AC·ΔV)."""
         return (self.sample_normal, self.sample_lateral, self.tip_force,
-                self.electrostatic_product, self.base_displacement)
+                self.electrostatic_product, self.base_displacement, self.tip_lateral_force)
 
     @property
     def is_zero(self) -> bool:
@@ -91,9 +106,11 @@ class Drive:
             "f0": ("tip_force",),
             "electrostatic": ("ac_voltage", "potential_difference"),
             "u0": ("base_displacement",),
+            "f0_lateral": ("tip_lateral_force",),
         }[name]
         zeroed = {f: 0.0 for f in ("sample_normal", "sample_lateral", "tip_force", "ac_voltage",
-                                   "potential_difference", "base_displacement") if f not in keep}
+                                   "potential_difference", "base_displacement", "tip_lateral_force")
+                  if f not in keep}
         return dataclasses.replace(self, **zeroed)
 
     def __add__(self, other: "Drive") -> "Drive":
@@ -112,4 +129,5 @@ class Drive:
             relative_permittivity=es.relative_permittivity,
             overhang_width_ratio=es.overhang_width_ratio,
             base_displacement=self.base_displacement + other.base_displacement,
+            tip_lateral_force=self.tip_lateral_force + other.tip_lateral_force,
         )

@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .contact import Contact
-from .drive import CHANNELS
+from .drive import unit_amplitudes
 from .errors import ParameterError
 from .probe import Probe
 from .resonance import PIEZO_UNIT, Resonance, _batch_size, resonances
@@ -31,8 +31,7 @@ QUASISTATIC_HZ = 30e3
 #: Grid points over the lever (Table S1, Npts = 600).
 GRID_POINTS = 600
 
-ES_UNIT = np.zeros(len(CHANNELS))
-ES_UNIT[CHANNELS.index("electrostatic")] = 1.0
+ES_UNIT = unit_amplitudes("electrostatic")
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .contact import Contact
+from .drive import unit_amplitudes
 from .errors import ResonanceNotFoundError
 from .probe import BETA1_L, Probe
 from .solver import BeamModel
@@ -27,7 +28,7 @@ from .solver import BeamModel
 _BETA_CC = (4.730040744862704, 7.853204624095838, 10.995607838001671, 14.137165491257464)
 
 #: Unit piezo drive (d1 = 1 m) in channel order.
-PIEZO_UNIT = np.array([1.0, 0.0, 0.0, 0.0, 0.0])
+PIEZO_UNIT = unit_amplitudes("d1")
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,7 @@ MIN_GAP = 1e-9
 N_CHANNELS = len(CHANNELS)
 _ES = CHANNELS.index("electrostatic")
 _U0 = CHANNELS.index("u0")
+_FT = CHANNELS.index("f0_lateral")
 
 
 def effective_tip_model(model: str, contact: Contact) -> str:
@@ -242,6 +243,7 @@ class BeamModel:
             apex[..., :, 0] = keff @ n
             apex[..., :, 1] = keff @ t
             apex[..., :, 2] = (s_op @ n) * self.force_unit
+            apex[..., :, _FT] = (s_op @ t) * self.force_unit
         if h < 1e-6:
             p_mat = np.eye(2)
             kq[..., 0, 0] = keff[..., 1, 1]
@@ -263,6 +265,7 @@ class BeamModel:
             dq[..., 0, 0] = k1c
             dq[..., 1, 1] = k2c
             dq[..., 0, 2] = self.force_unit
+            dq[..., 1, _FT] = self.force_unit
         if self.tip_mass_ratio:
             lam = np.broadcast_to(self.lam(omega), sh)
             mass = np.zeros(sh + (2, 2), complex)

@@ -27,7 +27,7 @@ from ..response import solve
 
 _UNIT_DRIVES = {"d1": (Drive(sample_normal=1e-12), "pm/pm"), "d2": (Drive(sample_lateral=1e-12), "pm/pm"),
                 "f0": (Drive(tip_force=1e-9), "pm/nN"), "electrostatic": (Drive(ac_voltage=1.0, potential_difference=1.0), "pm/V^2"),
-                "u0": (Drive(base_displacement=1e-12), "pm/pm")}
+                "u0": (Drive(base_displacement=1e-12), "pm/pm"), "f0_lateral": (Drive(tip_lateral_force=1e-9), "pm/nN")}
 
 
 def obd_calibration(probe: Probe, x: np.ndarray) -> np.ndarray:

@@ -74,7 +74,7 @@ def test_analyze_contrast_json_contract(app, images, tmp_path):
     d = _json(app, ["analyze-contrast", *map(str, images.paths), "--json", "--png", str(png)])
     e = d["d_esbs_um"]
     for k in ("trace", "retrace", "average"):
-        assert abs(e[k] - images.d_esbs_um[k]) < 0.4 and len(e[f"{k}_ci"]) == 2
+        assert abs(e[k] - images.d_esbs_um[k]) < 0.4 and len(e[f"{k}_ci_um"]) == 2
     assert d["gradient_pm_per_um"] < 0 and abs(d["gradient_pct_per_um"]) > 0.5
     assert png.stat().st_size > 10_000
     pos = ",".join(str(p + 100) for p in images.positions_um)

@@ -121,7 +121,7 @@ def register(app: typer.Typer) -> None:
             return
         for k in ("trace", "retrace", "average"):
             if k in d["d_esbs_um"]:
-                ci = d["d_esbs_um"][f"{k}_ci"]
+                ci = d["d_esbs_um"][f"{k}_ci_um"]
                 typer.echo(f"D-ESBS {k:8s}: {_fmt(d['d_esbs_um'][k])} µm, 95% CI "
                            f"[{_fmt(ci and ci[0])}, {_fmt(ci and ci[1])}]")
         typer.echo(f"gradient (average): {_fmt(d['gradient_pm_per_um'], '+.3f')} pm/µm = "

@@ -330,7 +330,7 @@ class DESBSResult:
         d_um: dict = {}
         for k, zc in self.crossings.items():
             d_um[k] = zc.position
-            d_um[f"{k}_ci"] = None if zc.ci is None else [float(v) for v in zc.ci]
+            d_um[f"{k}_ci_um"] = None if zc.ci is None else [float(v) for v in zc.ci]
             d_um[f"{k}_inside_span"] = bool(zc.inside_span)
         avg = "average"
         return {

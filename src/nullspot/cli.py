@@ -486,9 +486,11 @@ def calibrate_cone_cmd(
 def _register_extensions() -> None:
     """Commands of the packages that sit beside the model (they import the core, not vice versa)."""
     from .experiment.cli import register as register_experiment
+    from .instrument.cli import register as register_instrument
     from .sem.cli import register as register_sem
 
     register_experiment(app)
+    register_instrument(app)
     register_sem(app)
 
 

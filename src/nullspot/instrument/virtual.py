@@ -1,0 +1,275 @@
+"""A virtual PFM instrument built on the beam solver, with every physical knob explicit.
+
+- Load → contact stiffness: Hertz, k* = (6 E*² R F)^(1/3) (tip radius R, reduced modulus E*), or a
+  user table of (load, k*) pairs interpolated in log–log; isotropic springs through the elastic tip
+  cone (m4, Table S1) with a contact dashpot that gives Q of a few hundred as in measured tunes.
+- PPLN sample: stripe domains of ±d33 (12 pm/V), a uniform body-electrostatic drive V_AC·(V_DC −
+  V_CPD), and an AC lateral apex force (friction modulated by the AC normal force) whose sign
+  reverses with the scan direction, so trace and retrace give different D-ESBS (Fig. 3c).
+- Detection: interferometric displacement or optical-lever slope (converted to an apparent
+  displacement with the static optical-lever calibration) averaged over a Gaussian spot (1/e²
+  diameter 4 µm), lock-in output in volts via InvOLS, white detector noise (pm/√Hz over the
+  measurement bandwidth), optional slow drift of the contact stiffness with virtual time.
+- Laser stage coordinate: position_um = (x − x0)·1e6 with x0 = L − ``stage_origin_from_end_um``,
+  so positions run toward the free end like a laser stage; :meth:`truth` reports the model's own
+  null spot and blind spots (trace, retrace, average) in that coordinate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from ..contact import Contact
+from ..drive import Drive
+from ..errors import ParameterError
+from ..nulls import operating_points
+from ..probe import Probe, preset
+from ..resonance import resonances
+from ..solver import BeamModel
+from ..studies.sensitivity import obd_calibration
+from .protocol import ImageData, InstrumentError, TuneData
+
+DETECTIONS = ("displacement", "slope")
+
+
+@dataclass(frozen=True)
+class VirtualConfig:
+    """Physical knobs of :class:`VirtualInstrument` (SI unless the name says otherwise)."""
+
+    probe: Probe = field(default_factory=lambda: preset("multi75e-g"))
+    model: str = "m4"
+    tip_model: str = "cone-full"
+    k2_ratio: float = 1.0
+    cone_lateral_stiffness: float = 2e3
+    contact_damping: float = 1.5e-4  # N·s/m: Q of a few hundred like measured tunes (Table S1 value gives ~1e4)
+    tip_radius_m: float = 150e-9  # a blunted, Pt-coated tip after seasoning
+    reduced_modulus_pa: float = 150e9  # Si/Pt tip on LiNbO3 (E ≈ 200 GPa)
+    stiffness_table: tuple[tuple[float, float], ...] | None = None  # ((load_nN, k*_N_per_m), ...)
+    d33_pm_per_v: float = 12.0  # PPLN
+    domain_period_m: float = 5e-6
+    ac_voltage: float = 1.0
+    bias_offset_v: float = 1.0  # V_DC − V_CPD
+    friction_force_n: float = 0.05e-9  # AC lateral apex force amplitude, + trace / − retrace
+    image_frequency_hz: float = 30e3
+    detection: str = "displacement"
+    spot_diameter_um: float = 4.0
+    invols_m_per_v: float = 5e-7
+    noise_pm_per_rthz: float = 0.005  # interferometer noise floor, 5 fm/√Hz
+    tune_bandwidth_hz: float = 1000.0
+    image_bandwidth_hz: float = 100.0
+    stiffness_drift_per_hour: float = 0.0
+    stage_origin_from_end_um: float | None = None  # default: 35 (displacement) or 115 (slope)
+    seconds_per_tune_point: float = 2e-3
+    seconds_per_image_line: float = 1.0
+    fail_at_step: int | None = None  # testing: raise InstrumentError on this acquisition
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.detection not in DETECTIONS:
+            raise ParameterError(f"detection must be one of {', '.join(DETECTIONS)}, got {self.detection!r}")
+        for name in ("tip_radius_m", "reduced_modulus_pa", "domain_period_m", "ac_voltage", "spot_diameter_um",
+                     "invols_m_per_v", "image_frequency_hz", "tune_bandwidth_hz", "image_bandwidth_hz"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ParameterError(f"{name} must be a positive number, got {v!r}")
+        if self.noise_pm_per_rthz < 0 or not math.isfinite(self.noise_pm_per_rthz):
+            raise ParameterError("noise_pm_per_rthz must be ≥ 0")
+
+    @property
+    def origin_from_end_um(self) -> float:
+        if self.stage_origin_from_end_um is not None:
+            return self.stage_origin_from_end_um
+        return 35.0 if self.detection == "displacement" else 115.0
+
+
+class VirtualInstrument:
+    """Implements :class:`nullspot.instrument.Instrument` with the two-segment beam model."""
+
+    def __init__(self, config: VirtualConfig | None = None) -> None:
+        self.config = config or VirtualConfig()
+        self.load_nn: float | None = None
+        self.position_um: float | None = None
+        self.clock_s = 0.0
+        self.steps = 0
+        self.rng = np.random.default_rng(self.config.seed)
+
+    # -- physics knobs -------------------------------------------------------------------------
+    def stiffness(self, load_nn: float) -> float:
+        """Contact stiffness k* (N/m) at a load (Hertz or the user table), before drift."""
+        c = self.config
+        if c.stiffness_table:
+            tab = np.array(sorted(c.stiffness_table), float)
+            return float(np.exp(np.interp(math.log(load_nn), np.log(tab[:, 0]), np.log(tab[:, 1]))))
+        return (6 * c.reduced_modulus_pa**2 * c.tip_radius_m * load_nn * 1e-9) ** (1 / 3)
+
+    def contact(self, load_nn: float, drift: bool = True) -> Contact:
+        c = self.config
+        k = self.stiffness(load_nn) * (1 + c.stiffness_drift_per_hour * self.clock_s / 3600 if drift else 1.0)
+        return Contact(normal_stiffness=k, lateral_ratio=c.k2_ratio, normal_damping=c.contact_damping,
+                       tip_model=c.tip_model, cone_lateral_stiffness=c.cone_lateral_stiffness)
+
+    def x_of(self, position_um: np.ndarray | float) -> np.ndarray:
+        """Position along the lever (m from the clamp) of a stage position (µm)."""
+        p = self.config.probe
+        return p.length - self.config.origin_from_end_um * 1e-6 + np.asarray(position_um, float) * 1e-6
+
+    def position_of(self, x_m: float) -> float:
+        return float((x_m - self.x_of(0.0)) * 1e6)
+
+    def _drives(self) -> dict[str, Drive]:
+        c = self.config
+        return {"piezo": Drive.piezo(c.d33_pm_per_v * 1e-12 * c.ac_voltage),
+                "es": Drive.body_electrostatic(c.ac_voltage, c.bias_offset_v),
+                "friction": Drive(tip_lateral_force=c.friction_force_n)}
+
+    def detected(self, contact: Contact, frequencies: np.ndarray, x_centres: np.ndarray) -> dict[str, np.ndarray]:
+        """Noiseless detected apparent displacement (m) per drive channel, (frequency, centre)."""
+        c = self.config
+        p = c.probe
+        f = np.atleast_1d(np.asarray(frequencies, float))
+        xc = np.atleast_1d(np.asarray(x_centres, float))
+        sigma = c.spot_diameter_um * 1e-6 / 4.0
+        offs = np.linspace(-2.5, 2.5, 21) * sigma
+        pts = xc[:, None] + offs[None, :]
+        on = (pts >= 0) & (pts <= p.length)
+        w = np.where(on, np.exp(-0.5 * (offs[None, :] / sigma) ** 2), 0.0)
+        w /= w.sum(axis=1, keepdims=True)
+        bm = BeamModel(p, contact, c.model, 1.0)
+        drives = self._drives()
+        amps = np.array([d.amplitudes() for d in drives.values()])
+        flat = np.clip(pts, 0.0, p.length).ravel() / p.length
+        fld = bm.fields(2 * np.pi * f, flat, amps, orders=(0, 1) if c.detection == "slope" else (0,))
+        if c.detection == "slope":
+            sig = fld[1] * obd_calibration(p, xc).repeat(offs.size)[None, None, :]
+        else:
+            sig = fld[0]
+        sig = sig.reshape(f.size, len(drives), xc.size, offs.size)
+        avg = np.einsum("fcxo,xo->fcx", sig, w)
+        return {name: avg[:, i, :] for i, name in enumerate(drives)}
+
+    # -- protocol ------------------------------------------------------------------------------
+    def _step(self) -> None:
+        self.steps += 1
+        if self.config.fail_at_step is not None and self.steps == self.config.fail_at_step:
+            raise InstrumentError(f"virtual instrument failure injected at step {self.steps}")
+
+    def set_load(self, load_nn: float) -> None:
+        if not (isinstance(load_nn, (int, float)) and math.isfinite(load_nn) and load_nn > 0):
+            raise ParameterError(f"load must be a positive force in nN, got {load_nn!r}")
+        self.load_nn = float(load_nn)
+
+    def move_laser(self, position_um: float) -> None:
+        x = float(self.x_of(position_um))
+        if not (math.isfinite(x) and 0.0 <= x <= self.config.probe.length):
+            lo = self.position_of(0.0)
+            hi = self.position_of(self.config.probe.length)
+            raise ParameterError(f"laser position {position_um:g} µm is off the lever (valid {lo:.1f} … {hi:.1f} µm)")
+        self.position_um = float(position_um)
+
+    def _require(self) -> None:
+        if self.load_nn is None or self.position_um is None:
+            raise InstrumentError("set_load and move_laser before acquiring")
+
+    def _noise(self, n: int, bandwidth: float) -> np.ndarray:
+        s = self.config.noise_pm_per_rthz * 1e-12 * math.sqrt(bandwidth) / math.sqrt(2)
+        return s * (self.rng.standard_normal(n) + 1j * self.rng.standard_normal(n))
+
+    def acquire_tune(self, f_start_hz: float, f_stop_hz: float, points: int, drive_v: float | None = None) -> TuneData:
+        self._require()
+        if not (0 < f_start_hz < f_stop_hz) or points < 3:
+            raise ParameterError("a tune needs 0 < f_start < f_stop and at least 3 points")
+        self._step()
+        c = self.config
+        f = np.linspace(f_start_hz, f_stop_hz, int(points))
+        d = self.detected(self.contact(self.load_nn), f, [self.x_of(self.position_um)])
+        z = d["piezo"][:, 0] + d["es"][:, 0] + self._noise(f.size, c.tune_bandwidth_hz)
+        v = z / c.invols_m_per_v
+        self.clock_s += points * c.seconds_per_tune_point
+        meta = {"InvOLS": c.invols_m_per_v, "DriveAmplitude": c.ac_voltage, "DCBias": c.bias_offset_v,
+                "DeflectionSetpointNewtons": self.load_nn * 1e-9, "LaserPositionUm": self.position_um,
+                "Detection": c.detection, "Instrument": "nullspot virtual"}
+        return TuneData(f, np.abs(v), np.degrees(np.angle(v)), meta)
+
+    def acquire_image(self, scan_size_m: float, lines: int, points: int) -> ImageData:
+        self._require()
+        if scan_size_m <= 0 or lines < 2 or points < 8:
+            raise ParameterError("an image needs a positive scan size, ≥ 2 lines and ≥ 8 points per line")
+        self._step()
+        c = self.config
+        d = self.detected(self.contact(self.load_nn), [c.image_frequency_hz], [self.x_of(self.position_um)])
+        piezo, es, fr = (d[k][0, 0] for k in ("piezo", "es", "friction"))
+        xs = (np.arange(points) + 0.5) * scan_size_m / points
+        # ±1 stripes; walls smeared over the Hertz contact radius a = (3FR/4E*)^(1/3)
+        a = (3 * self.load_nn * 1e-9 * c.tip_radius_m / (4 * c.reduced_modulus_pa)) ** (1 / 3)
+        dist = np.arcsin(np.sin(2 * np.pi * xs / c.domain_period_m)) * c.domain_period_m / (2 * np.pi)
+        dom = np.tanh(dist / max(a, 0.5 * scan_size_m / points))
+        layers = {}
+        for scan, sgn in (("Trace", 1.0), ("Retrace", -1.0)):
+            sig = dom[None, :] * piezo + es + sgn * fr
+            sig = np.broadcast_to(sig, (lines, points)) + self._noise(lines * points, c.image_bandwidth_hz).reshape(lines, points)
+            layers[f"Amplitude{scan}"] = np.abs(sig)
+            layers[f"Phase{scan}"] = np.degrees(np.angle(sig))
+        self.clock_s += lines * 2 * c.seconds_per_image_line
+        meta = {"InvOLS": c.invols_m_per_v, "DriveAmplitude": c.ac_voltage, "DriveFrequency": c.image_frequency_hz,
+                "DeflectionSetpointNewtons": self.load_nn * 1e-9, "LaserPositionUm": self.position_um,
+                "ScanAngle": 90.0, "Detection": c.detection, "Instrument": "nullspot virtual"}
+        return ImageData(layers, float(scan_size_m), meta)
+
+    # -- truth ---------------------------------------------------------------------------------
+    def truth(self, load_nn: float, span_um: tuple[float, float]) -> dict[str, Any]:
+        """The model's own null spot and blind spots (noiseless, spot-averaged) at a load.
+
+        NS: minimum of |detected| at f_CR under the tune drive (piezo + body ES); ESBS: zeros of
+        the domain contrast, i.e. of Re((E ± F)·e^{−i arg P}) for trace (+) and retrace (−), and
+        of Re(E·e^{−i arg P}) for their average (friction cancels). Positions in the stage
+        coordinate; searched over ``span_um`` widened by 10 µm on each side.
+        """
+        c = self.config
+        contact = self.contact(load_nn, drift=False)
+        res = resonances(BeamModel(c.probe, contact, c.model))[0]
+        lo, hi = span_um[0] - 10.0, span_um[1] + 10.0
+        x_lo, x_hi = max(self.x_of(lo), 0.0), min(self.x_of(hi), c.probe.length)
+        xs = np.linspace(x_lo, x_hi, 1201)
+        pos = (xs - self.x_of(0.0)) * 1e6
+        on = self.detected(contact, [res.frequency], xs)
+        tune = np.abs(on["piezo"][0] + on["es"][0])
+        i = int(np.argmin(tune))
+        ns_pos = float(_parabola_min(pos, tune, i))
+        q = self.detected(contact, [c.image_frequency_hz], xs)
+        ref = np.exp(-1j * np.angle(np.mean(q["piezo"][0])))
+        esbs = {"trace": _first_zero(pos, ((q["es"][0] + q["friction"][0]) * ref).real),
+                "retrace": _first_zero(pos, ((q["es"][0] - q["friction"][0]) * ref).real),
+                "average": _first_zero(pos, (q["es"][0] * ref).real)}
+        ops = operating_points(c.probe, contact, c.model, quasistatic_hz=c.image_frequency_hz)
+        point_ns, point_esbs = (ops.d_ns, ops.d_esbs) if c.detection == "displacement" else (ops.s_ns, ops.s_esbs)
+        return {"load_nN": load_nn, "k_star_n_per_m": contact.normal_stiffness, "f_cr_hz": res.frequency,
+                "q_factor": res.q_factor, "detection": c.detection,
+                "ns_um": ns_pos, "ns_inside_search": bool(0 < i < xs.size - 1),
+                "esbs_um": esbs,
+                "model_point_ns_um": self.position_of(point_ns.x_over_l * c.probe.length) if point_ns.kind != "none" else None,
+                "model_point_ns_kind": point_ns.kind,
+                "model_point_esbs_um": self.position_of(point_esbs.x_over_l * c.probe.length) if point_esbs.kind != "none" else None,
+                "model_point_esbs_kind": point_esbs.kind}
+
+    def with_config(self, **changes: Any) -> "VirtualInstrument":
+        return VirtualInstrument(replace(self.config, **changes))
+
+
+def _first_zero(x: np.ndarray, y: np.ndarray) -> float | None:
+    s = np.flatnonzero(np.sign(y[:-1]) * np.sign(y[1:]) <= 0)
+    if s.size == 0:
+        return None
+    i = s[0]
+    return float(x[i] - y[i] * (x[i + 1] - x[i]) / (y[i + 1] - y[i]))
+
+
+def _parabola_min(x: np.ndarray, y: np.ndarray, i: int) -> float:
+    if i <= 0 or i >= x.size - 1:
+        return float(x[i])
+    a, b, c = y[i - 1], y[i], y[i + 1]
+    den = a - 2 * b + c
+    return float(x[i] + (0.5 * (a - c) / den if den > 0 else 0.0) * (x[i + 1] - x[i]))

@@ -1,0 +1,162 @@
+"""The automated workflow of Fig. 3a: for each load and laser position, a tune and a PFM image.
+
+The run folder holds one sub-folder per load (``L<load>nN``) with exactly the files an Asylum run
+produces and :mod:`nullspot.experiment` reads: Igor-text tunes ``Tune_LaserSweep_X<nm>_..._<i>.txt``,
+PFM images ``PFM_LaserSweep_X<nm>_..._<i>.ibw`` and the sweep log CSV whose row i belongs to file i.
+Every file is written atomically and the log only lists finished positions, so an interrupted run
+is consistent and ``resume`` continues it. A virtual instrument also gets ``truth.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Sequence
+from datetime import datetime, timedelta
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import NullspotError, ParameterError
+from ..experiment.io import read_log, write_ibw, write_log, write_tune
+from ..store import StoreError
+from .protocol import Instrument, InstrumentError
+
+
+def _atomic(path: Path, writer) -> Path:
+    tmp = path.with_name(f".{path.name}.tmp")
+    writer(tmp)
+    os.replace(tmp, path)
+    return path
+
+
+def _tag(v: float) -> str:
+    return f"{v:+.3f}".replace("+", "p").replace("-", "m").replace(".", "p")
+
+
+def locate_resonance(inst: Instrument, f_lo: float, f_hi: float, points: int = 400) -> float:
+    """A wide locating tune; the peak must stand out (≥ 3× the median) and not sit on the edge."""
+    t = inst.acquire_tune(f_lo, f_hi, points, None)
+    a = np.asarray(t.amplitude_v)
+    i = int(np.argmax(a))
+    if i in (0, a.size - 1) or a[i] < 3 * np.median(a):
+        raise InstrumentError(f"the tune window {f_lo / 1e3:g}–{f_hi / 1e3:g} kHz misses the contact resonance "
+                              f"(largest response at its edge, {t.frequency_hz[i] / 1e3:.1f} kHz)")
+    return float(t.frequency_hz[i])
+
+
+def acquire(
+    inst: Instrument,
+    loads_nn: Sequence[float],
+    positions_um: Sequence[float],
+    out: str | Path,
+    *,
+    resume: bool = False,
+    locate_window_hz: tuple[float, float] = (150e3, 800e3),
+    tune_half_width_hz: float = 60e3,
+    tune_points: int = 1000,
+    scan_size_m: float = 10e-6,
+    image_lines: int = 16,
+    image_points: int = 128,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Run loads × positions on ``inst`` into the run folder ``out``; returns a summary."""
+    loads = [float(v) for v in loads_nn]
+    pos = [float(v) for v in positions_um]
+    if not loads or any(not (math.isfinite(v) and v > 0) for v in loads):
+        raise ParameterError("loads must be a non-empty list of positive forces in nN")
+    if not pos or any(not math.isfinite(v) for v in pos):
+        raise ParameterError("positions must be a non-empty list of finite stage positions in µm")
+    for p in pos:  # fail early, before anything is written, on positions off the lever
+        inst.move_laser(p)
+    run = Path(out)
+    if run.exists() and any(run.iterdir()) and not resume:
+        raise StoreError(f"{run} already holds a run; use --resume to continue it or choose another folder")
+    run.mkdir(parents=True, exist_ok=True)
+    meta_path = run / "run.json"
+    meta = {"loads_nN": loads, "positions_um": pos, "tune_half_width_hz": tune_half_width_hz,
+            "tune_points": tune_points, "scan_size_m": scan_size_m, "image_lines": image_lines,
+            "image_points": image_points}
+    if meta_path.exists():
+        old = json.loads(meta_path.read_text())
+        if {k: old.get(k) for k in meta} != meta:
+            raise StoreError(f"{run} was started with other loads/positions/settings; resume needs the same ones")
+    else:
+        _atomic(meta_path, lambda p: p.write_text(json.dumps(meta, indent=1)))
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(loads) * len(pos), desc="acquire", unit="pos", leave=False)
+    t0 = datetime(2026, 1, 1, 12, 0, 0)
+    done_total = 0
+    truths = {}
+    try:
+        for load in loads:
+            folder = run / f"L{int(round(load))}nN"
+            folder.mkdir(exist_ok=True)
+            log_path = folder / f"LaserSweep_log_DC{_tag(0.0)}V_L{int(round(load))}nN.csv"
+            rows = _rows(log_path)
+            inst.set_load(load)
+            state = folder / "window.json"
+            if state.exists():
+                f_center = json.loads(state.read_text())["f_center_hz"]
+            else:
+                inst.move_laser(pos[0])
+                f_center = locate_resonance(inst, *locate_window_hz)
+                _atomic(state, lambda p: p.write_text(json.dumps({"f_center_hz": f_center})))
+            f_lo, f_hi = max(f_center - tune_half_width_hz, 1.0), f_center + tune_half_width_hz
+            for i, p in enumerate(pos):
+                if i < len(rows):
+                    done_total += 1
+                    if bar is not None:
+                        bar.update(1)
+                    continue
+                inst.move_laser(p)
+                tune = inst.acquire_tune(f_lo, f_hi, tune_points, None)
+                image = inst.acquire_image(scan_size_m, image_lines, image_points)
+                xtag = f"X{int(round(p * 1000)):03d}"
+                stem = f"LaserSweep_{xtag}_DC{_tag(0.0)}V_L{int(round(load))}nN_{i:04d}"
+                tpath = folder / f"Tune_{stem}.txt"
+                ipath = folder / f"PFM_{stem}.ibw"
+                _atomic(tpath, lambda q: write_tune(q, tune.frequency_hz, tune.amplitude_v, tune.phase_deg,
+                                                    note={**tune.metadata, "LaserPositionUm": p}))
+                _atomic(ipath, lambda q: write_ibw(q, image.layers, scan_size_m=image.scan_size_m,
+                                                   note=image.metadata, name=f"PFM{i:04d}"))
+                rows.append({"position_x_um": p, "dc_bias_V": 0.0, "load_nN": load, "setpoint_V": load * 1e-3,
+                             "invols_m_per_V": tune.metadata.get("InvOLS", float("nan")),
+                             "resonance_freq_Hz": f_center, "q_factor": float("nan"), "image_path": ipath.name,
+                             "timestamp": (t0 + timedelta(seconds=90 * done_total)).strftime("%Y-%m-%d %H:%M:%S")})
+                _atomic(log_path, lambda q: write_log(q, rows))
+                done_total += 1
+                if bar is not None:
+                    bar.update(1)
+            if hasattr(inst, "truth"):
+                truths[f"{load:g}"] = inst.truth(load, (min(pos), max(pos)))
+                _write_truth(run, truths, inst)
+    finally:
+        if bar is not None:
+            bar.close()
+    return {"run": str(run), "loads_nN": loads, "positions": len(pos), "acquired": done_total,
+            "truth": str(run / "truth.json") if truths else None}
+
+
+def _rows(log_path: Path) -> list[dict]:
+    if not log_path.exists():
+        return []
+    try:
+        df = read_log(log_path)
+    except NullspotError:
+        return []
+    return [dict(r) for _, r in df.iterrows()]
+
+
+def _write_truth(run: Path, truths: dict, inst) -> None:
+    cfg = getattr(inst, "config", None)
+    doc = {"loads_nN": [t["load_nN"] for t in truths.values()], "per_load": list(truths.values()),
+           "coordinate": "laser stage position in µm (positions run toward the free end)",
+           "detection": getattr(cfg, "detection", None),
+           "stage_origin_from_end_um": getattr(cfg, "origin_from_end_um", None)}
+    _atomic(run / "truth.json", lambda p: p.write_text(json.dumps(doc, indent=1)))

@@ -1,0 +1,99 @@
+"""The automated workflow on the virtual instrument: files, truth, end-to-end recovery, faults."""
+
+import json
+
+import numpy as np
+import pytest
+
+from nullspot.cli import main
+from nullspot.errors import NullspotError, ParameterError
+from nullspot.experiment import analyze_load, read_log
+from nullspot.instrument import Instrument, InstrumentError, VirtualConfig, VirtualInstrument, acquire
+
+LOADS = [1000.0, 4000.0, 8000.0]  # k* ≈ 2.2, 3.4, 4.3 kN/m: interior blind spots in the beam model
+POSITIONS = np.arange(0.0, 36.0, 2.0)
+
+
+def test_virtual_instrument_is_an_instrument():
+    assert isinstance(VirtualInstrument(), Instrument)
+
+
+def test_hertz_stiffness():
+    vi = VirtualInstrument(VirtualConfig(tip_radius_m=100e-9, reduced_modulus_pa=100e9))
+    # k* = (6 E*² R F)^(1/3): doubling F multiplies k* by 2^(1/3)
+    assert vi.stiffness(1000.0) == pytest.approx((6 * 1e22 * 1e-7 * 1e-6) ** (1 / 3), rel=1e-12)
+    assert vi.stiffness(2000.0) / vi.stiffness(1000.0) == pytest.approx(2 ** (1 / 3), rel=1e-12)
+    table = VirtualInstrument(VirtualConfig(stiffness_table=((100.0, 1e3), (1e4, 1e5))))
+    assert table.stiffness(1000.0) == pytest.approx(1e4, rel=1e-9)  # log–log interpolation
+
+
+@pytest.mark.parametrize("detection", ["displacement", "slope"])
+def test_end_to_end_recovers_truth(tmp_path, detection):
+    vi = VirtualInstrument(VirtualConfig(detection=detection, seed=3))
+    acquire(vi, LOADS, POSITIONS, tmp_path / "run")
+    truth = json.loads((tmp_path / "run" / "truth.json").read_text())
+    res = analyze_load(tmp_path / "run").to_dict()
+    assert res["loads_nN"] == LOADS
+    checked = 0
+    for row, t in zip(res["loads"], truth["per_load"]):
+        lo, hi = row["d_ns_ci_um"]
+        assert lo <= t["ns_um"] <= hi and hi - lo < 1.0, (row, t)
+        for k in ("trace", "retrace", "average"):
+            true = t["esbs_um"][k]
+            if true is None or not (POSITIONS[0] <= true <= POSITIONS[-1]):
+                continue
+            lo, hi = row["d_esbs_um"][f"{k}_ci_um"]
+            assert lo <= true <= hi and hi - lo < 6.0, (k, row["d_esbs_um"], t)
+            checked += 1
+        # contact resonance rises with load (Fig. S4)
+    assert np.all(np.diff([r["f_cr_hz"] for r in res["loads"]]) > 0)
+    assert checked >= 6  # the blind spots of at least three loads were scored
+
+
+def test_fault_mid_run_keeps_a_consistent_resumable_folder(tmp_path):
+    run = tmp_path / "run"
+    with pytest.raises(InstrumentError, match="step 7"):
+        acquire(VirtualInstrument(VirtualConfig(fail_at_step=7)), LOADS[:2], POSITIONS[:6], run)
+    folder = run / "L1000nN"
+    log = read_log(next(folder.glob("*.csv")))
+    tunes = sorted(folder.glob("Tune_*.txt"))
+    images = sorted(folder.glob("*.ibw"))
+    # step 1 locates the resonance, then each position is a tune + an image: 2 finished positions
+    assert len(log) == len(tunes) == len(images) == 2
+    assert not list(run.rglob(".*.tmp"))
+    with pytest.raises(NullspotError, match="resume"):
+        acquire(VirtualInstrument(), LOADS[:2], POSITIONS[:6], run)
+    summary = acquire(VirtualInstrument(), LOADS[:2], POSITIONS[:6], run, resume=True)
+    assert summary["acquired"] == 12
+    assert len(read_log(next(folder.glob("*.csv")))) == 6 and len(list(folder.glob("Tune_*.txt"))) == 6
+    with pytest.raises(NullspotError, match="other loads"):
+        acquire(VirtualInstrument(), LOADS, POSITIONS[:6], run, resume=True)
+
+
+def test_bad_inputs(tmp_path):
+    vi = VirtualInstrument()
+    with pytest.raises(ParameterError, match="off the lever"):
+        acquire(vi, LOADS, [0.0, 500.0], tmp_path / "a")
+    assert not (tmp_path / "a").exists()
+    with pytest.raises(ParameterError, match="positive"):
+        acquire(vi, [0.0], POSITIONS, tmp_path / "b")
+    with pytest.raises(InstrumentError, match="misses the contact resonance"):
+        acquire(vi, LOADS, POSITIONS[:2], tmp_path / "c", locate_window_hz=(1e3, 5e4))
+    with pytest.raises(ParameterError, match="detection"):
+        VirtualConfig(detection="capacitive")
+
+
+def test_cli_acquire_and_analyze_load_contract(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["acquire", "--instrument", "virtual", "--loads", "1000,4000,8000", "--positions", "0:36:3",
+                 "--out", str(out), "--seed", "1", "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["acquired"] == 36
+    assert main(["analyze-load", str(out), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["loads_nN"] == LOADS
+    for row in d["loads"]:
+        assert {"d_ns_um", "d_ns_ci_um", "d_esbs_um", "f_cr_hz"} <= set(row)
+        assert {"trace", "retrace", "average", "trace_ci_um", "retrace_ci_um", "average_ci_um"} <= set(row["d_esbs_um"])
+    assert main(["acquire", "--instrument", "asylum", "--out", str(tmp_path / "x")]) != 0
+    assert "only 'virtual'" in capsys.readouterr().err

@@ -483,14 +483,73 @@ def calibrate_cone_cmd(
                    f"(D-NS {res['d_ns_from_end_um']:.2f} µm, D-ESBS {res['d_esbs_from_end_um']:.2f} µm from the end)")
 
 
+@app.command("budget")
+def budget_cmd(
+    tolerance: list[str] = typer.Option([], "--tolerance", help="σ of a probe field in lab units, e.g. tilt_deg=1 "
+                                        "(repeat; fields: length_um, width_um, tip_height_um, tilt_deg, tip_setback_um, "
+                                        "spring_constant_n_per_m)."),
+    probe: ProbeOpt = None,
+    probe_file: ProbeFileOpt = None,
+    kstar_range: str = typer.Option("2e3:1e5", "--kstar-range", help="MIN:MAX of k* (log-uniform), N/m."),
+    samples: int = typer.Option(200, "--samples", help="Monte Carlo samples."),
+    threshold_pm: Optional[float] = typer.Option(None, "--threshold-pm", help="Electrostatic error threshold, pm/V."),
+    threshold_pct: Optional[float] = typer.Option(None, "--threshold-pct", help="Error threshold, % of the piezo signal."),
+    seed: int = typer.Option(0, "--seed"),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="dask scheduler address."),
+    workers: Optional[int] = typer.Option(None, "--workers", help="Local pool size."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    out: OutOpt = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Probe-variability error budget: D-NS, D-ESBS, separation and laser-misplacement errors (Monte Carlo)."""
+    from .probe import LAB_FIELDS
+    from .studies.budget import TOLERANCE_FIELDS, error_budget, summarize
+
+    pr = _probe(probe, probe_file)
+    tol = {}
+    for t in tolerance:
+        try:
+            key, val = t.split("=", 1)
+            v = float(val)
+        except ValueError:
+            raise ParameterError(f"--tolerance must be FIELD=SIGMA, e.g. tilt_deg=1, got {t!r}") from None
+        key = key.strip()
+        if key not in LAB_FIELDS or LAB_FIELDS[key][0] not in TOLERANCE_FIELDS:
+            valid = [k for k, (a, _) in LAB_FIELDS.items() if a in TOLERANCE_FIELDS]
+            raise ParameterError(f"{key!r} is not a toleranced probe field; use one of {', '.join(valid)}")
+        tol[LAB_FIELDS[key][0]] = v * LAB_FIELDS[key][1]
+    lo, hi = _pair(kstar_range, "--kstar-range")
+    ds = error_budget(pr, tol, (lo, hi), samples, threshold_pm_per_v=threshold_pm, threshold_pct=threshold_pct,
+                      seed=seed, scheduler=scheduler, workers=workers, progress=not quiet and not as_json)
+    _finish(ds, out)
+    summ = summarize(ds)
+    if as_json:
+        typer.echo(_dump(summ))
+        return
+    typer.echo(f"{summ['samples']} samples, k* {lo:g}–{hi:g} N/m; interior D-ESBS in "
+               f"{100 * summ['fraction_with_interior_desbs']:.0f} %")
+    for k, lab in (("d_ns_from_end_um", "D-NS from end (µm)"), ("d_esbs_from_end_um", "D-ESBS from end (µm)"),
+                   ("separation_um", "D-NS − D-ESBS (µm)"), ("gradient_pm_per_v_per_um", "error gradient (pm/V/µm)"),
+                   ("gradient_pct_per_um", "error gradient (%/µm)"), ("parked_error_pm_per_v", "parked error (pm/V)"),
+                   ("parked_error_pct", "parked error (%)")):
+        v = summ[k]
+        if v.get("n"):
+            typer.echo(f"{lab:28s} median {v['p50']:9.4g}   5–95 % [{v['p05']:.4g}, {v['p95']:.4g}]")
+    for k in ("p_error_above_threshold_pm", "p_error_above_threshold_pct"):
+        if k in summ:
+            typer.echo(f"P(parked error > threshold): {summ[k]:.3f} ({k.rsplit('_', 1)[-1]})")
+
+
 def _register_extensions() -> None:
     """Commands of the packages that sit beside the model (they import the core, not vice versa)."""
     from .experiment.cli import register as register_experiment
     from .instrument.cli import register as register_instrument
+    from .instrument.cli import register_fits
     from .sem.cli import register as register_sem
 
     register_experiment(app)
     register_instrument(app)
+    register_fits(app)
     register_sem(app)
 
 

@@ -74,3 +74,79 @@ def register(app: typer.Typer) -> None:
         else:
             typer.echo(f"acquired {summary['acquired']} positions × loads into {summary['run']}"
                        + (f"; model truth in {summary['truth']}" if summary["truth"] else ""))
+
+
+def register_fits(app: typer.Typer) -> None:
+    @app.command("calibrate")
+    def calibrate_cmd(
+        f1_khz: float = typer.Option(..., "--f1-khz", help="Measured first free resonance, kHz."),
+        f2_khz: Optional[float] = typer.Option(None, "--f2-khz", help="Second free resonance, kHz (→ tip mass)."),
+        q1: Optional[float] = typer.Option(None, "--q1", help="Q of the first free mode (→ air damping)."),
+        q2: Optional[float] = typer.Option(None, "--q2", help="Q of the second free mode (consistency check)."),
+        fcr_khz: Optional[float] = typer.Option(None, "--fcr-khz", help="Measured contact resonance, kHz (→ k1)."),
+        qcr: Optional[float] = typer.Option(None, "--qcr", help="Q of the contact resonance (→ c1)."),
+        k2_ratio: float = typer.Option(1.0, "--k2-ratio", help="k2/k1 assumed for the contact."),
+        probe: Optional[str] = typer.Option(None, "--probe", help="Built-in probe (default multi75e-g)."),
+        probe_file: Optional[Path] = typer.Option(None, "--probe-file", help="Probe TOML file."),
+        out: Optional[Path] = typer.Option(None, "--out", help="Write the calibrated probe as TOML."),
+        as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+    ) -> None:
+        """Lever mass, tip mass, air damping, k1 and c1 from measured resonances."""
+        from ..cli import _probe
+        from ..probe import dump_probe
+        from .calibrate import calibrate_contact, calibrate_free
+
+        pr = _probe(probe, probe_file)
+        free = calibrate_free(pr, f1_khz * 1e3, None if f2_khz is None else f2_khz * 1e3, q1, q2)
+        cal = free.pop("probe")
+        result: dict = {"mass_ng": free["mass_kg"] * 1e12, "tip_mass_ng": free["tip_mass_kg"] * 1e12,
+                        "air_damping_per_s": free["air_damping_per_s"]}
+        if "q2_predicted" in free:
+            result["q2_predicted"] = free["q2_predicted"]
+        if fcr_khz is not None:
+            c = calibrate_contact(cal, fcr_khz * 1e3, qcr, k2_ratio)
+            result.update({k: v for k, v in c.items() if k != "residual"})
+        if out is not None:
+            out.write_text(dump_probe(cal.replace(name=f"{cal.name}-calibrated")))
+            result["probe_file"] = str(out)
+        if as_json:
+            typer.echo(json.dumps({k: (float(v) if isinstance(v, (np.floating, float)) else v) for k, v in result.items()}))
+        else:
+            for k, v in result.items():
+                typer.echo(f"{k:22s} {v:.6g}" if isinstance(v, (float, np.floating)) else f"{k:22s} {v}")
+
+    @app.command("fit-sweep")
+    def fit_sweep_cmd(
+        paths: list[Path] = typer.Argument(..., help="Tune files or a folder."),
+        log: Optional[Path] = typer.Option(None, "--log", help="Laser-sweep log CSV (default: found in the folder)."),
+        probe: Optional[str] = typer.Option(None, "--probe", help="Built-in probe (default multi75e-g)."),
+        probe_file: Optional[Path] = typer.Option(None, "--probe-file", help="Probe TOML file."),
+        detection: str = typer.Option("displacement", "--detection", help="displacement | slope."),
+        origin_from_end_um: float = typer.Option(35.0, "--origin-from-end-um",
+                                                 help="First guess: distance of stage position 0 from the free end, µm."),
+        free: str = typer.Option("", "--free", help="Extra fit parameters, comma-separated: kcone,tilt,setback."),
+        spot_um: float = typer.Option(4.0, "--spot-um", help="Laser spot 1/e² diameter, µm."),
+        as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+    ) -> None:
+        """Fit k*, c1, stage origin (and optionally k_cone, tilt, setback) to a spectrogram; predict NS/ESBS."""
+        from ..cli import _probe
+        from ..experiment import spectrogram_from_files
+        from ..experiment.io import find_log
+        from .fit import fit_sweep
+
+        pr = _probe(probe, probe_file)
+        if log is None and len(paths) == 1 and paths[0].is_dir():
+            log = find_log(paths[0])
+        spec, _ = spectrogram_from_files([str(p) for p in paths], log=log)
+        names = tuple(n.strip() for n in free.split(",") if n.strip())
+        res = fit_sweep(spec, pr, detection=detection, origin_from_end_um=origin_from_end_um, free=names,
+                        spot_diameter_um=spot_um).to_dict()
+        if as_json:
+            typer.echo(json.dumps(res))
+            return
+        for n, v in res["parameters"].items():
+            typer.echo(f"{n:8s} {v['value']:.6g} ± {v['stderr']:.2g}")
+        typer.echo(f"k* = {res['k_star_n_per_m']:.4g} N/m, f_CR = {res['f_cr_hz'] / 1e3:.3f} kHz")
+        for key, lab in (("ns", "null spot"), ("esbs", "blind spot")):
+            ci = res[f"{key}_ci_um"]
+            typer.echo(f"{lab:10s} {res[f'{key}_um']:.3f} µm" + (f"  95% CI [{ci[0]:.3f}, {ci[1]:.3f}]" if ci else ""))

@@ -30,10 +30,8 @@ from ..nulls import operating_points
 from ..probe import Probe, preset
 from ..resonance import resonances
 from ..solver import BeamModel
-from ..studies.sensitivity import obd_calibration
+from .detection import DETECTIONS, detect, refined_min, refined_zero
 from .protocol import ImageData, InstrumentError, TuneData
-
-DETECTIONS = ("displacement", "slope")
 
 
 @dataclass(frozen=True)
@@ -129,27 +127,8 @@ class VirtualInstrument:
     def detected(self, contact: Contact, frequencies: np.ndarray, x_centres: np.ndarray) -> dict[str, np.ndarray]:
         """Noiseless detected apparent displacement (m) per drive channel, (frequency, centre)."""
         c = self.config
-        p = c.probe
-        f = np.atleast_1d(np.asarray(frequencies, float))
-        xc = np.atleast_1d(np.asarray(x_centres, float))
-        sigma = c.spot_diameter_um * 1e-6 / 4.0
-        offs = np.linspace(-2.5, 2.5, 21) * sigma
-        pts = xc[:, None] + offs[None, :]
-        on = (pts >= 0) & (pts <= p.length)
-        w = np.where(on, np.exp(-0.5 * (offs[None, :] / sigma) ** 2), 0.0)
-        w /= w.sum(axis=1, keepdims=True)
-        bm = BeamModel(p, contact, c.model, 1.0)
-        drives = self._drives()
-        amps = np.array([d.amplitudes() for d in drives.values()])
-        flat = np.clip(pts, 0.0, p.length).ravel() / p.length
-        fld = bm.fields(2 * np.pi * f, flat, amps, orders=(0, 1) if c.detection == "slope" else (0,))
-        if c.detection == "slope":
-            sig = fld[1] * obd_calibration(p, xc).repeat(offs.size)[None, None, :]
-        else:
-            sig = fld[0]
-        sig = sig.reshape(f.size, len(drives), xc.size, offs.size)
-        avg = np.einsum("fcxo,xo->fcx", sig, w)
-        return {name: avg[:, i, :] for i, name in enumerate(drives)}
+        return detect(c.probe, contact, c.model, c.detection, c.spot_diameter_um, frequencies, x_centres,
+                      self._drives())
 
     # -- protocol ------------------------------------------------------------------------------
     def _step(self) -> None:
@@ -235,15 +214,27 @@ class VirtualInstrument:
         x_lo, x_hi = max(self.x_of(lo), 0.0), min(self.x_of(hi), c.probe.length)
         xs = np.linspace(x_lo, x_hi, 1201)
         pos = (xs - self.x_of(0.0)) * 1e6
+        drives = self._drives()
+
+        def at(p_um, f):
+            return detect(c.probe, contact, c.model, c.detection, c.spot_diameter_um, [f], [self.x_of(p_um)], drives)
+
         on = self.detected(contact, [res.frequency], xs)
         tune = np.abs(on["piezo"][0] + on["es"][0])
         i = int(np.argmin(tune))
-        ns_pos = float(_parabola_min(pos, tune, i))
+        ns_pos = refined_min(lambda p_: float(np.abs(sum(v[0, 0] for k, v in at(p_, res.frequency).items()
+                                                            if k in ("piezo", "es")))), pos, tune)
         q = self.detected(contact, [c.image_frequency_hz], xs)
         ref = np.exp(-1j * np.angle(np.mean(q["piezo"][0])))
-        esbs = {"trace": _first_zero(pos, ((q["es"][0] + q["friction"][0]) * ref).real),
-                "retrace": _first_zero(pos, ((q["es"][0] - q["friction"][0]) * ref).real),
-                "average": _first_zero(pos, (q["es"][0] * ref).real)}
+
+        def contrast(sign):
+            def g(p_):
+                d = at(p_, c.image_frequency_hz)
+                return float(((d["es"][0, 0] + sign * d["friction"][0, 0]) * ref).real)
+            return g
+
+        esbs = {name: refined_zero(contrast(sgn), pos, ((q["es"][0] + sgn * q["friction"][0]) * ref).real)
+                for name, sgn in (("trace", 1.0), ("retrace", -1.0), ("average", 0.0))}
         ops = operating_points(c.probe, contact, c.model, quasistatic_hz=c.image_frequency_hz)
         point_ns, point_esbs = (ops.d_ns, ops.d_esbs) if c.detection == "displacement" else (ops.s_ns, ops.s_esbs)
         return {"load_nN": load_nn, "k_star_n_per_m": contact.normal_stiffness, "f_cr_hz": res.frequency,
@@ -257,19 +248,3 @@ class VirtualInstrument:
 
     def with_config(self, **changes: Any) -> "VirtualInstrument":
         return VirtualInstrument(replace(self.config, **changes))
-
-
-def _first_zero(x: np.ndarray, y: np.ndarray) -> float | None:
-    s = np.flatnonzero(np.sign(y[:-1]) * np.sign(y[1:]) <= 0)
-    if s.size == 0:
-        return None
-    i = s[0]
-    return float(x[i] - y[i] * (x[i + 1] - x[i]) / (y[i + 1] - y[i]))
-
-
-def _parabola_min(x: np.ndarray, y: np.ndarray, i: int) -> float:
-    if i <= 0 or i >= x.size - 1:
-        return float(x[i])
-    a, b, c = y[i - 1], y[i], y[i + 1]
-    den = a - 2 * b + c
-    return float(x[i] + (0.5 * (a - c) / den if den > 0 else 0.0) * (x[i + 1] - x[i]))

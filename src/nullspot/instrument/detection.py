@@ -1,0 +1,84 @@
+"""What a detector sees: the response averaged over a Gaussian laser spot, as displacement
+(interferometer) or as slope converted to an apparent displacement (optical beam deflection)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..contact import Contact
+from ..drive import Drive
+from ..probe import Probe
+from ..solver import BeamModel
+from ..studies.sensitivity import obd_calibration
+
+DETECTIONS = ("displacement", "slope")
+
+
+def detect(probe: Probe, contact: Contact, model: str, detection: str, spot_diameter_um: float,
+           frequencies: np.ndarray, x_centres: np.ndarray, drives: dict[str, Drive]) -> dict[str, np.ndarray]:
+    """Detected apparent displacement (m) per drive, shape (frequency, centre).
+
+    The spot is a Gaussian of 1/e² diameter ``spot_diameter_um`` (σ = d/4), truncated to the
+    lever (light falling beyond the free end is not reflected) and renormalised.
+    """
+    f = np.atleast_1d(np.asarray(frequencies, float))
+    xc = np.atleast_1d(np.asarray(x_centres, float))
+    sigma = spot_diameter_um * 1e-6 / 4.0
+    offs = np.linspace(-2.5, 2.5, 21) * sigma
+    pts = xc[:, None] + offs[None, :]
+    on = (pts >= 0) & (pts <= probe.length)
+    w = np.where(on, np.exp(-0.5 * (offs[None, :] / sigma) ** 2), 0.0)
+    w /= w.sum(axis=1, keepdims=True)
+    bm = BeamModel(probe, contact, model, 1.0)
+    amps = np.array([d.amplitudes() for d in drives.values()])
+    flat = np.clip(pts, 0.0, probe.length).ravel() / probe.length
+    fld = bm.fields(2 * np.pi * f, flat, amps, orders=(0, 1) if detection == "slope" else (0,))
+    if detection == "slope":
+        sig = fld[1] * obd_calibration(probe, xc).repeat(offs.size)[None, None, :]
+    else:
+        sig = fld[0]
+    sig = sig.reshape(f.size, len(drives), xc.size, offs.size)
+    avg = np.einsum("fcxo,xo->fcx", sig, w)
+    return {name: avg[:, i, :] for i, name in enumerate(drives)}
+
+
+def first_zero(x: np.ndarray, y: np.ndarray) -> float | None:
+    """Linear interpolation of the first sign change of y(x), or None."""
+    s = np.flatnonzero(np.sign(y[:-1]) * np.sign(y[1:]) <= 0)
+    if s.size == 0:
+        return None
+    i = s[0]
+    return float(x[i] - y[i] * (x[i + 1] - x[i]) / (y[i + 1] - y[i]))
+
+
+def parabola_min(x: np.ndarray, y: np.ndarray, i: int) -> float:
+    """Vertex of the parabola through the three samples around index i."""
+    if i <= 0 or i >= x.size - 1:
+        return float(x[i])
+    a, b, c = y[i - 1], y[i], y[i + 1]
+    den = a - 2 * b + c
+    return float(x[i] + (0.5 * (a - c) / den if den > 0 else 0.0) * (x[i + 1] - x[i]))
+
+
+def refined_min(fun, x: np.ndarray, y: np.ndarray) -> float:
+    """Position of the minimum of fun (sampled as y on x), polished with a bounded Brent search."""
+    from scipy.optimize import minimize_scalar
+
+    i = int(np.argmin(y))
+    if i <= 0 or i >= x.size - 1:
+        return float(x[i])
+    r = minimize_scalar(fun, bounds=(x[i - 1], x[i + 1]), method="bounded", options={"xatol": 1e-7})
+    return float(r.x)
+
+
+def refined_zero(fun, x: np.ndarray, y: np.ndarray) -> float | None:
+    """First sign change of fun (sampled as y on x), polished with brentq."""
+    from scipy.optimize import brentq
+
+    s = np.flatnonzero(np.sign(y[:-1]) * np.sign(y[1:]) <= 0)
+    if s.size == 0:
+        return None
+    i = s[0]
+    if y[i] == 0:
+        return float(x[i])
+    return float(brentq(fun, x[i], x[i + 1], xtol=1e-9))

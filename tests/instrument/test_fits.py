@@ -1,0 +1,106 @@
+"""Calibration from resonances, spectrogram fits and the Monte Carlo error budget."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import nullspot as ns
+from nullspot.cli import main
+from nullspot.experiment import spectrogram_from_files
+from nullspot.experiment.io import find_log
+from nullspot.instrument import VirtualConfig, VirtualInstrument, acquire
+from nullspot.instrument.calibrate import CalibrationError, calibrate_contact, calibrate_free
+from nullspot.instrument.fit import fit_sweep
+from nullspot.resonance import complex_eigenfrequency
+from nullspot.studies.budget import error_budget, summarize
+
+
+@pytest.fixture(scope="module")
+def true_probe():
+    return ns.preset("multi75e-g").replace(mass=5.5e-11, free_resonance=None, tip_mass=2e-12, air_damping=150.0)
+
+
+def free_measurement(probe):
+    bm = ns.BeamModel(probe, ns.Contact(normal_stiffness=0.0, normal_damping=0.0), "m3")
+    w = complex_eigenfrequency(bm, ns.eigenfrequencies(bm, 2)[0])
+    return w.real, np.abs(w) / (2 * w.imag)  # damped frequencies and Q of modes 1, 2
+
+
+def test_free_calibration_recovers_masses_and_damping(true_probe):
+    f, q = free_measurement(true_probe)
+    # the damped peak sits g²/8ω² below the undamped one: immaterial at Q ~ 1e3 (1e-7)
+    r = calibrate_free(ns.preset("multi75e-g"), f[0], f[1], q[0], q[1])
+    assert r["mass_kg"] == pytest.approx(5.5e-11, rel=1e-6)
+    assert r["tip_mass_kg"] == pytest.approx(2e-12, rel=1e-4)
+    assert r["air_damping_per_s"] == pytest.approx(150.0, rel=1e-6)
+    # mass-proportional damping: Q_n = ω_n/g for every mode
+    assert r["q2_predicted"] == pytest.approx(q[1], rel=1e-6)
+    with pytest.raises(CalibrationError, match="tip mass can only raise"):
+        calibrate_free(ns.preset("multi75e-g"), 75e3, 400e3)
+
+
+def test_contact_calibration(true_probe):
+    c = ns.Contact.isotropic(3e3, tip_model="cone-full", normal_damping=2e-4)
+    res = ns.contact_resonance(true_probe, c, "m4")
+    r = calibrate_contact(true_probe, res.frequency, res.q_factor, 1.0)
+    assert r["k1_n_per_m"] == pytest.approx(3e3, rel=1e-4)
+    assert r["c1_n_s_per_m"] == pytest.approx(2e-4, rel=1e-4)
+    with pytest.raises(CalibrationError, match="outside"):
+        calibrate_contact(true_probe, 5e6)
+
+
+def test_fit_sweep_recovers_truth(tmp_path):
+    vi = VirtualInstrument(VirtualConfig(seed=5))
+    acquire(vi, [4000.0], np.arange(0.0, 34.0, 3.0), tmp_path / "run")
+    truth = json.loads((tmp_path / "run" / "truth.json").read_text())["per_load"][0]
+    folder = tmp_path / "run" / "L4000nN"
+    spec, _ = spectrogram_from_files([str(folder)], log=find_log(folder))
+    fit = fit_sweep(spec, ns.preset("multi75e-g"), origin_from_end_um=33.5)
+    d = fit.to_dict()
+    k, dk = math.exp(d["parameters"]["log_k"]["value"]), d["parameters"]["log_k"]["stderr"]
+    assert abs(math.log(k / truth["k_star_n_per_m"])) <= 4 * dk + 1e-6
+    assert d["parameters"]["origin"]["value"] == pytest.approx(35.0, abs=0.01)
+    # the model is the data's own model, so intervals are tiny; allow a 0.01 µm resolution floor
+    for key, true in (("ns", truth["ns_um"]), ("esbs", truth["esbs_um"]["average"])):
+        lo, hi = d[f"{key}_ci_um"]
+        assert lo - 0.01 <= true <= hi + 0.01, (key, d[f"{key}_um"], true)
+
+
+def test_budget_degenerate_and_thresholds():
+    p = ns.preset("multi75e-g")
+    ds = error_budget(p, {}, (1e4, 1e4), samples=3, threshold_pm_per_v=0.0, threshold_pct=1e9, workers=1)
+    ops = ns.operating_points(p, ns.Contact.isotropic(1e4, tip_model="cone-full"), "m4")
+    np.testing.assert_allclose(ds.d_ns_from_end_um.values, ops.d_ns.from_end_um, rtol=1e-9)
+    np.testing.assert_allclose(ds.separation_um.values, ops.d_ns.from_end_um - ops.d_esbs.from_end_um, rtol=1e-9)
+    # parked at its own blind spot, the error is the spot-averaging residual: far below the
+    # error a 1 µm misplacement makes
+    assert np.all(ds.parked_error_pm_per_v.values < 0.2 * np.abs(ds.gradient_pm_per_v_per_um.values))
+    assert ds.attrs["p_error_above_threshold_pm"] == 1.0 and ds.attrs["p_error_above_threshold_pct"] == 0.0
+
+
+def test_budget_pool_equals_serial_and_spreads():
+    p = ns.preset("multi75e-g")
+    tol = {"tilt": math.radians(1.0), "tip_height": 1e-6}
+    a = error_budget(p, tol, (3e3, 3e4), samples=6, seed=4, workers=1)
+    b = error_budget(p, tol, (3e3, 3e4), samples=6, seed=4, workers=2)
+    np.testing.assert_allclose(a.d_esbs_from_end_um.values, b.d_esbs_from_end_um.values, rtol=1e-12)
+    s = summarize(a)
+    assert s["d_esbs_from_end_um"]["std"] > 0 and s["failed_samples"] == 0
+
+
+def test_cli(capsys, tmp_path, true_probe):
+    f, q = free_measurement(true_probe)
+    out = tmp_path / "cal.toml"
+    assert main(["calibrate", "--f1-khz", str(f[0] / 1e3), "--f2-khz", str(f[1] / 1e3), "--q1", str(q[0]),
+                 "--out", str(out), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["tip_mass_ng"] == pytest.approx(2.0, rel=1e-3)
+    assert ns.load_probe(out).tip_mass == pytest.approx(2e-12, rel=1e-3)
+    assert main(["budget", "--tolerance", "tilt_deg=1", "--samples", "4", "--kstar-range", "3e3:3e4", "--json",
+                 "--workers", "1", "--threshold-pct", "0.01"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["samples"] == 4 and "p_error_above_threshold_pct" in s
+    assert main(["budget", "--tolerance", "tilt=1"]) != 0
+    assert "toleranced" in capsys.readouterr().err

@@ -104,3 +104,20 @@ def test_cli(capsys, tmp_path, true_probe):
     assert s["samples"] == 4 and "p_error_above_threshold_pct" in s
     assert main(["budget", "--tolerance", "tilt=1"]) != 0
     assert "toleranced" in capsys.readouterr().err
+
+
+def test_adaptive_needs_fewer_positions_than_a_dense_sweep(tmp_path):
+    from nullspot.experiment import analyze_sweep
+    from nullspot.instrument.adaptive import adaptive_d_ns
+
+    cfg = VirtualConfig(seed=2, noise_pm_per_rthz=0.2)
+    dense_pos = np.arange(0.0, 35.0, 1.0)
+    acquire(VirtualInstrument(cfg), [4000.0], dense_pos, tmp_path / "dense")
+    dense = analyze_sweep([str(tmp_path / "dense" / "L4000nN")], log=find_log(tmp_path / "dense" / "L4000nN")).dns
+    width = dense.ci_um[1] - dense.ci_um[0]
+    vi = VirtualInstrument(cfg)
+    r = adaptive_d_ns(vi, 4000.0, (0.0, 34.0), tol_um=width, max_points=35)
+    truth = vi.truth(4000.0, (0.0, 34.0))["ns_um"]
+    assert r["converged"] and r["n_positions"] < dense_pos.size / 2
+    lo, hi = r["d_ns_ci_um"]
+    assert lo <= truth <= hi

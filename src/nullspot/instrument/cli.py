@@ -53,6 +53,9 @@ def register(app: typer.Typer) -> None:
         spot_um: float = typer.Option(4.0, "--spot-um", help="Laser spot 1/e² diameter, µm."),
         drift: float = typer.Option(0.0, "--drift-per-hour", help="Relative contact-stiffness drift per hour."),
         fail_at_step: Optional[int] = typer.Option(None, "--fail-at-step", hidden=True),
+        adaptive_tol_um: Optional[float] = typer.Option(None, "--adaptive-tol-um",
+                                                        help="Adaptive D-NS search (tunes only) until its 95 % interval "
+                                                             "is narrower than this, within the --positions span."),
         quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
         as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
     ) -> None:
@@ -67,6 +70,30 @@ def register(app: typer.Typer) -> None:
                             reduced_modulus_pa=reduced_modulus_gpa * 1e9, friction_force_n=friction_nn * 1e-9,
                             noise_pm_per_rthz=noise_fm * 1e-3, spot_diameter_um=spot_um,
                             stiffness_drift_per_hour=drift, fail_at_step=fail_at_step)
+        if adaptive_tol_um is not None:
+            from .adaptive import adaptive_d_ns
+
+            span = _range(positions, "--positions")
+            out.mkdir(parents=True, exist_ok=True)
+            inst = VirtualInstrument(cfg)
+            runs = []
+            for load in _list(loads, "--loads"):
+                folder = out / f"L{int(round(load))}nN"
+                folder.mkdir(exist_ok=True)
+                r = adaptive_d_ns(inst, load, (float(span[0]), float(span[-1])), tol_um=adaptive_tol_um,
+                                  max_points=max(len(span), 5), folder=folder)
+                r["truth_ns_um"] = inst.truth(load, (float(span[0]), float(span[-1])))["ns_um"]
+                r["dense_positions"] = len(span)
+                runs.append(r)
+            if as_json:
+                typer.echo(json.dumps({"adaptive": runs}))
+            else:
+                for r in runs:
+                    ci = r["d_ns_ci_um"]
+                    typer.echo(f"{r['load_nN']:g} nN: D-NS {r['d_ns_um']:.3f} µm, CI [{ci[0]:.3f}, {ci[1]:.3f}] after "
+                               f"{r['n_positions']} positions (dense sweep: {r['dense_positions']}); "
+                               f"model truth {r['truth_ns_um']:.3f} µm")
+            return
         summary = acquire(VirtualInstrument(cfg), _list(loads, "--loads"), _range(positions, "--positions"), out,
                           resume=resume, progress=not quiet and not as_json)
         if as_json:

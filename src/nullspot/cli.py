@@ -543,11 +543,13 @@ def budget_cmd(
 def _register_extensions() -> None:
     """Commands of the packages that sit beside the model (they import the core, not vice versa)."""
     from .experiment.cli import register as register_experiment
+    from .fem3d.cli import register as register_fem3d
     from .instrument.cli import register as register_instrument
     from .instrument.cli import register_fits
     from .sem.cli import register as register_sem
 
     register_experiment(app)
+    register_fem3d(app)
     register_instrument(app)
     register_fits(app)
     register_sem(app)

@@ -1,0 +1,48 @@
+"""Errors raised by :mod:`nullspot.fem3d`.
+
+Every error is a :class:`nullspot.errors.NullspotError`, so the ``nullspot`` entry point prints it
+as one line with a non-zero exit code.
+"""
+
+from __future__ import annotations
+
+from ..errors import NullspotError
+
+#: The one-line instruction given whenever NGSolve/Netgen is missing.
+INSTALL_HINT = "install the fem3d extra: pip install 'nullspot[fem3d]'"
+
+
+class FEMError(NullspotError, RuntimeError):
+    """A 3-D finite-element model could not be built or solved."""
+
+
+class FEMNotInstalledError(FEMError):
+    """NGSolve (with Netgen/OpenCascade) is not installed."""
+
+
+class FEMGeometryError(FEMError, ValueError):
+    """The probe geometry (parameters or STL) cannot be turned into a 3-D model."""
+
+
+class FEMSolveError(FEMError):
+    """Meshing, the eigenvalue solve or the resonance search failed."""
+
+
+def require_ngsolve():
+    """Import and return :mod:`ngsolve`, or raise :class:`FEMNotInstalledError` with the hint."""
+    try:
+        import ngsolve  # noqa: F401
+        import netgen.occ  # noqa: F401
+    except ImportError as exc:  # pragma: no cover - exercised only without the extra
+        raise FEMNotInstalledError(f"nullspot fem3d needs NGSolve/Netgen ({exc.name or exc}); {INSTALL_HINT}") from None
+    ngsolve.SetNumThreads(_threads())
+    return ngsolve
+
+
+def _threads() -> int:
+    import os
+
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover
+        return max(1, os.cpu_count() or 1)

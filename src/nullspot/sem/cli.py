@@ -43,6 +43,9 @@ def run_sem_measure(
 ) -> dict:
     """The command's work (also callable from Python); returns the JSON document."""
     from ..probe import dump_probe, load_probe, preset
+    from .errors import require_sem_extra
+
+    require_sem_extra("tifffile", "skimage", *(("trimesh",) if stl is not None else ()))
     from .images import load_image
     from .probe_geometry import combine
     from .side_view import measure_side_view

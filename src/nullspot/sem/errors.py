@@ -32,3 +32,14 @@ class SEMWarning(UserWarning):
 
 class TipNotVisibleWarning(SEMWarning):
     """The tip apex is not visible in the top view (lever imaged from the back side)."""
+
+
+def require_sem_extra(*modules: str) -> None:
+    """Raise a one-line :class:`SEMError` when an image library of the ``sem`` extra is missing."""
+    import importlib
+
+    for name in modules or ("tifffile", "skimage"):
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            raise SEMError(f"SEM analysis needs {name}; install the sem extra: pip install 'nullspot[sem]'") from None

@@ -148,7 +148,7 @@ def operating_points_cmd(
     typer.echo(f"(NS at f_CR with piezo drive; ESBS at {quasistatic_hz / 1e3:g} kHz with body-electrostatic drive)")
 
 
-def _k1_range(text: str) -> "np.ndarray":
+def _k1_range(text: str):
     import numpy as np
 
     parts = text.split(":")

@@ -20,7 +20,7 @@ from .contact import Contact
 from .drive import unit_amplitudes
 from .errors import ParameterError
 from .probe import Probe
-from .resonance import PIEZO_UNIT, Resonance, _batch_size, resonances
+from .resonance import PIEZO_UNIT, Resonance, resonances
 from .solver import BeamModel
 
 #: Default search windows in x/L (issue #2): displacement near the tip, slope over the body.
@@ -234,10 +234,8 @@ def operating_points_batch(
                 pts[key] = NullPoint(math.nan, math.nan, math.nan, "none")
             else:
                 pts[key] = NullPoint(float(x[i]), float((1 - x[i]) * L_um), float(d[i]), str(kind[i]))
-        results.append(OperatingPoints(bm.model, bm.tip_model, res[i], xc, float(rebound[i]), qs_hz := qs,
-                                       **{}) if False else OperatingPoints(
-            model=bm.model, tip_model=bm.tip_model, resonance=res[i], contact_x_over_l=xc,
-            rebound=float(rebound[i]), quasistatic_hz=qs, **pts))
+        results.append(OperatingPoints(model=bm.model, tip_model=bm.tip_model, resonance=res[i],
+                                       contact_x_over_l=xc, rebound=float(rebound[i]), quasistatic_hz=qs, **pts))
     return results
 
 

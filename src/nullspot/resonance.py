@@ -18,10 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .contact import Contact
 from .drive import unit_amplitudes
 from .errors import ResonanceNotFoundError
-from .probe import BETA1_L, Probe
+from .probe import BETA1_L
 from .solver import BeamModel
 
 #: Clamped–clamped eigenvalues βL of the first modes: the stiffest constraint a contact can add.

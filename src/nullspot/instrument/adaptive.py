@@ -10,8 +10,6 @@ zero crossing is pinned best by points that straddle it). Stop when the interval
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-
 import numpy as np
 
 from ..errors import ParameterError

@@ -12,8 +12,6 @@
 from __future__ import annotations
 
 import math
-from dataclasses import replace
-
 import numpy as np
 from scipy.optimize import brentq, least_squares
 

@@ -97,3 +97,16 @@ def test_cli_acquire_and_analyze_load_contract(tmp_path, capsys):
         assert {"trace", "retrace", "average", "trace_ci_um", "retrace_ci_um", "average_ci_um"} <= set(row["d_esbs_um"])
     assert main(["acquire", "--instrument", "asylum", "--out", str(tmp_path / "x")]) != 0
     assert "only 'virtual'" in capsys.readouterr().err
+
+
+def test_stiffness_drift_moves_the_resonance_during_a_run(tmp_path):
+    # +50 %/h drift of k*: positions acquired later see a stiffer contact, hence a higher f_CR
+    acquire(VirtualInstrument(VirtualConfig(stiffness_drift_per_hour=0.5, seconds_per_image_line=30.0)),
+            [4000.0], np.arange(0.0, 30.0, 5.0), tmp_path / "run")
+    from nullspot.experiment import analyze_sweep
+    from nullspot.experiment.io import find_log
+
+    folder = tmp_path / "run" / "L4000nN"
+    fr = analyze_sweep([str(folder)], log=find_log(folder)).branches["resonance_hz"].values
+    ok = np.isfinite(fr)
+    assert ok.sum() >= 4 and np.all(np.diff(fr[ok]) > 0)

@@ -67,6 +67,13 @@ class OperatingPoints:
     s_esbs: NullPoint
     quasistatic_hz: float
 
+    @property
+    def separation_um(self) -> float:
+        """D-NS − D-ESBS in µm from the free end (> 0: D-ESBS nearer the end); NaN unless both interior."""
+        if self.d_ns.kind == "interior" and self.d_esbs.kind == "interior":
+            return self.d_ns.from_end_um - self.d_esbs.from_end_um
+        return math.nan
+
     def to_dict(self) -> dict:
         """The JSON object of the ``operating-points`` CLI contract."""
         return {
@@ -140,10 +147,9 @@ def _find(bm, omega, grid, values, lever_max, window, amps, order, kink):
     good = (lever_max > 0) & np.all(np.isfinite(v), axis=1)
     rows_i, cols_i = np.nonzero(inner & good[:, None])
     if rows_i.size:
-        om = omega[rows_i] if np.ndim(omega) else omega
-        xr = _refine(bm if nb == 1 else _sub(bm, rows_i), om, gx[cols_i], gx[cols_i - 1], gx[cols_i + 1],
-                     amps, order)
-        fr = np.abs((bm if nb == 1 else _sub(bm, rows_i)).point_fields(om, xr, amps)[order])
+        sub, om = _rows(bm, omega, nb, rows_i)
+        xr = _refine(sub, om, gx[cols_i], gx[cols_i - 1], gx[cols_i + 1], amps, order)
+        fr = np.abs(sub.point_fields(om, xr, amps)[order])
         for r, xx, ff in zip(rows_i, xr, fr):
             if kind[r] == "none" or ff < f_out[r]:
                 x_out[r], f_out[r], kind[r] = xx, ff, "interior"
@@ -155,8 +161,7 @@ def _find(bm, omega, grid, values, lever_max, window, amps, order, kink):
         at_edge = (edge == 0) | (edge == gx.size - 1)
         rows_e, idx_e = rest[at_edge], edge[at_edge]
         if rows_e.size:
-            sub = bm if nb == 1 else _sub(bm, rows_e)
-            om = omega[rows_e] if np.ndim(omega) else omega
+            sub, om = _rows(bm, omega, nb, rows_e)
             f = sub.point_fields(om, gx[idx_e], amps)
             g = np.real(np.conj(f[order]) * f[order + 1])
             inward = np.where(idx_e == 0, g < 0, g > 0)
@@ -164,8 +169,7 @@ def _find(bm, omega, grid, values, lever_max, window, amps, order, kink):
                 rr, ii = rows_e[inward], idx_e[inward]
                 lo = np.where(ii == 0, gx[0], gx[-2])
                 hi = np.where(ii == 0, gx[1], gx[-1])
-                sub = bm if nb == 1 else _sub(bm, rr)
-                om = omega[rr] if np.ndim(omega) else omega
+                sub, om = _rows(bm, omega, nb, rr)
                 xr = _refine(sub, om, 0.5 * (lo + hi), lo, hi, amps, order)
                 fr = np.abs(sub.point_fields(om, xr, amps)[order])
                 for r, xx, ff, l_, h_ in zip(rr, xr, fr, lo, hi):
@@ -177,10 +181,13 @@ def _find(bm, omega, grid, values, lever_max, window, amps, order, kink):
     return x_out, f_out, kind
 
 
-def _sub(bm, rows):
+def _rows(bm, omega, nb, rows):
+    """The beam and frequencies restricted to some batch rows (the whole beam when unbatched)."""
     from .resonance import _subset
 
-    return _subset(bm, rows)
+    if nb == 1:
+        return bm, omega
+    return _subset(bm, rows), (omega[rows] if np.ndim(omega) else omega)
 
 
 def operating_points_batch(

@@ -304,11 +304,13 @@ class BeamModel:
             p2[..., row, _ES] = v[..., base + 4]
         return phi1, p1, g, p2
 
-    def assemble(self, omega: np.ndarray, return_factor: bool = False):
+    def assemble(self, omega: np.ndarray, return_factor: bool = False, return_boundary: bool = False):
         """Row-equilibrated system matrix (…,4,4) and right-hand sides (…,4,5).
 
         Unknowns (a, b, z″(x_c⁺), z‴(x_c⁺)); with ``return_factor`` also the product of the
-        positive row scales, so that det(unscaled) = det(scaled)·factor·(constant).
+        positive row scales, so that det(unscaled) = det(scaled)·factor·(constant); with
+        ``return_boundary`` also segment 1's values at x_c (phi1, p1), which the field
+        evaluation needs again.
         """
         omega = np.asarray(omega)
         lam = self.lam(omega)
@@ -342,12 +344,19 @@ class BeamModel:
         r /= scale[..., None]
         if return_factor:
             return a, r, np.prod(scale, axis=-1)
+        if return_boundary:
+            return a, r, phi1, p1
         return a, r
 
     def solve(self, omega: np.ndarray) -> np.ndarray:
         """Unknowns (a, b, z″(x_c⁺), z‴(x_c⁺)) per unit drive channel, shape (…,4,5)."""
         a, r = self.assemble(omega)
         return np.linalg.solve(a, r)
+
+    def _solve_with_boundary(self, omega: np.ndarray):
+        """:meth:`solve` plus segment 1's values at x_c (phi1 (…,4,2), p1 (…,4,5))."""
+        a, r, phi1, p1 = self.assemble(omega, return_boundary=True)
+        return np.linalg.solve(a, r), phi1, p1
 
     def determinant(self, omega: np.ndarray, analytic: bool = False) -> np.ndarray:
         """A determinant of the system that vanishes exactly at the eigenfrequencies.
@@ -375,11 +384,13 @@ class BeamModel:
         omega = np.asarray(omega)
         amps = np.asarray(amplitudes, float)
         self._require_load(amps)
-        coef = self.solve(omega)
+        coef, phi1, p1 = self._solve_with_boundary(omega)
         sh = np.broadcast_shapes(coef.shape[:-2], x_shape, amps.shape[:-1])
         return PointSolution(self, np.broadcast_to(self.lam(omega), sh),
                              np.broadcast_to(coef, sh + coef.shape[-2:]),
-                             np.broadcast_to(amps, sh + (N_CHANNELS,)))
+                             np.broadcast_to(amps, sh + (N_CHANNELS,)),
+                             np.broadcast_to(phi1, sh + phi1.shape[-2:]),
+                             np.broadcast_to(p1, sh + p1.shape[-2:]))
 
     def fields(
         self,
@@ -397,7 +408,7 @@ class BeamModel:
         amps = np.atleast_2d(np.asarray(amplitudes, float))
         self._require_load(amps)
         x = np.asarray(x_over_l, float).ravel()
-        coef = self.solve(omega)  # (sh,4,5)
+        coef, phi1, p1 = self._solve_with_boundary(omega)  # (sh,4,5), (sh,4,2), (sh,4,5)
         sh = coef.shape[:-2]
         lam = np.broadcast_to(self.lam(omega), sh)
         c = coef @ amps.T  # (sh,4,n_out)
@@ -406,7 +417,6 @@ class BeamModel:
         u0_amp = amps[:, _U0]
         xc = self.layout.contact
         # state on the left of x_c (combined)
-        phi1, p1, _, _ = self._boundary(lam)
         left = phi1 @ c[..., 0:2, :] + p1 @ amps.T  # (sh,4,n_out): z, z', z'', z''' at x_c⁻
         seg1 = x <= xc * (1 + 1e-15)
         x1 = x[seg1]
@@ -455,11 +465,11 @@ class BeamModel:
 class PointSolution:
     """Fields of one solved system (per frequency/batch entry) at positions that may change."""
 
-    def __init__(self, bm: BeamModel, lam: np.ndarray, coef: np.ndarray, amps: np.ndarray) -> None:
+    def __init__(self, bm: BeamModel, lam: np.ndarray, coef: np.ndarray, amps: np.ndarray,
+                 phi1: np.ndarray, p1: np.ndarray) -> None:
         self.bm, self.lam, self.amps = bm, lam, amps
         self.sh = lam.shape
         self.c = np.einsum("...ik,...k->...i", coef, amps)
-        phi1, p1, _, _ = bm._boundary(lam)
         self.left = (np.einsum("...jk,...k->...j", phi1, self.c[..., 0:2])
                      + np.einsum("...jk,...k->...j", p1, amps))
         s_max = float(np.max(np.abs(lam))) ** 0.25 if lam.size else 0.0

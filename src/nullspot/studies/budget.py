@@ -50,7 +50,7 @@ def _sample(args) -> dict:
         r, _, _ = _es_at(p, contact, o.d_esbs.x_over_l, d33, vac, dv, spot)
         i = int(np.argmin(np.abs(r.x_over_l.values - o.d_esbs.x_over_l)))
         out.update({"d_esbs_from_end_um": o.d_esbs.from_end_um,
-                    "separation_um": o.d_ns.from_end_um - o.d_esbs.from_end_um,
+                    "separation_um": o.separation_um,
                     "gradient_pm_per_v_per_um": float(r.es_error_gradient_pm_per_v_per_um.values[i]),
                     "gradient_pct_per_um": float(r.es_error_gradient_pct_per_um.values[i])})
     if on.d_esbs.kind == "interior":

@@ -39,8 +39,7 @@ def rebound_curve(probe: Probe, k_star: float, values: np.ndarray, vary: str = "
         c = _contact(k_star, v, vary)
         o = _ops(probe, c, "m4" if vary == "kcone" else model)
         reb.append(o.rebound)
-        ok = o.d_ns.kind == "interior" and o.d_esbs.kind == "interior"
-        sep.append(o.d_ns.from_end_um - o.d_esbs.from_end_um if ok else math.nan)
+        sep.append(o.separation_um)
         dns.append(o.d_ns.from_end_um)
         desbs.append(o.d_esbs.from_end_um)
     return xr.Dataset(

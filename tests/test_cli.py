@@ -91,3 +91,51 @@ def test_console_script_runs():
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert KEYS <= set(json.loads(r.stdout))
+
+
+# ---- start-up (issue #13): heavy modules load only inside the commands that need them ----------
+
+HEAVY = ("xarray", "pandas", "scipy.stats", "matplotlib", "nullspot.experiment.io", "nullspot.instrument.virtual",
+         "nullspot.response", "nullspot.studies")
+
+
+def _loaded_after(code: str) -> set[str]:
+    script = code + "\nimport sys, json\nprint(json.dumps(sorted(sys.modules)))"
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    return set(json.loads(r.stdout.strip().splitlines()[-1]))
+
+
+def test_import_cli_and_help_load_no_heavy_module():
+    loaded = _loaded_after("import nullspot.cli\nfrom nullspot.cli import main\n"
+                           "import contextlib, io\nwith contextlib.redirect_stdout(io.StringIO()): main(['--help'])")
+    assert not [m for m in HEAVY if m in loaded]
+    assert "numpy" not in loaded  # --help shows defaults from nullspot.defaults, not from the solver
+    # every sub-CLI registered itself
+    assert {"nullspot.experiment.cli", "nullspot.instrument.cli", "nullspot.sem.cli", "nullspot.fem3d.cli"} <= loaded
+
+
+def test_operating_points_loads_only_the_core():
+    loaded = _loaded_after("from nullspot.cli import main\nimport contextlib, io\n"
+                           "with contextlib.redirect_stdout(io.StringIO()): assert main(['operating-points', '--json']) == 0")
+    assert not [m for m in HEAVY if m in loaded]
+    # typer >= 0.29 validates every option through pydantic (+0.25 s CPU per command); pyproject pins < 0.29
+    assert "pydantic" not in loaded, "stale environment: reinstall (pip install -e .) to get typer < 0.29"
+
+
+def test_import_nullspot_is_lazy_but_complete():
+    loaded = _loaded_after("import nullspot as ns\nassert callable(ns.preset) and callable(ns.operating_points)")
+    assert "xarray" not in loaded and "nullspot.response" not in loaded
+    for name in ns.__all__:
+        assert getattr(ns, name) is not None
+    assert set(ns.__all__) <= set(dir(ns))
+    with pytest.raises(AttributeError):
+        ns.no_such_name  # noqa: B018
+
+
+def test_sub_cli_does_not_import_the_main_cli():
+    # no upward import: a sub-CLI works on its own app without nullspot.cli
+    for mod in ("nullspot.experiment.cli", "nullspot.instrument.cli", "nullspot.sem.cli", "nullspot.fem3d.cli"):
+        loaded = _loaded_after(f"import typer, {mod} as m\nm.register(typer.Typer())")
+        assert "nullspot.cli" not in loaded, mod
+        assert not [m for m in HEAVY if m in loaded], mod

@@ -93,3 +93,42 @@ def test_lateral_tip_force_equals_lateral_sample_drive(multi75, tip):
     a = ns.solve(multi75, c, ns.Drive(tip_lateral_force=1e-9), f, model="m4" if tip != "rigid" else "m3").z.values
     b = ns.solve(multi75, c, ns.Drive(sample_lateral=1e-9 / 2e3), f, model="m4" if tip != "rigid" else "m3").z.values
     assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(a))
+
+
+def test_s4_line_load_and_gap_written_out(multi75):
+    """q(x) = −cos φ ε0 w/d(x)², d(x) = H cos φ + (x_c − x) sin φ (Eq. S4), written out here."""
+    from nullspot.drive import electrostatic_line_load
+
+    p = multi75
+    eps0 = 8.8541878128e-12
+    for x in (0.0, 0.5 * p.length, p.contact_position, p.length):
+        d = p.tip_height * math.cos(p.tilt) + (p.length - p.tip_setback - x) * math.sin(p.tilt)
+        assert p.gap(x) == pytest.approx(d, rel=1e-14)
+        q = -math.cos(p.tilt) * eps0 * p.width / d**2
+        assert electrostatic_line_load(p, x) == pytest.approx(q, rel=1e-14)
+        assert electrostatic_line_load(p, x, width_ratio=0.3) == pytest.approx(0.3 * q, rel=1e-14)
+    # beyond the contact the lever rises above the tip apex plane: the gap shrinks toward the free end
+    assert p.gap(p.length) < p.gap(p.contact_position) < p.gap(0.0)
+    np.testing.assert_allclose(p.gap(np.array([0.0, p.length])), [p.gap(0.0), p.gap(p.length)], rtol=1e-15)
+
+
+def test_s18_series_stiffness_limits_and_its_use_by_the_solver(multi75):
+    from nullspot.contact import complex_impedance, series_stiffness
+
+    kc = 2e3
+    assert series_stiffness(1e-3, kc) == pytest.approx(1e-3, rel=1e-6)  # soft contact: k2
+    assert series_stiffness(1e12, kc) == pytest.approx(kc, rel=1e-8)  # stiff contact: saturates at k_cone
+    assert series_stiffness(0.0, kc) == 0.0
+    assert series_stiffness(5e3, math.inf) == 5e3
+    k2c = complex_impedance(5e3, 1e-3, 2 * math.pi * 3e5)  # Eq. S3
+    assert k2c == complex(5e3, 2 * math.pi * 3e5 * 1e-3)
+    assert series_stiffness(k2c, kc) == pytest.approx(1 / (1 / k2c + 1 / kc), rel=1e-14)
+    # the scalar-cone model is the rigid tip with k2 replaced by Eq. S18
+    k1, k2 = 1e4, 8e3
+    cone = ns.Contact(normal_stiffness=k1, lateral_stiffness=k2, normal_damping=0, tip_model="cone-scalar",
+                      cone_lateral_stiffness=kc)
+    rigid = ns.Contact(normal_stiffness=k1, lateral_stiffness=float(series_stiffness(k2, kc)), normal_damping=0)
+    f = [30e3, 400e3]
+    a = ns.solve(multi75, cone, ns.Drive.piezo(), f, model="m3").z.values
+    b = ns.solve(multi75, rigid, ns.Drive.piezo(), f, model="m3").z.values
+    assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(a))

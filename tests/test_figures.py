@@ -1,11 +1,17 @@
-"""`nullspot figures`: every paper figure renders to PNG + netCDF, atomically, with its provenance."""
+"""`nullspot figures`: every paper figure renders to PNG + netCDF, atomically, with its provenance;
+each .nc alone redraws its PNG; the paper's reference bands are drawn and labelled "paper"."""
 
+import numpy as np
+import pytest
 import xarray as xr
 
+import nullspot.figures.fem as fem
 from nullspot.cli import main
 from nullspot.figures import names
+from nullspot.figures.registry import data, draw
+from nullspot.store import write_netcdf
 
-EXPECTED = ["fig1", "fig2a", "fig2b", "fig2c", "figS2", "figS3", "figS9", "figS10", "figS11", "figS13",
+EXPECTED = ["fig1", "fig2a", "fig2b", "fig2c", "fig5", "figS2", "figS3", "figS9", "figS10", "figS11", "figS13",
             "figS14", "figS15", "figS16", "figS17"]
 
 
@@ -13,19 +19,169 @@ def test_names_are_the_contract():
     assert names() == EXPECTED
 
 
-def test_render_all(tmp_path, capsys):
-    code = main(["figures", "--out", str(tmp_path), "--quiet"])
-    out = capsys.readouterr().out.strip().splitlines()
-    assert code == 0 and [ln.split(":")[0] for ln in out] == EXPECTED
-    for name in EXPECTED:
-        png, nc = tmp_path / f"{name}.png", tmp_path / f"{name}.nc"
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory):
+    out = tmp_path_factory.mktemp("figures")
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = main(["figures", "--out", str(out), "--quiet"])
+    return out, code, buf.getvalue().strip().splitlines()
+
+
+def _present() -> list[str]:
+    return [n for n in EXPECTED if n != "fig5" or fem.fem_available()]
+
+
+def test_render_all(rendered):
+    out, code, lines = rendered
+    assert code == 0 and [ln.split(":")[0] for ln in lines] == EXPECTED
+    for name in _present():
+        png, nc = out / f"{name}.png", out / f"{name}.nc"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
-        ds = xr.open_dataset(nc)
-        assert ds.sizes and (ds.attrs.get("figure") == name or ds.attrs), name
-        ds.close()
-    assert not list(tmp_path.glob(".*"))  # no temporary files left behind
+        with xr.open_dataset(nc) as ds:
+            assert ds.attrs["figure"] == name and any(k.startswith("panel_") for k in ds.attrs)
+            no_units = [v for v in ds.variables if "units" not in ds[v].attrs]
+            assert not no_units, (name, no_units)
+    assert not list(out.glob(".*"))  # no temporary files left behind
+
+
+def test_from_nc_redraws_the_same_pngs(rendered, tmp_path, capsys):
+    # the .nc files alone redraw every PNG, pixel for pixel (Agg is deterministic for equal input)
+    out, _, _ = rendered
+    redo = tmp_path / "redo"
+    assert main(["figures", "--from-nc", str(out), "--out", str(redo), "--quiet"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert [ln.split(":")[0] for ln in lines] == _present()
+    import matplotlib.image as mpimg
+
+    for name in _present():
+        a, b = mpimg.imread(out / f"{name}.png"), mpimg.imread(redo / f"{name}.png")
+        assert a.shape == b.shape and np.array_equal(a, b), name
+
+
+def _signature(fig) -> list:
+    """What each axes shows: line data, collection offsets, image arrays, patches, texts, legend."""
+    sig = []
+    for ax in fig.axes:
+        texts = [ax.get_title(), ax.get_xlabel(), ax.get_ylabel()] + [t.get_text() for t in ax.texts]
+        leg = ax.get_legend()
+        sig.append({
+            "lines": [(np.asarray(ln.get_xdata(), float), np.asarray(ln.get_ydata(), float), ln.get_label())
+                      for ln in ax.lines],
+            "offsets": [np.asarray(c.get_offsets()) for c in ax.collections],
+            "images": [np.asarray(im.get_array()) for im in ax.images],
+            "patches": [p.get_extents().bounds for p in ax.patches],
+            "texts": texts, "legend": [t.get_text() for t in leg.get_texts()] if leg else [],
+            "limits": (ax.get_xlim(), ax.get_ylim())})
+    return sig + [[t.get_text() for t in fig.texts]]
+
+
+def _same(a, b, where=""):
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), where
+        for k in a:
+            _same(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b)):
+            _same(x, y, f"{where}[{i}]")
+    elif isinstance(a, np.ndarray):
+        np.testing.assert_array_equal(np.ma.filled(a.astype(float), np.nan) if a.dtype.kind in "fiu" else a,
+                                      np.ma.filled(b.astype(float), np.nan) if b.dtype.kind in "fiu" else b, err_msg=where)
+    else:
+        assert a == b, where
+
+
+@pytest.mark.parametrize("name", ["fig1", "fig2c", "figS3", "figS17"])
+def test_redrawn_figure_has_the_same_artists(name, tmp_path):
+    import matplotlib.pyplot as plt
+
+    ds = data(name)
+    original = draw(name, ds)
+    with xr.open_dataset(write_netcdf(ds, tmp_path / f"{name}.nc")) as back:
+        redrawn = draw(name, back.load())
+    _same(_signature(original), _signature(redrawn), name)
+    plt.close("all")
+
+
+def _legend_texts(fig) -> str:
+    return " | ".join(t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()) + \
+        " | ".join(t.get_text() for lg in fig.legends for t in lg.get_texts())
+
+
+@pytest.mark.parametrize("name,labels", [
+    ("figS9", ["paper (FE): separation 2.5–3.5", "paper (FE): rebound 0.14–0.2"]),
+    ("figS10", ["paper (FE): separation 2.5–3.5", "paper (FE): rebound 0.14–0.2", "paper: k_cone ≈ 2 kN/m"]),
+    ("figS17", ["paper (FE): separation (µm) 2.5–3.5", "paper (FE): rebound 0.14–0.2"]),
+    ("figS3", ["paper: onset ≈ 2.7 kN/m", "D-ESBS runs off the free end"]),
+])
+def test_paper_reference_bands_are_drawn(rendered, name, labels):
+    import matplotlib.pyplot as plt
+
+    with xr.open_dataset(rendered[0] / f"{name}.nc") as ds:
+        fig = draw(name, ds.load())
+    text = _legend_texts(fig)
+    for label in labels:
+        assert label in text, (name, label, text)
+    plt.close(fig)
+
+
+def test_figS10_caption_states_the_k_cone_disagreement(rendered):
+    # the paper's k_cone ≈ 2 kN/m against the rebound-matched 0.95 kN/m (scalar) and 0.37 kN/m (cone)
+    import matplotlib.pyplot as plt
+
+    with xr.open_dataset(rendered[0] / "figS10.nc") as ds:
+        ds.load()
+    assert ds.attrs["k2_for_rebound_0p17_n_per_m"] == pytest.approx(950, rel=0.05)
+    assert ds.attrs["kcone_for_rebound_0p17_n_per_m"] == pytest.approx(370, rel=0.05)
+    fig = draw("figS10", ds)
+    cap = fig._supxlabel.get_text()
+    assert "k_cone ≈ 2 kN/m" in cap and "0.95 kN/m" in cap and "0.37 kN/m" in cap
+    plt.close(fig)
+
+
+def test_boundary_minima_are_markers_not_curve_points():
+    # where there is no interior minimum the curve has a gap and the point is a marker of its own
+    import matplotlib.pyplot as plt
+
+    from nullspot.figures.common import branch
+
+    fig, ax = plt.subplots()
+    k = np.array([1e2, 1e3, 1e4, 1e5])
+    line = branch(ax, k, np.array([0.0, 3.0, 5.0, 0.0]), np.array(["boundary", "interior", "interior", "boundary"]))
+    assert np.isnan(line.get_ydata()[[0, 3]]).all() and list(line.get_ydata()[1:3]) == [3.0, 5.0]
+    marks = ax.lines[1]
+    assert marks.get_linestyle() == "None" and list(marks.get_xdata()) == [1e2, 1e5]
+    plt.close(fig)
+
+
+def test_without_fem3d(monkeypatch, tmp_path, capsys):
+    # fig5 is skipped with one line; S14a says in the figure that the 3-D overlay is not drawn
+    import matplotlib.pyplot as plt
+
+    monkeypatch.setattr(fem, "fem_available", lambda: False)
+    assert main(["figures", "--out", str(tmp_path), "--only", "fig5", "--quiet", "--workers", "1"]) == 0
+    line = capsys.readouterr().out.strip()
+    assert line.startswith("fig5: skipped") and "fem3d" in line and not list(tmp_path.iterdir())
+    ds = data("figS14")
+    assert "fem_shape" not in ds and "not installed" in ds.attrs["fem3d"]
+    fig = draw("figS14", ds)
+    assert any("not installed" in t.get_text() for t in fig.axes[0].texts)
+    plt.close(fig)
 
 
 def test_only_subset(tmp_path, capsys):
     assert main(["figures", "--out", str(tmp_path), "--only", "fig1,figS2", "--quiet", "--workers", "1"]) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fig1.nc", "fig1.png", "figS2.nc", "figS2.png"]
+
+
+@pytest.mark.parametrize("args,words", [
+    (["figures"], "--out"), (["figures", "--from-nc", "/nonexistent/folder"], "not a folder"),
+])
+def test_bad_input(args, words, capsys):
+    assert main(args) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0], err

@@ -186,3 +186,54 @@ def test_study_cli_bad_input(capsys, cmd, words):
     code = main(cmd)
     err = capsys.readouterr().err.strip().splitlines()
     assert code != 0 and len(err) == 1 and words in err[0], err
+
+
+def _small_studies(probe):
+    from nullspot.studies.benchmark import fold_study, four_model_benchmark
+    from nullspot.studies.budget import error_budget
+    from nullspot.studies.maps import normalized_profiles
+    from nullspot.studies.sweeps import SweepSpec, stiffness_sweep
+
+    c = ns.Contact.isotropic(1e4, tip_model="cone-full")
+    k = np.geomspace(1e3, 1e5, 3)
+    return {
+        "stiffness_sweep": stiffness_sweep(SweepSpec(probe, c, "m4", k2_ratio=1.0, refine=False), k, workers=1),
+        "frequency_position_map": frequency_position_map(probe, c, "m4", n_frequencies=5, n_positions=11),
+        "normalized_profiles": normalized_profiles(probe, [1e3, 1e4], "m4", n_positions=21),
+        "four_model_benchmark": four_model_benchmark(probe, k, ratios=(0.85,)),
+        "fold_study": fold_study(probe, k),
+        "design_study": design_study(probe, {"tilt": np.radians([0.0, 11.0])}, c, workers=1),
+        "dc_ramp": dc_ramp(probe, c, "m4", n_positions=101),
+        "rebound_curve": rebound_curve(probe, 1e5, k, "k2"),
+        "error_budget": error_budget(probe, {"length": 1e-6}, samples=2, workers=1),
+        "channel_sensitivities": channel_sensitivities(probe, c, [30e3], [0.5 * probe.length], "m4"),
+        "laser_position_error": laser_position_error(probe, c, "m4", x_over_l=np.linspace(0.9, 1.0, 11)),
+    }
+
+
+def test_every_study_labels_its_result_the_same_way(probe, tmp_path):
+    # issue #14: one helper attaches probe/contact/drive/model provenance and units to every Dataset
+    from nullspot.store import write_netcdf
+
+    results = _small_studies(probe)
+    assert len(results) == 11
+    for name, ds in results.items():
+        assert ds.attrs["probe_length"] == probe.length and ds.attrs["probe_name"] == probe.name, name
+        assert "nullspot_version" in ds.attrs and "model" in ds.attrs, name
+        assert not [v for v in ds.variables if "units" not in ds[v].attrs], name
+        with __import__("xarray").open_dataset(write_netcdf(ds, tmp_path / f"{name}.nc")) as back:
+            assert back.attrs["probe_length"] == probe.length
+    for name in ("stiffness_sweep", "frequency_position_map", "design_study", "dc_ramp", "laser_position_error"):
+        assert "contact_normal_stiffness" in results[name].attrs, name
+    assert results["dc_ramp"].attrs["drive_sample_normal"] == 3e-12
+
+
+def test_units_by_name_and_unknown_unit():
+    import xarray as xr
+
+    from nullspot.studies.provenance import unit_for, with_units
+
+    assert [unit_for(n) for n in ("d_ns_from_end_um", "f_cr_hz", "d_esbs_kind", "x_over_l", "gradient_pct_per_um")] == \
+        ["um", "Hz", "1", "1", "%/um"]
+    with pytest.raises(RuntimeError, match="colour"):
+        with_units(xr.Dataset({"colour": ("i", [1.0])}))

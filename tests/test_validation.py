@@ -102,6 +102,40 @@ def test_no_contact_resonance_without_piezo_coupling(multi75):
         ns.contact_resonance(multi75, ns.Contact(normal_stiffness=0.0, normal_damping=0.0))
 
 
+def test_errors_subclass_the_matching_builtin(multi75):
+    import nullspot.errors as errors
+
+    assert issubclass(ns.FrequencyRangeError, ParameterError) and issubclass(ParameterError, ValueError)
+    assert issubclass(ns.ResonanceNotFoundError, NullspotError) and issubclass(ns.ResonanceNotFoundError, RuntimeError)
+    assert errors.FrequencyRangeError is ns.FrequencyRangeError  # still importable where it used to live
+    assert errors.ResonanceNotFoundError is ns.ResonanceNotFoundError
+    bm = ns.BeamModel(multi75, ns.Contact(normal_stiffness=1e3), "m3")
+    with pytest.raises(ParameterError, match="n_modes"):
+        ns.eigenfrequencies(bm, 7)
+    with pytest.raises(ParameterError, match="mode"):
+        ns.resonances(bm, mode=4)
+    with pytest.raises(ns.FrequencyRangeError, match="Hz"):
+        bm.check_frequencies(np.array([2 * np.pi * 1e9]))
+
+
+def test_batch_subset_and_undamped_copy(multi75):
+    ks = np.array([1e2, 1e4, 1e6])
+    bm = ns.BeamModel(multi75, ns.Contact(normal_stiffness=1.0, lateral_ratio=0.5), "m3", normal_stiffness=ks,
+                      lateral_stiffness=0.5 * ks)
+    assert bm.batch_size == 3
+    sub = bm.subset(np.array([2, 0, 0]))
+    assert sub.batch_size == 3
+    np.testing.assert_array_equal(sub.k1, ks[[2, 0, 0]])
+    np.testing.assert_array_equal(sub.k2, 0.5 * ks[[2, 0, 0]])
+    f = ns.resonances(sub)[0].frequency
+    single = ns.contact_resonance(multi75, ns.Contact(normal_stiffness=1e6, lateral_stiffness=5e5)).frequency
+    assert f == pytest.approx(single, rel=1e-12)  # batched and single searches differ by rounding only
+    u = bm.undamped()
+    assert u.probe.air_damping == 0 and np.all(u.c1 == 0) and np.all(u.c2 == 0)
+    np.testing.assert_array_equal(u.k1, bm.k1)
+    assert all(r.q_factor > 1e12 for r in ns.resonances(u))  # inf up to rounding of Im ω* (~1e-15 Hz)
+
+
 finite = st.floats(allow_nan=True, allow_infinity=True, width=64)
 
 

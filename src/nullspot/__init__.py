@@ -3,18 +3,43 @@
 Data flow: :class:`Probe` + :class:`Contact` + :class:`Drive` -> :class:`BeamModel` (closed-form
 two-segment solver, models m1–m4) -> :func:`solve` (labelled fields) -> observables
 (:func:`contact_resonance`, :func:`operating_points`).
+
+The public names below are loaded on first use (PEP 562), so ``import nullspot`` — and the
+``nullspot`` command line — stay fast: ``nullspot.solve`` brings in xarray only when touched.
 """
 
-from .contact import Contact
-from .drive import CHANNELS, Drive
-from .errors import FrequencyRangeError, NullspotError, ParameterError, ResonanceNotFoundError
-from .nulls import NullPoint, OperatingPoints, operating_points, operating_points_batch
-from .probe import BETA1_L, Probe, dump_probe, load_probe, preset
-from .resonance import Resonance, eigenfrequencies, resonances
-from .response import solve
-from .solver import MODELS, BeamModel
+from __future__ import annotations
 
-__version__ = "0.1.0"
+from typing import TYPE_CHECKING
+
+from ._lazy import lazy_exports
+from ._version import __version__
+
+#: public name -> submodule that defines it
+_LAZY = {
+    "Contact": "contact",
+    "CHANNELS": "drive", "Drive": "drive",
+    "NullspotError": "errors", "ParameterError": "errors",
+    "FrequencyRangeError": "solver", "ResonanceNotFoundError": "resonance",
+    "NullPoint": "nulls", "OperatingPoints": "nulls", "operating_points": "nulls", "operating_points_batch": "nulls",
+    "BETA1_L": "probe", "Probe": "probe", "dump_probe": "probe", "load_probe": "probe", "preset": "probe",
+    "Resonance": "resonance", "eigenfrequencies": "resonance", "resonances": "resonance",
+    "solve": "response",
+    "MODELS": "solver", "BeamModel": "solver",
+}
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
+    from .contact import Contact
+    from .drive import CHANNELS, Drive
+    from .errors import NullspotError, ParameterError
+    from .nulls import NullPoint, OperatingPoints, operating_points, operating_points_batch
+    from .probe import BETA1_L, Probe, dump_probe, load_probe, preset
+    from .resonance import Resonance, ResonanceNotFoundError, eigenfrequencies, resonances
+    from .response import solve
+    from .solver import MODELS, BeamModel, FrequencyRangeError
+
+
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)
 
 
 def contact_resonance(probe: Probe, contact: Contact, model: str = "m3", mode: int = 1,
@@ -23,6 +48,9 @@ def contact_resonance(probe: Probe, contact: Contact, model: str = "m3", mode: i
 
     ``mode`` 1 is the first contact mode (the f_CR of the paper); 2 and 3 on request.
     """
+    from .resonance import resonances
+    from .solver import BeamModel
+
     return resonances(BeamModel(probe, contact, model), x_over_l, mode)[0]
 
 

@@ -11,16 +11,12 @@ a clamped beam's growing and decaying parts, ~1e-11 at the third contact mode.
 
 from __future__ import annotations
 
-from math import exp, lgamma, log
+from math import lgamma, log
 
 import numpy as np
 
 #: Largest |α|L accepted; beyond it the e^{|α|L} cancellation exceeds ~1e-8 of the field scale.
 MAX_ALPHA_L = 20.0
-
-_MAX_INDEX = 4 * 48 + 8
-#: 1/m! for m = 0.._MAX_INDEX (zero where it underflows).
-INV_FACTORIAL = np.array([exp(-lgamma(m + 1.0)) for m in range(_MAX_INDEX)])
 
 # Gauss–Legendre rule on [0, 1] written as (u, w): s = x0 + h (1 − u) so that x − s = h u.
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(96)
@@ -68,19 +64,71 @@ def moment_table(f, x0: float, x: np.ndarray, m_max: int) -> np.ndarray:
     return out
 
 
-def lseries(lam: np.ndarray, table: np.ndarray, r: int, n: int) -> np.ndarray:
-    """Σ_{k<n} λ^k table[4k + r] (table rows with negative index count as zero).
+#: Zero rows put in front of a table so that the index 4k + r − j (≥ −3) never needs a mask.
+_PAD = 4
 
-    ``lam`` has any shape ``sh``; ``table`` is (m, nx); the result has shape sh + (nx,).
-    Horner in λ: cheap when there are few x (boundary points); fields on grids use matmul.
+
+def pad_table(table: np.ndarray, axis: int = 0) -> np.ndarray:
+    """``table`` with :data:`_PAD` zero rows in front along ``axis`` (the input of :func:`series_rows`)."""
+    table = np.asarray(table, float)
+    shape = list(table.shape)
+    shape[axis] = _PAD
+    return np.concatenate([np.zeros(shape), table], axis=axis)
+
+
+def series_rows(padded: np.ndarray, r: int, j: int, n: int, axis: int = 0) -> np.ndarray:
+    """Rows table[4k + r − j] for k < n along ``axis`` of a :func:`pad_table` table (zero where 4k + r − j < 0).
+
+    These are the λ-series coefficients of the j-th x-derivative of basis function ``r`` (S_{r+1}
+    for a power table, the particular solution for a moment table with r = 3) at the table's
+    positions: f^(j)(x) = Σ_k λ^k table[4k + r − j](x). The one place where the basis is indexed.
     """
-    lam = np.asarray(lam)[..., None]
-    if 4 * (n - 1) + r >= table.shape[0]:
-        raise IndexError("series table too short for the requested number of terms")
-    acc = np.broadcast_to(table[4 * (n - 1) + r], lam.shape[:-1] + table.shape[1:]).astype(complex)
-    for kk in range(n - 2, -1, -1):
-        idx = 4 * kk + r
-        acc = acc * lam
-        if idx >= 0:
-            acc = acc + table[idx]
-    return acc
+    return np.take(padded, 4 * np.arange(n) + (r - j + _PAD), axis=axis)
+
+
+def lambda_powers(lam: np.ndarray, n: int) -> np.ndarray:
+    """λ^k for k = 0..n−1 along a new last axis, shape sh + (n,) (running products, no complex pow)."""
+    lam = np.asarray(lam, complex)
+    out = np.empty(lam.shape + (n,), complex)
+    out[..., 0] = 1.0
+    out[..., 1:] = lam[..., None]
+    return np.cumprod(out, axis=-1, out=out)
+
+
+def series_sum(powers: np.ndarray, terms, orders, *, shared_positions: bool = True,
+               unit: float = 1.0) -> list[np.ndarray]:
+    """[Σ_terms c Σ_{k<n} λ^k table[4k + r − j](x) / unit^j for j in orders]: derivatives of a combination of basis functions.
+
+    ``powers`` = :func:`lambda_powers` (sh + (n,)); ``terms`` is a sequence of (c, table, r) with
+    an unpadded table (m, …) of :func:`power_table`/:func:`moment_table` rows; derivatives are
+    taken with respect to x·``unit`` (``unit`` = L gives SI derivatives of fields on x/L). Two
+    layouts of the positions, one formula:
+
+    - ``shared_positions=True``: every entry (shape sh) is evaluated at the same nx positions;
+      c has shape sh + (n_out,), table (m, nx); each result is sh + (n_out, nx), computed as two
+      real matrix products (field maps);
+    - ``shared_positions=False``: one position per entry; c has shape sh, table (m,) + sh; each
+      result has shape sh (pointwise evaluation, refinement).
+    """
+    n = powers.shape[-1]
+    sh = powers.shape[:-1]
+    if not shared_positions:
+        w = np.concatenate([c[..., None] * powers for c, _, _ in terms], axis=-1)  # sh + (n·T,)
+        wr, wi = w.real, w.imag
+        padded = [pad_table(np.moveaxis(table, 0, -1), axis=-1) for _, table, _ in terms]
+        out = []
+        for j in orders:
+            rows = np.concatenate([series_rows(tab, r, j, n, axis=-1) for tab, (_, _, r) in zip(padded, terms)],
+                                  axis=-1)
+            out.append((np.sum(wr * rows, axis=-1) + 1j * np.sum(wi * rows, axis=-1)) / unit**j)
+        return out
+    n_out = terms[0][0].shape[-1]
+    cmat = np.concatenate([c[..., :, None] * powers[..., None, :] for c, _, _ in terms], axis=-1)
+    cmat = cmat.reshape(-1, n * len(terms))
+    cr, ci = np.ascontiguousarray(cmat.real), np.ascontiguousarray(cmat.imag)
+    padded = [pad_table(table) for _, table, _ in terms]
+    out = []
+    for j in orders:
+        tmat = np.concatenate([series_rows(tab, r, j, n) for tab, (_, _, r) in zip(padded, terms)], axis=0) / unit**j
+        out.append((cr @ tmat + 1j * (ci @ tmat)).reshape(sh + (n_out, tmat.shape[1])))
+    return out

@@ -1,25 +1,41 @@
-"""The ``nullspot`` command line (typer). Lab units at the edge; SI inside."""
+"""The ``nullspot`` command line (typer). Lab units at the edge; SI inside.
+
+The model's own commands live here; the packages beside the model add theirs through
+:data:`SUBCOMMAND_MODULES` (each module exposes ``register(app)`` and never imports this one).
+Shared options, the one range/list parser, probe selection and JSON output are in
+:mod:`nullspot.cli_kit`, whose docstring shows how to add a command.
+"""
 
 from __future__ import annotations
 
-import json
+import importlib
 import math
 import sys
-from enum import Enum
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Optional
 
 import typer
 
-try:  # typer ≥ 0.29 vendors click
+try:  # typer ≥ 0.28 vendors click
     from typer._click import exceptions as _click_exc
 except ImportError:  # pragma: no cover - older typer depends on click
     from click import exceptions as _click_exc
 
-from .contact import DEFAULT_CONE_STIFFNESS, DEFAULT_NORMAL_DAMPING, Contact
+from . import cli_kit as kit
+from .cli_kit import (ConeModelOpt, JsonOpt, ModelName, ModelOpt, OutOpt, ProbeFileOpt, ProbeOpt,
+                      QuietOpt, SchedulerOpt, WorkersOpt, default_k2_ratio, fmt, select_probe)
+from .defaults import DEFAULT_CONE_STIFFNESS, DEFAULT_NORMAL_DAMPING, DISPLACEMENT_WINDOW, QUASISTATIC_HZ, SLOPE_WINDOW
 from .errors import NullspotError, ParameterError
-from .nulls import DISPLACEMENT_WINDOW, QUASISTATIC_HZ, SLOPE_WINDOW, operating_points
-from .probe import Probe, load_probe, preset
+
+#: Modules beside the model that add commands: each exposes ``register(app)`` and imports only
+#: typer and :mod:`nullspot.cli_kit` at module level (see the kit's docstring).
+SUBCOMMAND_MODULES = (
+    "nullspot.experiment.cli",
+    "nullspot.fem3d.cli",
+    "nullspot.instrument.cli",
+    "nullspot.report.cli",
+    "nullspot.sem.cli",
+)
 
 app = typer.Typer(
     add_completion=False,
@@ -30,54 +46,13 @@ app = typer.Typer(
 )
 
 
-ProbeOpt = Annotated[Optional[str], typer.Option("--probe", help="Built-in probe (default multi75e-g).")]
-ProbeFileOpt = Annotated[Optional[Path], typer.Option("--probe-file", help="Probe TOML file (lab units).")]
-OutOpt = Annotated[Optional[Path], typer.Option("--out", help="Write the result to this netCDF file.")]
-JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object.")]
-
-
-def default_k2_ratio(model: str, k2_ratio: Optional[float]) -> float:
-    """k2/k1 when none is given: the elastic-tip contact (1) for m4, frictionless (0) otherwise."""
-    if k2_ratio is not None:
-        return k2_ratio
-    return 1.0 if model == "m4" else 0.0
-
-
-class ModelName(str, Enum):
-    m1 = "m1"
-    m2 = "m2"
-    m3 = "m3"
-    m4 = "m4"
-
-
-class ConeModel(str, Enum):
-    scalar = "scalar"
-    full = "full"
-
-
-def _probe(name: Optional[str], path: Optional[Path]) -> Probe:
-    if name is not None and path is not None:
-        raise ParameterError("give --probe or --probe-file, not both")
-    if path is not None:
-        return load_probe(path)
-    return preset(name or "multi75e-g")
-
-
-def _window(text: str, option: str) -> tuple[float, float]:
-    parts = text.split(":")
-    try:
-        if len(parts) != 2:
-            raise ValueError
-        return float(parts[0]), float(parts[1])
-    except ValueError:
-        raise ParameterError(f"{option} must be START:END in x/L, e.g. 0.8:1, got {text!r}") from None
-
-
 def build_contact(
     model: str, k1: float, k2: Optional[float], k2_ratio: Optional[float], cone_model: Optional[str],
     kcone: float, c1: float, c2: float, psi_deg: float,
 ) -> Contact:
     """The contact the CLI options describe (m4 defaults to the full cone)."""
+    from .contact import Contact
+
     if cone_model is None:
         tip = "cone-full" if model == "m4" else "rigid"
     else:
@@ -91,21 +66,16 @@ def build_contact(
     )
 
 
-def _fmt(v: Optional[float], spec: str) -> str:
-    return "—" if v is None else format(v, spec)
-
-
 @app.command("operating-points")
 def operating_points_cmd(
     probe: ProbeOpt = None,
     probe_file: ProbeFileOpt = None,
-    model: ModelName = typer.Option(ModelName.m3, "--model", help="Beam model m1|m2|m3|m4."),
+    model: ModelOpt = ModelName.m3,
     k1: float = typer.Option(1500.0, "--k1", help="Normal contact stiffness k1, N/m (Fig. 1: 1500)."),
     k2: Optional[float] = typer.Option(None, "--k2", help="Lateral contact stiffness k2, N/m "
                                        "(default 0; for m4 k2 = k1, the elastic-tip contact of Table S1)."),
     k2_ratio: Optional[float] = typer.Option(None, "--k2-ratio", help="k2 as a ratio of k1."),
-    cone_model: Optional[ConeModel] = typer.Option(None, "--cone-model",
-                                                   help="Tip cone: scalar (Eq. S18) or full (Eqs. S14–S17)."),
+    cone_model: ConeModelOpt = None,
     kcone: float = typer.Option(DEFAULT_CONE_STIFFNESS, "--kcone", help="Lateral cone stiffness, N/m."),
     c1: float = typer.Option(DEFAULT_NORMAL_DAMPING, "--c1", help="Normal contact damping c1, N·s/m."),
     c2: float = typer.Option(0.0, "--c2", help="Lateral contact damping c2, N·s/m."),
@@ -121,7 +91,9 @@ def operating_points_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """Contact resonance and the four operating points (D-NS, S-NS, D-ESBS, S-ESBS)."""
-    pr = _probe(probe, probe_file)
+    from .nulls import operating_points
+
+    pr = select_probe(probe, probe_file)
     contact = build_contact(model.value, k1, k2, k2_ratio, cone_model.value if cone_model else None,
                             kcone, c1, c2, psi_deg)
     ops = operating_points(
@@ -131,48 +103,32 @@ def operating_points_cmd(
     )
     d = ops.to_dict()
     if as_json:
-        typer.echo(json.dumps(d))
+        kit.echo_json(d)
         return
     typer.echo(f"probe {pr.name}   model {d['model']} ({d['tip_model']} tip)   k1 = {contact.normal_stiffness:g} N/m, "
                f"k2 = {contact.k2:g} N/m")
     typer.echo(f"contact resonance f_CR = {d['f_cr_hz'] / 1e3:.3f} kHz   undamped {d['f_undamped_hz'] / 1e3:.3f} kHz   "
-               f"Q = {_fmt(d['q_factor'], '.1f')}")
+               f"Q = {fmt(d['q_factor'], '.1f')}")
     typer.echo(f"contact at x/L = {d['contact_x_over_l']:.4f} ({pr.tip_setback * 1e6:.2f} µm from the end)   "
                f"rebound |z(L)|/max = {d['rebound']:.3f}")
-    typer.echo(f"{'point':8s} {'x/L':>8s} {'from end (µm)':>14s} {'depth':>10s}  kind")
-    labels = {"d_ns": "D-NS", "s_ns": "S-NS", "d_esbs": "D-ESBS", "s_esbs": "S-ESBS"}
-    for key, label in labels.items():
-        p = d[key]
-        typer.echo(f"{label:8s} {_fmt(p['x_over_l'], '8.4f')} {_fmt(p['from_end_um'], '14.2f')} "
-                   f"{_fmt(p['depth'], '10.2e')}  {p['kind']}")
+    kit.echo_points(d)
     typer.echo(f"(NS at f_CR with piezo drive; ESBS at {quasistatic_hz / 1e3:g} kHz with body-electrostatic drive)")
 
 
-def _k1_range(text: str):
-    import numpy as np
+def _window(text: str, option: str) -> tuple[float, float]:
+    return kit.parse_span(text, option, unit="x/L", low=0.0, high=1.0, metavar="START:END", example="0.8:1")
 
-    parts = text.split(":")
-    try:
-        if len(parts) != 3:
-            raise ValueError
-        lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
-    except ValueError:
-        raise ParameterError(f"--k1-range must be MIN:MAX:N (N/m, N points), got {text!r}") from None
-    if not (math.isfinite(lo) and math.isfinite(hi)) or lo <= 0 or hi <= 0:
-        raise ParameterError(f"--k1-range bounds must be positive stiffnesses in N/m, got {lo:g}:{hi:g}")
-    if hi <= lo:
-        raise ParameterError(f"--k1-range is empty or inverted: MIN = {lo:g} must be below MAX = {hi:g}")
-    if n < 2:
-        raise ParameterError(f"--k1-range needs N ≥ 2 points, got {n}")
-    return np.geomspace(lo, hi, n)
+
+def _k1_range(text: str, option: str = "--k1-range"):
+    return kit.parse_range(text, option, "log", unit="N/m")
 
 
 @app.command("sweep")
 def sweep_cmd(
     probe: ProbeOpt = None,
     probe_file: ProbeFileOpt = None,
-    model: ModelName = typer.Option(ModelName.m4, "--model", help="Beam model m1|m2|m3|m4."),
-    cone_model: Optional[ConeModel] = typer.Option(None, "--cone-model", help="Tip cone: scalar or full."),
+    model: ModelOpt = ModelName.m4,
+    cone_model: ConeModelOpt = None,
     kcone: float = typer.Option(DEFAULT_CONE_STIFFNESS, "--kcone", help="Lateral cone stiffness, N/m."),
     k2_ratio: Optional[float] = typer.Option(None, "--k2-ratio",
                                              help="k2/k1 (default 1 for m4, the elastic-tip contact; else 0)."),
@@ -185,16 +141,16 @@ def sweep_cmd(
                                            "add normalised on/off-resonance displacement profiles (Fig. 2B)."),
     out: OutOpt = None,
     resume: bool = typer.Option(False, "--resume", help="Continue an interrupted sweep written with --out."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="dask scheduler, e.g. tcp://host:8786."),
-    workers: Optional[int] = typer.Option(None, "--workers", help="Local pool size (default: all CPUs)."),
-    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    scheduler: SchedulerOpt = None,
+    workers: WorkersOpt = None,
+    quiet: QuietOpt = False,
     as_json: JsonOpt = False,
 ) -> None:
     """Resonance and operating points over a k1 grid, with transitions located to 1 %."""
     from .store import ChunkStore
     from .studies.sweeps import SweepSpec, stiffness_sweep, sweep_json
 
-    pr = _probe(probe, probe_file)
+    pr = select_probe(probe, probe_file)
     grid = _k1_range(k1_range)
     ratio = default_k2_ratio(model.value, k2_ratio)
     contact = build_contact(model.value, 1.0, None, ratio, cone_model.value if cone_model else None, kcone, c1, 0.0, 0.0)
@@ -203,14 +159,7 @@ def sweep_cmd(
     if resume and out is None:
         raise ParameterError("--resume needs --out (the file of the interrupted sweep)")
     store = ChunkStore(out, {"spec": spec.params(), "k1": grid.tolist()}, resume) if out is not None else None
-    prof_k = None
-    if profiles:
-        try:
-            prof_k = [float(v) for v in profiles.split(",") if v.strip()]
-        except ValueError:
-            raise ParameterError(f"--profiles must be comma-separated stiffnesses in N/m, got {profiles!r}") from None
-        if not prof_k or any(not (math.isfinite(v) and v > 0) for v in prof_k):
-            raise ParameterError(f"--profiles stiffnesses must be positive numbers, got {profiles!r}")
+    prof_k = kit.parse_list(profiles, "--profiles", unit="N/m", positive=True) if profiles else None
     ds = stiffness_sweep(spec, grid, scheduler=scheduler, workers=workers, progress=not quiet and not as_json,
                          store=store)
     if prof_k:
@@ -223,7 +172,7 @@ def sweep_cmd(
         store.finish(ds)
     d = sweep_json(ds)
     if as_json:
-        typer.echo(json.dumps(d))
+        kit.echo_json(d)
         return
     typer.echo(f"probe {pr.name}   model {model.value}   k2/k1 = {ratio:g}   {ds.sizes['k1']} points "
                f"({int(ds.refined.sum())} from refinement)")
@@ -235,27 +184,12 @@ def sweep_cmd(
             v = d[p]["from_end_um"][i]
             return "—" if v is None else f"{v:.2f}" + ("" if d[p]["kind"][i] == "interior" else "×")
         typer.echo(f"{d['k1'][i]:11.4g} {d['f_cr_hz'][i] / 1e3:11.3f} {pos('d_ns'):>8s} {pos('d_esbs'):>8s} "
-                   f"{_fmt(d['s_ns']['x_over_l'][i], '9.3f')} {_fmt(d['s_esbs']['x_over_l'][i], '10.3f')}")
+                   f"{fmt(d['s_ns']['x_over_l'][i], '9.3f')} {fmt(d['s_esbs']['x_over_l'][i], '10.3f')}")
     typer.echo("× = boundary minimum (not an interior null)")
     for t in d["transitions"]:
         typer.echo(f"transition: {t['point']} {t['event']} at k1 = {t['k1']:.4g} N/m")
     if out is not None:
         typer.echo(f"wrote {out}")
-
-
-def _dump(obj) -> str:
-    def clean(v):
-        if isinstance(v, float) and not math.isfinite(v):
-            return None
-        if isinstance(v, dict):
-            return {k: clean(x) for k, x in v.items()}
-        if isinstance(v, (list, tuple)):
-            return [clean(x) for x in v]
-        if hasattr(v, "item"):
-            return clean(v.item())
-        return v
-
-    return json.dumps(clean(obj))
 
 
 def _finish(ds, out: Optional[Path]) -> None:
@@ -267,41 +201,49 @@ def _finish(ds, out: Optional[Path]) -> None:
 
 @app.command("figures")
 def figures_cmd(
-    out: Path = typer.Option(..., "--out", help="Output folder for NAME.png and NAME.nc."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Output folder for NAME.png and NAME.nc."),
     only: Optional[str] = typer.Option(None, "--only", help="Comma-separated figure names (default: all)."),
-    workers: Optional[int] = typer.Option(None, "--workers", help="Local pool size (default: all CPUs)."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="dask scheduler address."),
-    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    from_nc: Optional[Path] = typer.Option(None, "--from-nc", help="Redraw every NAME.png from the NAME.nc files "
+                                           "in this folder alone (PNGs into --out, default the same folder)."),
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
+    quiet: QuietOpt = False,
 ) -> None:
     """Regenerate the paper's model figures as PNG plus the netCDF behind each."""
-    from .figures.render import render
+    from .figures.render import redraw, render
 
     chosen = [n.strip() for n in only.split(",") if n.strip()] if only else None
-    for name, png, nc in render(out, chosen, workers=workers, scheduler=scheduler, progress=not quiet):
-        typer.echo(f"{name}: {png} {nc}")
+    if from_nc is not None:
+        done = redraw(from_nc, chosen, out, workers=workers, progress=not quiet)
+    elif out is None:
+        raise ParameterError("give --out FOLDER (or --from-nc FOLDER to redraw from existing .nc files)")
+    else:
+        done = render(out, chosen, workers=workers, scheduler=scheduler, progress=not quiet)
+    for name, png, nc in done:
+        typer.echo(f"{name}: {png} {nc}" if png else f"{name}: {nc}")
 
 
 @app.command("map")
 def map_cmd(
     probe: ProbeOpt = None,
     probe_file: ProbeFileOpt = None,
-    model: ModelName = typer.Option(ModelName.m4, "--model"),
+    model: ModelOpt = ModelName.m4,
     k1: float = typer.Option(1e4, "--k1", help="Normal contact stiffness, N/m."),
     k2_ratio: Optional[float] = typer.Option(None, "--k2-ratio", help="k2/k1 (default 1 for m4, else 0)."),
-    cone_model: Optional[ConeModel] = typer.Option(None, "--cone-model"),
+    cone_model: ConeModelOpt = None,
     kcone: float = typer.Option(DEFAULT_CONE_STIFFNESS, "--kcone"),
     f_range_khz: Optional[str] = typer.Option(None, "--f-range-khz", help="FMIN:FMAX in kHz (default 0.5–1.5 f_CR)."),
     n_frequencies: int = typer.Option(400, "--n-frequencies"),
     drive: str = typer.Option("piezo", "--drive", help="piezo | electrostatic | combined (Table S2, Fig. 2)."),
     out: OutOpt = None,
-    png: Optional[Path] = typer.Option(None, "--png", help="PNG of the map."),
+    png: kit.PngOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Frequency–position map of slope and displacement (Fig. 2A)."""
     from .drive import Drive
     from .studies.maps import frequency_position_map
 
-    pr = _probe(probe, probe_file)
+    pr = select_probe(probe, probe_file)
     ratio = default_k2_ratio(model.value, k2_ratio)
     contact = build_contact(model.value, k1, None, ratio, cone_model.value if cone_model else None, kcone,
                             DEFAULT_NORMAL_DAMPING, 0.0, 0.0)
@@ -311,7 +253,7 @@ def map_cmd(
         raise ParameterError(f"--drive must be one of {', '.join(drives)}, got {drive!r}")
     fr = None
     if f_range_khz is not None:
-        a, b = _pair(f_range_khz, "--f-range-khz")
+        a, b = kit.parse_span(f_range_khz, "--f-range-khz", unit="kHz", positive=True)
         fr = (a * 1e3, b * 1e3)
     ds = frequency_position_map(pr, contact, model.value, drives[drive], fr, n_frequencies)
     _finish(ds, out)
@@ -323,23 +265,10 @@ def map_cmd(
     summary.update({"n_frequencies": ds.sizes["frequency"], "n_positions": ds.sizes["x"],
                     "f_min_hz": float(ds.frequency[0]), "f_max_hz": float(ds.frequency[-1])})
     if as_json:
-        typer.echo(_dump(summary))
+        kit.echo_json(summary)
     else:
         for k, v in summary.items():
             typer.echo(f"{k:18s} {v:.6g}" if isinstance(v, float) else f"{k:18s} {v}")
-
-
-def _pair(text: str, option: str) -> tuple[float, float]:
-    parts = text.split(":")
-    try:
-        if len(parts) != 2:
-            raise ValueError
-        a, b = float(parts[0]), float(parts[1])
-    except ValueError:
-        raise ParameterError(f"{option} must be MIN:MAX, got {text!r}") from None
-    if not (math.isfinite(a) and math.isfinite(b)) or a <= 0 or b <= a:
-        raise ParameterError(f"{option} must satisfy 0 < MIN < MAX, got {text!r}")
-    return a, b
 
 
 @app.command("benchmark-models")
@@ -354,7 +283,7 @@ def benchmark_models_cmd(
     """Four-model benchmark m1–m4 (Suppl. Note 2, Fig. S16, Table S3)."""
     from .studies.benchmark import four_model_benchmark
 
-    pr = _probe(probe, probe_file)
+    pr = select_probe(probe, probe_file)
     ds = four_model_benchmark(pr, _k1_range(k1_range), kcone)
     _finish(ds, out)
     summary = {}
@@ -369,12 +298,12 @@ def benchmark_models_cmd(
             "d_ns_kind_at_max_k1": str(sel.d_ns_kind.values[-1]),
         }
     if as_json:
-        typer.echo(_dump({"k2_ratio": 0.85, "models": summary}))
+        kit.echo_json({"k2_ratio": 0.85, "models": summary})
         return
     typer.echo("four-model benchmark, k2 = 0.85 k1 (zero contact damping)")
     for m, s in summary.items():
         typer.echo(f"{m}: plateau {s['f_cr_plateau_hz'] / 1e3:.1f} kHz; interior D-NS for k1 in "
-                   f"[{_fmt(s['d_ns_interior_k1_min'], '.3g')}, {_fmt(s['d_ns_interior_k1_max'], '.3g')}] N/m; "
+                   f"[{fmt(s['d_ns_interior_k1_min'], '.3g')}, {fmt(s['d_ns_interior_k1_max'], '.3g')}] N/m; "
                    f"at the top of the grid {s['d_ns_at_max_k1_um']:.2f} µm ({s['d_ns_kind_at_max_k1']})")
 
 
@@ -386,19 +315,19 @@ def design_cmd(
     probe_file: ProbeFileOpt = None,
     k_star: float = typer.Option(1e4, "--kstar", help="Contact stiffness k* (isotropic, through the cone), N/m."),
     kcone: float = typer.Option(DEFAULT_CONE_STIFFNESS, "--kcone"),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler"),
-    workers: Optional[int] = typer.Option(None, "--workers"),
-    quiet: bool = typer.Option(False, "--quiet"),
+    scheduler: SchedulerOpt = None,
+    workers: WorkersOpt = None,
+    quiet: QuietOpt = False,
     out: OutOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """D-NS, D-ESBS and their separation over probe-geometry axes (Fig. S11)."""
+    from .contact import Contact
+    from .probe import LAB_FIELDS
     from .studies.design import design_study, parse_axis
 
-    from .probe import LAB_FIELDS
-
-    pr = _probe(probe, probe_file)
-    axes = dict(parse_axis(v) for v in vary)
+    pr = select_probe(probe, probe_file)
+    axes = dict(parse_axis(v, "--vary design axis") for v in vary)
     lab = {a: (k, sc) for k, (a, sc) in LAB_FIELDS.items() if a in axes and k in {v.split("=")[0].strip() for v in vary}}
     contact = Contact.isotropic(k_star, tip_model="cone-full", cone_lateral_stiffness=kcone)
     ds = design_study(pr, axes, contact, "m4", scheduler=scheduler, workers=workers, progress=not quiet and not as_json)
@@ -412,13 +341,13 @@ def design_cmd(
                      "d_esbs_from_end_um": float(pt.d_esbs_from_end_um), "d_esbs_kind": str(pt.d_esbs_kind.values),
                      "separation_um": float(pt.separation_um), "error": str(pt.error.values)})
     if as_json:
-        typer.echo(_dump({"axes": [lab[n][0] for n in axes], "points": rows}))
+        kit.echo_json({"axes": [lab[n][0] for n in axes], "points": rows})
         return
     typer.echo("  ".join(f"{lab[n][0]:>14s}" for n in axes) + f"  {'D-NS µm':>8s} {'D-ESBS µm':>10s} {'sep µm':>8s}")
     for r in rows:
         typer.echo("  ".join(f"{r[lab[n][0]]:14.4g}" for n in axes) + f"  {r['d_ns_from_end_um']:8.2f} "
                    f"{r['d_esbs_from_end_um']:10.2f}{'' if r['d_esbs_kind'] == 'interior' else '×'} "
-                   f"{_fmt(r['separation_um'] if math.isfinite(r['separation_um']) else None, '8.2f')}")
+                   f"{fmt(r['separation_um'] if math.isfinite(r['separation_um']) else None, '8.2f')}")
     typer.echo("× = no interior D-ESBS (it runs off the free end)")
 
 
@@ -426,7 +355,7 @@ def design_cmd(
 def dc_ramp_cmd(
     probe: ProbeOpt = None,
     probe_file: ProbeFileOpt = None,
-    model: ModelName = typer.Option(ModelName.m4, "--model"),
+    model: ModelOpt = ModelName.m4,
     k1: float = typer.Option(5e3, "--k1"),
     k2_ratio: Optional[float] = typer.Option(None, "--k2-ratio"),
     bias_range: str = typer.Option("-6:6:13", "--bias-range", help="MIN:MAX:N of V_DC − V_CPD, V."),
@@ -435,27 +364,19 @@ def dc_ramp_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """Quasistatic profiles over a DC-bias ramp; the pinch point is the D-ESBS (Fig. S3a)."""
-    import numpy as np
-
     from .studies.dc_ramp import dc_ramp
 
-    pr = _probe(probe, probe_file)
-    parts = bias_range.split(":")
-    try:
-        lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
-    except (ValueError, IndexError):
-        raise ParameterError(f"--bias-range must be MIN:MAX:N in volts, got {bias_range!r}") from None
-    if len(parts) != 3 or not (hi > lo) or n < 2:
-        raise ParameterError(f"--bias-range needs MIN < MAX and N ≥ 2, got {bias_range!r}")
+    pr = select_probe(probe, probe_file)
+    bias = kit.parse_range(bias_range, "--bias-range", "lin", unit="V", metavar="MIN:MAX:N")
     ratio = default_k2_ratio(model.value, k2_ratio)
     contact = build_contact(model.value, k1, None, ratio, None, DEFAULT_CONE_STIFFNESS, DEFAULT_NORMAL_DAMPING, 0.0, 0.0)
-    ds = dc_ramp(pr, contact, model.value, np.linspace(lo, hi, n), quasistatic_hz=quasistatic_hz)
+    ds = dc_ramp(pr, contact, model.value, bias, quasistatic_hz=quasistatic_hz)
     _finish(ds, out)
     keys = ("pinch_x_over_l", "pinch_from_end_um", "d_esbs_x_over_l", "d_esbs_from_end_um", "d_esbs_kind",
             "d_ns_from_end_um", "grid_step_um")
     summary = {k: ds.attrs[k] for k in keys}
     if as_json:
-        typer.echo(_dump(summary))
+        kit.echo_json(summary)
     else:
         typer.echo(f"DC pinch at {summary['pinch_from_end_um']:.2f} µm from the end; direct D-ESBS "
                    f"{summary['d_esbs_from_end_um']:.2f} µm ({summary['d_esbs_kind']}); D-NS {summary['d_ns_from_end_um']:.2f} µm; "
@@ -471,13 +392,20 @@ def calibrate_cone_cmd(
     vary: str = typer.Option("kcone", "--vary", help="kcone (explicit cone, m4) or k2 (scalar spring, rigid tip)."),
     as_json: JsonOpt = False,
 ) -> None:
-    """The k_cone (or scalar k2) that reproduces a target on-resonance rebound (Fig. S10a)."""
+    """The k_cone (or scalar k2) that reproduces a target on-resonance rebound (Fig. S10a).
+
+    Known disagreement: for the Multi75E-G at the paper's rebound 0.17 (k* = 1e5 N/m) this beam
+    model needs k_cone ≈ 0.37 kN/m (explicit cone) or k2 ≈ 0.95 kN/m (scalar) at L = 225 µm
+    (0.18 / 0.83 kN/m at the paper's 240 µm FE length), not the paper's ≈ 2 kN/m; nullspot's own
+    3-D model (`nullspot fem3d`) has a rebound ≈ 0.05 (matched by k_cone ≈ 8 kN/m) with its default
+    0.3 µm contact patch and 0.13 with a 25 nm one (docs/fem3d.md).
+    """
     from .studies.calibration import calibrate_cone
 
-    pr = _probe(probe, probe_file)
+    pr = select_probe(probe, probe_file)
     res = calibrate_cone(pr, target_rebound, k_star, vary)
     if as_json:
-        typer.echo(_dump(res))
+        kit.echo_json(res)
     else:
         typer.echo(f"{vary} = {res['value_n_per_m']:.4g} N/m gives rebound {res['rebound']:.4f} at k* = {k_star:g} N/m "
                    f"(D-NS {res['d_ns_from_end_um']:.2f} µm, D-ESBS {res['d_esbs_from_end_um']:.2f} µm from the end)")
@@ -495,9 +423,9 @@ def budget_cmd(
     threshold_pm: Optional[float] = typer.Option(None, "--threshold-pm", help="Electrostatic error threshold, pm/V."),
     threshold_pct: Optional[float] = typer.Option(None, "--threshold-pct", help="Error threshold, % of the piezo signal."),
     seed: int = typer.Option(0, "--seed"),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="dask scheduler address."),
-    workers: Optional[int] = typer.Option(None, "--workers", help="Local pool size."),
-    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    scheduler: SchedulerOpt = None,
+    workers: WorkersOpt = None,
+    quiet: QuietOpt = False,
     out: OutOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
@@ -505,26 +433,22 @@ def budget_cmd(
     from .probe import LAB_FIELDS
     from .studies.budget import TOLERANCE_FIELDS, error_budget, summarize
 
-    pr = _probe(probe, probe_file)
+    pr = select_probe(probe, probe_file)
     tol = {}
     for t in tolerance:
-        try:
-            key, val = t.split("=", 1)
-            v = float(val)
-        except ValueError:
-            raise ParameterError(f"--tolerance must be FIELD=SIGMA, e.g. tilt_deg=1, got {t!r}") from None
-        key = key.strip()
+        key, val = kit.split_assignment(t, "--tolerance", metavar="FIELD=SIGMA", example="tilt_deg=1")
         if key not in LAB_FIELDS or LAB_FIELDS[key][0] not in TOLERANCE_FIELDS:
             valid = [k for k, (a, _) in LAB_FIELDS.items() if a in TOLERANCE_FIELDS]
             raise ParameterError(f"{key!r} is not a toleranced probe field; use one of {', '.join(valid)}")
+        v = kit.check_number(val, f"--tolerance {key}", low=0.0)
         tol[LAB_FIELDS[key][0]] = v * LAB_FIELDS[key][1]
-    lo, hi = _pair(kstar_range, "--kstar-range")
+    lo, hi = kit.parse_span(kstar_range, "--kstar-range", unit="N/m", positive=True)
     ds = error_budget(pr, tol, (lo, hi), samples, threshold_pm_per_v=threshold_pm, threshold_pct=threshold_pct,
                       seed=seed, scheduler=scheduler, workers=workers, progress=not quiet and not as_json)
     _finish(ds, out)
     summ = summarize(ds)
     if as_json:
-        typer.echo(_dump(summ))
+        kit.echo_json(summ)
         return
     typer.echo(f"{summ['samples']} samples, k* {lo:g}–{hi:g} N/m; interior D-ESBS in "
                f"{100 * summ['fraction_with_interior_desbs']:.0f} %")
@@ -540,27 +464,31 @@ def budget_cmd(
             typer.echo(f"P(parked error > threshold): {summ[k]:.3f} ({k.rsplit('_', 1)[-1]})")
 
 
-def _register_extensions() -> None:
-    """Commands of the packages that sit beside the model (they import the core, not vice versa)."""
-    from .experiment.cli import register as register_experiment
-    from .fem3d.cli import register as register_fem3d
-    from .instrument.cli import register as register_instrument
-    from .instrument.cli import register_fits
-    from .sem.cli import register as register_sem
-
-    register_experiment(app)
-    register_fem3d(app)
-    register_instrument(app)
-    register_fits(app)
-    register_sem(app)
+def register_subcommands(target: typer.Typer = app, modules: tuple[str, ...] = SUBCOMMAND_MODULES) -> None:
+    """Let each module of ``modules`` add its commands to ``target`` (its ``register(app)``)."""
+    for name in modules:
+        importlib.import_module(name).register(target)
 
 
-_register_extensions()
+register_subcommands()
 
 
 @app.callback()
 def _root() -> None:
     """nullspot command line."""
+
+
+def _app_for(args: list[str]) -> typer.Typer:
+    """The app to run ``args``: when they name one command, an app holding only that command, so
+    typer builds the options of that command alone (it builds every command's otherwise)."""
+    chosen = [c for c in app.registered_commands if args and c.name == args[0]]
+    if len(chosen) != 1:
+        return app
+    one = typer.Typer(add_completion=False, no_args_is_help=False, pretty_exceptions_enable=False,
+                      rich_markup_mode=None, help=app.info.help)
+    one.registered_commands = chosen
+    one.registered_callback = app.registered_callback
+    return one
 
 
 def main(argv: Optional[list[str]] = None) -> int:
@@ -569,7 +497,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     if not args:
         args = ["--help"]
     try:
-        app(args=args, standalone_mode=False, prog_name="nullspot")
+        _app_for(args)(args=args, standalone_mode=False, prog_name="nullspot")
     except NullspotError as exc:
         typer.echo(f"error: {exc}", err=True)
         return 2

@@ -19,17 +19,14 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .defaults import DEFAULT_CONE_STIFFNESS, DEFAULT_NORMAL_DAMPING
 from .errors import ParameterError, check_range
 
 TipModel = Literal["rigid", "cone-scalar", "cone-full"]
 TIP_MODELS: tuple[str, ...] = ("rigid", "cone-scalar", "cone-full")
 
-#: Lateral cone stiffness fixed in the paper by matching the FE rebound (Fig. S10a), N/m.
-DEFAULT_CONE_STIFFNESS = 2.0e3
 #: Largest contact stiffness accepted (N/m); accuracy is tested up to 1e12.
 MAX_STIFFNESS = 1e15
-#: Vertical contact damping of Table S1, N·s/m (20 µN·s/m).
-DEFAULT_NORMAL_DAMPING = 20e-6
 
 
 @dataclass(frozen=True)
@@ -102,6 +99,27 @@ class Contact:
         return dataclasses.replace(self, **changes)
 
 
+def complex_impedance(stiffness, damping, omega):
+    """Complex contact impedance k_c = k + iωc of a spring and dashpot (Eq. S3), elementwise.
+
+    Any consistent units (N/m and N·s/m with ω in rad/s give N/m); arrays broadcast.
+    """
+    return stiffness + 1j * omega * damping
+
+
+def series_stiffness(k2c: np.ndarray, cone_stiffness: float) -> np.ndarray:
+    """Scalar series lateral stiffness k2,eff = (1/k2c + 1/k_cone)⁻¹ (Eq. S18), elementwise.
+
+    Any consistent stiffness unit; k2c may be complex (Eq. S3). Exactly 0 where k2c = 0 and k2c
+    unchanged for a rigid cone (``cone_stiffness`` = inf).
+    """
+    k2c = np.asarray(k2c)
+    if not math.isfinite(cone_stiffness):
+        return k2c
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(k2c == 0, 0.0, k2c * cone_stiffness / (k2c + cone_stiffness))
+
+
 def apex_frame(theta: float) -> tuple[np.ndarray, np.ndarray]:
     """Sample normal n and tangent t in the lever frame (axial, transverse) for inclination θ."""
     s, c = math.sin(theta), math.cos(theta)
@@ -117,8 +135,12 @@ def contact_operators(
     cone_axial_compliance: float,
     cone_stiffness_scalar: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Effective apex stiffness K_eff (…,2,2), drive filter S (…,2,2), and n, t.
+    """Effective apex stiffness K_eff (…,2,2), drive filter S (…,2,2), and n, t (Eqs. S14–S17).
 
+    K_c = k1c n nᵀ + k2c t tᵀ (Eq. S17) with n, t from :func:`apex_frame`; with a compliant cone
+    the apex force balance u = A q + C_tip f (Eq. S14) gives the filter S = (I + K_c C_tip)⁻¹
+    (Eq. S15) and K_eff = S K_c = (K_c⁻¹ + C_tip)⁻¹ (Eq. S16); ``cone-scalar`` replaces k2c by the
+    series spring of Eq. S18 and ``rigid`` returns K_c and S = I.
     ``k1c``/``k2c`` are complex impedances of any (common broadcast) shape, in any consistent
     stiffness unit; compliances are in the inverse unit. K_eff = (K_c⁻¹ + C)⁻¹ is evaluated as
     (K_c + det K_c · adj C)/(1 + tr(K_c C) + det K_c · det C), which needs no inverse of a
@@ -127,10 +149,7 @@ def contact_operators(
     k1c, k2c = np.broadcast_arrays(np.asarray(k1c, complex), np.asarray(k2c, complex))
     n, t = apex_frame(theta)
     if tip_model == "cone-scalar":
-        kc = cone_stiffness_scalar
-        if math.isfinite(kc):
-            with np.errstate(invalid="ignore", divide="ignore"):
-                k2c = np.where(k2c == 0, 0.0, k2c * kc / (k2c + kc))
+        k2c = series_stiffness(k2c, cone_stiffness_scalar)
     nn = np.outer(n, n)
     tt = np.outer(t, t)
     kmat = k1c[..., None, None] * nn + k2c[..., None, None] * tt

@@ -6,12 +6,16 @@ The response is linear, so channels superpose; :meth:`Drive.channel` isolates on
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .errors import ParameterError, check_range
+
+if TYPE_CHECKING:
+    from .probe import Probe
 
 #: ε0 in F/m (CODATA 2018).
 VACUUM_PERMITTIVITY = 8.8541878128e-12
@@ -20,6 +24,18 @@ VACUUM_PERMITTIVITY = 8.8541878128e-12
 CHANNELS: tuple[str, ...] = ("d1", "d2", "f0", "electrostatic", "u0", "f0_lateral")
 CHANNEL_UNITS: dict[str, str] = {"d1": "m", "d2": "m", "f0": "N", "electrostatic": "V^2", "u0": "m",
                                  "f0_lateral": "N"}
+
+
+def electrostatic_line_load(probe: "Probe", x, contact_position: float | None = None,
+                            width_ratio: float = 1.0):
+    """Body-electrostatic line load q(x) per unit εr·V_AC·ΔV (Eq. S4), N/m per V².
+
+    q(x) = −cos φ · ε0 · w_eff / d(x)² with the gap d(x) of :meth:`Probe.gap`; ``x`` in m (scalar
+    or array), ``contact_position`` overrides x_c, ``width_ratio`` = w_eff/w (the overhang's
+    w_oh/w). Multiply by :attr:`Drive.electrostatic_product` for the load of a drive.
+    """
+    d = probe.gap(x, contact_position)
+    return -math.cos(probe.tilt) * VACUUM_PERMITTIVITY * probe.width * width_ratio / d**2
 
 
 def unit_amplitudes(name: str, value: float = 1.0) -> np.ndarray:

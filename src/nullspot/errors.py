@@ -1,8 +1,11 @@
-"""Errors raised by nullspot.
+"""The base errors of nullspot and the parameter checks every validated object uses.
 
-Every error a user can provoke with bad input is a :class:`NullspotError`; the ones caused by a
-parameter outside its valid range are also ``ValueError`` so that generic code can catch them.
-Messages name the parameter, the value received and the valid range.
+Every error a user can provoke is a :class:`NullspotError`; each also subclasses the built-in it
+refines (``ValueError`` for bad input, ``RuntimeError`` for a failure) so that generic code can
+catch it. Errors of one concept live beside it and subclass these: e.g.
+:class:`nullspot.solver.FrequencyRangeError` (a :class:`ParameterError`) and
+:class:`nullspot.resonance.ResonanceNotFoundError` (``RuntimeError``). Messages name the
+parameter as the user typed it, the value received and the valid range.
 """
 
 from __future__ import annotations
@@ -18,12 +21,17 @@ class ParameterError(NullspotError, ValueError):
     """A model parameter is missing, not finite, or outside its valid range."""
 
 
-class FrequencyRangeError(ParameterError):
-    """A requested frequency is outside the range where the closed-form solver is validated."""
+def __getattr__(name: str):
+    # errors that moved beside their concept stay importable from here (lazily: no import cycle)
+    if name == "FrequencyRangeError":
+        from .solver import FrequencyRangeError
 
+        return FrequencyRangeError
+    if name == "ResonanceNotFoundError":
+        from .resonance import ResonanceNotFoundError
 
-class ResonanceNotFoundError(NullspotError, RuntimeError):
-    """The contact resonance could not be bracketed (e.g. no drive couples to the lever)."""
+        return ResonanceNotFoundError
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def check_finite(name: str, value: float) -> float:

@@ -1,33 +1,36 @@
 """Operating points of Table 1: D-NS, S-NS (on resonance) and D-ESBS, S-ESBS (quasistatic).
 
-Each is the minimum of |z| (displacement) or |z′| (slope) inside a search window, found on a grid
-and refined by a safeguarded Newton iteration on d|F|²/dx = 2 Re(F̄ F′) using the closed-form
-derivatives, so it does not sit on a grid point. A minimum is ``interior`` when it is a local
-minimum strictly inside the window (and, for the slope, not the kink of |z′| at x_c, where z″
-jumps); ``boundary`` when the smallest value in the window sits on its edge (e.g. a null pushed
-out through the free end); ``none`` when the drive produces no response in the window.
-Depth = |F|min / max|F| over the whole lever at that frequency.
+Each is the minimum of |z| (displacement) or |z′| (slope) inside a search window, found by the one
+null search :func:`nullspot.minima.find_minima` on a grid and, for the beam, refined by a
+safeguarded Newton iteration on d|F|²/dx = 2 Re(F̄ F′) using the closed-form derivatives, so it
+does not sit on a grid point. A minimum is ``interior`` when it is a local minimum strictly inside
+the window (and, for the slope, not the kink of |z′| at x_c, where z″ jumps); ``boundary`` when
+the smallest value in the window sits on its edge (e.g. a null pushed out through the free end);
+``exterior`` when, on request, such a null is extrapolated beyond the free end; ``none`` when the
+drive produces no response in the window. Depth = |F|min / max|F| over the whole lever at that
+frequency.
+
+:class:`OperatingPoints` and :class:`NullPoint` are model-independent: any model that samples z
+and z′ along the lever (e.g. the 3-D finite-element model) builds them with :func:`find_null`,
+:func:`rebound` and :class:`OperatingPoints` directly.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from .contact import Contact
+from .defaults import DISPLACEMENT_WINDOW, QUASISTATIC_HZ, SLOPE_WINDOW
 from .drive import unit_amplitudes
 from .errors import ParameterError
+from .minima import find_minima
 from .probe import Probe
 from .resonance import PIEZO_UNIT, Resonance, resonances
 from .solver import BeamModel
 
-#: Default search windows in x/L (issue #2): displacement near the tip, slope over the body.
-DISPLACEMENT_WINDOW = (0.8, 1.0)
-SLOPE_WINDOW = (0.05, 0.9)
-#: Default quasistatic frequency for the electrostatic blind spots (Methods), Hz.
-QUASISTATIC_HZ = 30e3
 #: Grid points over the lever (Table S1, Npts = 600).
 GRID_POINTS = 600
 
@@ -36,12 +39,25 @@ ES_UNIT = unit_amplitudes("electrostatic")
 
 @dataclass(frozen=True)
 class NullPoint:
-    """One operating point: position, depth and kind (numbers are NaN when kind is ``none``)."""
+    """One operating point: position, depth and kind (numbers are NaN when kind is ``none``).
+
+    ``x_over_l`` x/L from the clamp (> 1 for an ``exterior`` point beyond the free end),
+    ``from_end_um`` (L − x) in µm, ``depth`` |F|min / max|F| over the lever, ``kind`` one of
+    :data:`nullspot.minima.KINDS`.
+    """
 
     x_over_l: float
     from_end_um: float
     depth: float
-    kind: str  # "interior" | "boundary" | "none"
+    kind: str  # "interior" | "boundary" | "exterior" | "none"
+
+    @classmethod
+    def at(cls, x_over_l: float, depth: float, kind: str, length: float) -> "NullPoint":
+        """The point at x/L on a lever of ``length`` (m); all numbers NaN when ``kind`` is ``none``."""
+        if str(kind) == "none":
+            return cls(math.nan, math.nan, math.nan, "none")
+        x = float(x_over_l)
+        return cls(x, float((1.0 - x) * (length * 1e6)), float(depth), str(kind))
 
     def to_dict(self) -> dict:
         """JSON-ready dict (NaN → None)."""
@@ -52,9 +68,38 @@ class NullPoint:
         return d
 
 
+def separation_um(d_ns_from_end_um, d_ns_kind, d_esbs_from_end_um, d_esbs_kind):
+    """D-NS − D-ESBS in µm from the free end, elementwise; NaN unless both are ``interior``.
+
+    Positive when the D-ESBS lies nearer the free end. Arguments broadcast (numbers, arrays or
+    xarray objects of positions and kinds); the result is a float for scalar input.
+    """
+    both = (np.asarray(d_ns_kind) == "interior") & (np.asarray(d_esbs_kind) == "interior")
+    with np.errstate(invalid="ignore"):
+        sep = np.where(both, np.asarray(d_ns_from_end_um, float) - np.asarray(d_esbs_from_end_um, float), np.nan)
+    return float(sep) if sep.ndim == 0 else sep
+
+
+def rebound(z_on_resonance: np.ndarray) -> np.ndarray | float:
+    """Rebound |z(L)| / max|z| of on-resonance displacement samples (last sample = free end).
+
+    ``z_on_resonance`` (…, n) complex or real along the lever; NaN where the response is zero.
+    """
+    a = np.abs(np.asarray(z_on_resonance))
+    peak = a.max(axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = np.where(peak > 0, a[..., -1] / np.where(peak > 0, peak, 1.0), np.nan)
+    return float(r) if r.ndim == 0 else r
+
+
 @dataclass(frozen=True)
 class OperatingPoints:
-    """Resonance, rebound and the four operating points of one contact."""
+    """Resonance, rebound and the four operating points of one contact, for any model.
+
+    ``model`` names the model (``m1``–``m4`` for the beam, e.g. ``fem3d``), ``tip_model`` the tip
+    treatment; ``info`` holds model-specific facts (mesh size, timings, …) that :meth:`to_dict`
+    appends to the JSON object.
+    """
 
     model: str
     tip_model: str
@@ -66,17 +111,17 @@ class OperatingPoints:
     d_esbs: NullPoint
     s_esbs: NullPoint
     quasistatic_hz: float
+    info: dict = field(default_factory=dict)
 
     @property
     def separation_um(self) -> float:
         """D-NS − D-ESBS in µm from the free end (> 0: D-ESBS nearer the end); NaN unless both interior."""
-        if self.d_ns.kind == "interior" and self.d_esbs.kind == "interior":
-            return self.d_ns.from_end_um - self.d_esbs.from_end_um
-        return math.nan
+        return separation_um(self.d_ns.from_end_um, self.d_ns.kind, self.d_esbs.from_end_um, self.d_esbs.kind)
 
     def to_dict(self) -> dict:
-        """The JSON object of the ``operating-points`` CLI contract."""
-        return {
+        """The JSON object of the ``operating-points`` CLI contract (NaN → None), then ``info``."""
+        sep = self.separation_um
+        d = {
             "model": self.model,
             "tip_model": self.tip_model,
             "f_cr_hz": self.resonance.frequency,
@@ -89,105 +134,54 @@ class OperatingPoints:
             "s_ns": self.s_ns.to_dict(),
             "d_esbs": self.d_esbs.to_dict(),
             "s_esbs": self.s_esbs.to_dict(),
+            "separation_um": sep if math.isfinite(sep) else None,
         }
+        d.update(self.info)
+        return d
+
+
+def find_null(x_over_l: np.ndarray, values: np.ndarray, window: tuple[float, float], length: float,
+              evaluate=None, *, kink: float | None = None, extrapolate: float = 0.0) -> NullPoint:
+    """The minimum of |values| inside ``window`` (x/L) of one sampled curve, as a :class:`NullPoint`.
+
+    ``x_over_l`` (n,) increasing positions, ``values`` (n,) complex or real samples of z or z′,
+    ``length`` the lever length L (m). ``evaluate(x_over_l_array)`` (optional) evaluates the
+    model's field exactly at positions x/L: returning F (m,) refines by golden section on |F|,
+    returning F, dF/d(x/L), d²F/d(x/L)² stacked (3, m) by Newton. ``kink``/``extrapolate`` as in
+    :func:`nullspot.minima.find_minima` (``extrapolate`` in units of L).
+    """
+    fld = None
+    if evaluate is not None:
+        def fld(rows):
+            return lambda xx: np.atleast_2d(evaluate(xx))
+    m = find_minima(x_over_l, values, window, field=fld, kink=kink, extrapolate=extrapolate)
+    return NullPoint.at(m.x, m.depth, m.kind, length)
 
 
 def _check_window(name: str, w: tuple[float, float]) -> tuple[float, float]:
+    """Validate a search window (start, end) in x/L: 0 ≤ start < end ≤ 1."""
     a, b = float(w[0]), float(w[1])
     if not (math.isfinite(a) and math.isfinite(b) and 0.0 <= a < b <= 1.0):
         raise ParameterError(f"{name} must satisfy 0 ≤ start < end ≤ 1 (in x/L), got ({a:g}, {b:g})")
     return a, b
 
 
-def _refine(bm, omega, x0, lo, hi, amps, order, iters=40):
-    """Safeguarded Newton on g = Re(F̄ F′) for F = z^(order); vectorised over entries."""
-    x, lo, hi = (np.array(v, float) for v in (x0, lo, hi))
-    sol = bm.pointwise(omega, amps, x.shape)
+def _beam_field(bm: BeamModel, omega, amps: np.ndarray, order: int):
+    """:data:`~nullspot.minima.FieldFactory` of the beam: F = z^(order) and two x/L-derivatives, exact."""
+    nb = bm.batch_size
+    L = bm.probe.length
 
-    def g_and_dg(xx):
-        f = sol.eval(xx)
-        F, dF, d2F = f[order], f[order + 1], f[order + 2]
-        L = bm.probe.length
-        g = np.real(np.conj(F) * dF) * L
-        dg = (np.abs(dF) ** 2 + np.real(np.conj(F) * d2F)) * L * L
-        return g, dg
+    def for_rows(rows):
+        sub, om = (bm, omega) if nb == 1 else (bm.subset(rows), omega[rows] if np.ndim(omega) else omega)
+        sol = sub.pointwise(om, amps, np.shape(rows))
 
-    glo, _ = g_and_dg(lo)
-    ghi, _ = g_and_dg(hi)
-    bracketed = (glo < 0) & (ghi > 0)
-    for _ in range(iters):
-        g, dg = g_and_dg(x)
-        lo = np.where(bracketed & (g < 0), x, lo)
-        hi = np.where(bracketed & (g > 0), x, hi)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xn = x - g / dg
-        bad = ~np.isfinite(xn) | (xn < lo) | (xn > hi) | (dg <= 0)
-        xn = np.where(bad, 0.5 * (lo + hi), xn)
-        conv = np.abs(xn - x) < 1e-12
-        x = xn
-        if np.all(conv):
-            break
-    return x
+        def evaluate(x):
+            f = sol.eval(x)
+            return np.stack([f[order], f[order + 1] * L, f[order + 2] * L * L])
 
+        return evaluate
 
-def _find(bm, omega, grid, values, lever_max, window, amps, order, kink):
-    """Locate the minimum of |F| in ``window`` for each batch row. Returns (x, |F|min, kind)."""
-    nb = values.shape[0]
-    a, b = window
-    sel = np.nonzero((grid >= a - 1e-12) & (grid <= b + 1e-12))[0]
-    gx = grid[sel]
-    v = values[:, sel]
-    x_out = np.full(nb, np.nan)
-    f_out = np.full(nb, np.nan)
-    kind = np.array(["none"] * nb, dtype=object)
-    inner = np.zeros_like(v, bool)
-    inner[:, 1:-1] = (v[:, 1:-1] < v[:, :-2]) & (v[:, 1:-1] <= v[:, 2:])
-    if kink is not None:
-        inner &= np.abs(gx - kink)[None, :] > 1e-12
-    good = (lever_max > 0) & np.all(np.isfinite(v), axis=1)
-    rows_i, cols_i = np.nonzero(inner & good[:, None])
-    if rows_i.size:
-        sub, om = _rows(bm, omega, nb, rows_i)
-        xr = _refine(sub, om, gx[cols_i], gx[cols_i - 1], gx[cols_i + 1], amps, order)
-        fr = np.abs(sub.point_fields(om, xr, amps)[order])
-        for r, xx, ff in zip(rows_i, xr, fr):
-            if kind[r] == "none" or ff < f_out[r]:
-                x_out[r], f_out[r], kind[r] = xx, ff, "interior"
-    # a minimum inside the first or last grid interval shows up as an edge minimum on the grid:
-    # look at the sign of d|F|²/dx at that edge before calling it a boundary minimum
-    rest = np.nonzero(good & (kind == "none"))[0]
-    if rest.size and gx.size >= 2:
-        edge = np.array([int(np.argmin(v[r])) for r in rest])
-        at_edge = (edge == 0) | (edge == gx.size - 1)
-        rows_e, idx_e = rest[at_edge], edge[at_edge]
-        if rows_e.size:
-            sub, om = _rows(bm, omega, nb, rows_e)
-            f = sub.point_fields(om, gx[idx_e], amps)
-            g = np.real(np.conj(f[order]) * f[order + 1])
-            inward = np.where(idx_e == 0, g < 0, g > 0)
-            if np.any(inward):
-                rr, ii = rows_e[inward], idx_e[inward]
-                lo = np.where(ii == 0, gx[0], gx[-2])
-                hi = np.where(ii == 0, gx[1], gx[-1])
-                sub, om = _rows(bm, omega, nb, rr)
-                xr = _refine(sub, om, 0.5 * (lo + hi), lo, hi, amps, order)
-                fr = np.abs(sub.point_fields(om, xr, amps)[order])
-                for r, xx, ff, l_, h_ in zip(rr, xr, fr, lo, hi):
-                    if l_ + 1e-12 < xx < h_ - 1e-12 and ff <= v[r].min():
-                        x_out[r], f_out[r], kind[r] = xx, ff, "interior"
-    for r in np.nonzero(good & (kind == "none"))[0]:
-        i = int(np.argmin(v[r]))
-        x_out[r], f_out[r], kind[r] = gx[i], v[r, i], "boundary"
-    return x_out, f_out, kind
-
-
-def _rows(bm, omega, nb, rows):
-    """The beam and frequencies restricted to some batch rows (the whole beam when unbatched)."""
-    from .resonance import _subset
-
-    if nb == 1:
-        return bm, omega
-    return _subset(bm, rows), (omega[rows] if np.ndim(omega) else omega)
+    return for_rows
 
 
 def operating_points_batch(
@@ -197,7 +191,13 @@ def operating_points_batch(
     slope_window: tuple[float, float] = SLOPE_WINDOW,
     grid_points: int = GRID_POINTS,
 ) -> list[OperatingPoints]:
-    """Resonance and operating points for every batch entry of ``bm``."""
+    """Resonance and the four operating points of Table 1 for every batch entry of ``bm``.
+
+    D-NS = min |z| in ``displacement_window`` and S-NS = min |z′| in ``slope_window`` at f_CR
+    under the piezo drive; D-ESBS and S-ESBS the same under the body-electrostatic load at
+    ``quasistatic_hz``. Fields are sampled on ``grid_points`` intervals (plus x_c and the window
+    edges) and every minimum is refined with the closed-form derivatives (:func:`find_minima`).
+    """
     dwin = _check_window("displacement_window", displacement_window)
     swin = _check_window("slope_window", slope_window)
     qs = float(quasistatic_hz)
@@ -221,29 +221,22 @@ def operating_points_batch(
     zr, sr, zq, sq = rows(fr[0]), rows(fr[1]), rows(fq[0]), rows(fq[1])
     om_r_b = om_r if nb > 1 else om_r[0]
     om_q_b = om_q if nb > 1 else om_q[0]
-    out_pts = {}
+    results = {}
     for key, vals, om, amps, order, win, kink in (
         ("d_ns", zr, om_r_b, PIEZO_UNIT, 0, dwin, None),
         ("s_ns", sr, om_r_b, PIEZO_UNIT, 1, swin, xc),
         ("d_esbs", zq, om_q_b, ES_UNIT, 0, dwin, None),
         ("s_esbs", sq, om_q_b, ES_UNIT, 1, swin, xc),
     ):
-        lever_max = vals.max(axis=1)
-        x, f, kind = _find(bm, om, grid, vals, lever_max, win, amps, order, kink)
-        out_pts[key] = (x, f / np.where(lever_max > 0, lever_max, 1), kind)
-    rebound = zr[:, -1] / zr.max(axis=1)
-    L_um = bm.probe.length * 1e6
-    results = []
-    for i in range(nb):
-        pts = {}
-        for key, (x, d, kind) in out_pts.items():
-            if kind[i] == "none":
-                pts[key] = NullPoint(math.nan, math.nan, math.nan, "none")
-            else:
-                pts[key] = NullPoint(float(x[i]), float((1 - x[i]) * L_um), float(d[i]), str(kind[i]))
-        results.append(OperatingPoints(model=bm.model, tip_model=bm.tip_model, resonance=res[i],
-                                       contact_x_over_l=xc, rebound=float(rebound[i]), quasistatic_hz=qs, **pts))
-    return results
+        results[key] = find_minima(grid, vals, win, field=_beam_field(bm, om, amps, order), kink=kink)
+    reb = rebound(zr)
+    L = bm.probe.length
+    return [
+        OperatingPoints(model=bm.model, tip_model=bm.tip_model, resonance=res[i], contact_x_over_l=xc,
+                        rebound=float(reb[i]), quasistatic_hz=qs,
+                        **{k: NullPoint.at(m.x[i], m.depth[i], m.kind[i], L) for k, m in results.items()})
+        for i in range(nb)
+    ]
 
 
 def operating_points(

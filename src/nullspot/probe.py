@@ -13,6 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .errors import ParameterError, check_range
 
 #: First root of 1 + cos(x)·cosh(x) = 0, the clamped–free eigenvalue β₁L. The paper rounds it to
@@ -113,10 +115,13 @@ class Probe:
         """x_c = L − Δx (m)."""
         return self.length - self.tip_setback
 
-    def gap(self, x: float, contact_position: float | None = None) -> float:
-        """Lever–sample gap d(x) = H cos φ + (x_c − x) sin φ (Eq. S4), m."""
+    def gap(self, x, contact_position: float | None = None):
+        """Lever–sample gap d(x) = H cos φ + (x_c − x) sin φ (Eq. S4), m; ``x`` in m, scalar or array.
+
+        ``contact_position`` overrides x_c (the tip-at-end model m1 puts it at L).
+        """
         xc = self.contact_position if contact_position is None else contact_position
-        return self.tip_height * math.cos(self.tilt) + (xc - x) * math.sin(self.tilt)
+        return self.tip_height * math.cos(self.tilt) + (xc - np.asarray(x, float)) * math.sin(self.tilt)
 
     def replace(self, **changes: Any) -> "Probe":
         """A copy with some fields changed (validated again)."""

@@ -19,9 +19,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .drive import unit_amplitudes
-from .errors import ResonanceNotFoundError
+from .errors import NullspotError, ParameterError
 from .probe import BETA1_L
 from .solver import BeamModel
+
+class ResonanceNotFoundError(NullspotError, RuntimeError):
+    """The contact resonance could not be bracketed (e.g. no drive couples to the lever)."""
+
 
 #: Clamped–clamped eigenvalues βL of the first modes: the stiffest constraint a contact can add.
 _BETA_CC = (4.730040744862704, 7.853204624095838, 10.995607838001671, 14.137165491257464)
@@ -38,19 +42,6 @@ class Resonance:
     undamped_frequency: float  # undamped eigenfrequency, Hz
     q_factor: float  # |ω*|/(2 Im ω*) of the damped eigenvalue (inf when undamped)
     complex_frequency: complex  # ω*/2π, Hz
-
-
-def undamped(bm: BeamModel) -> BeamModel:
-    """The same beam with air damping and dashpots removed."""
-    p = bm.probe.replace(air_damping=0.0)
-    c = bm.contact.replace(normal_damping=0.0, lateral_damping=0.0)
-    return BeamModel(p, c, bm.model, bm.overhang_width_ratio, normal_stiffness=bm.k1,
-                     lateral_stiffness=bm.k2, normal_damping=np.zeros_like(bm.c1),
-                     lateral_damping=np.zeros_like(bm.c2))
-
-
-def _batch_size(bm: BeamModel) -> int:
-    return int(np.broadcast(bm.k1, bm.k2, bm.c1, bm.c2).size)
 
 
 def _illinois(fun, a, b, fa, fb, rtol=1e-13, maxiter=100):
@@ -88,9 +79,9 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     mass or higher modes the window is extended until enough roots are found.
     """
     if not 1 <= n_modes <= len(_BETA_CC):
-        raise ValueError(f"n_modes must be in 1..{len(_BETA_CC)}")
-    bu = undamped(bm)
-    nb = _batch_size(bm)
+        raise ParameterError(f"n_modes must be in 1..{len(_BETA_CC)}, got {n_modes!r}")
+    bu = bm.undamped()
+    nb = bm.batch_size
     f_free = bm.probe.free_resonance_hz
     span = bm.layout.contact
     f_hi = 1.3 * f_free * (_BETA_CC[n_modes - 1] / (BETA1_L * span)) ** 2
@@ -110,7 +101,7 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
         rows = np.nonzero(has)[0]
         lo, hi = grid[idx[rows]], grid[idx[rows] + 1]
         flo, fhi = det[rows, idx[rows]], det[rows, idx[rows] + 1]
-        sub = _subset(bu, rows)
+        sub = bu.subset(rows)
 
         def fun(f, sub=sub):
             return sub.determinant(2 * np.pi * f).real
@@ -119,16 +110,11 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     return out
 
 
-def _subset(bm: BeamModel, rows: np.ndarray) -> BeamModel:
-    """The beam restricted to some batch entries."""
-    nb = _batch_size(bm)
-
-    def pick(a):
-        return np.broadcast_to(a, (nb,))[rows] if nb > 1 or np.ndim(a) else a
-
-    return BeamModel(bm.probe, bm.contact, bm.model, bm.overhang_width_ratio,
-                     normal_stiffness=pick(bm.k1), lateral_stiffness=pick(bm.k2),
-                     normal_damping=pick(bm.c1), lateral_damping=pick(bm.c2))
+def quality_factor(complex_frequency: np.ndarray) -> np.ndarray:
+    """Q = |ω*| / (2 Im ω*) of a damped complex eigenfrequency ω* (Hz or rad/s); inf when undamped."""
+    f = np.asarray(complex_frequency, complex)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(f.imag > 0, np.abs(f) / (2 * f.imag), np.inf)
 
 
 def complex_eigenfrequency(bm: BeamModel, f_start: np.ndarray, maxiter: int = 60) -> np.ndarray:
@@ -180,19 +166,18 @@ def resonances(bm: BeamModel, x_over_l: float = 0.5, mode: int = 1) -> list[Reso
     The peak is searched in |z(x_over_l)| under piezo drive; for mode 2 at mid-lever (a node of
     the second mode is close by) pass another position, e.g. 0.3.
     """
-    if not np.any(np.broadcast_to(bm.k1, (_batch_size(bm),)) > 0) and not np.any(bm.c1 > 0):
+    if not np.any(np.broadcast_to(bm.k1, (bm.batch_size,)) > 0) and not np.any(bm.c1 > 0):
         raise ResonanceNotFoundError(
             "the piezo drive couples through the normal contact (k1, c1); with k1 = c1 = 0 there is "
             "no contact resonance to find"
         )
     if mode not in (1, 2, 3):
-        raise ResonanceNotFoundError(f"mode must be 1, 2 or 3, got {mode!r}")
+        raise ParameterError(f"mode must be 1, 2 or 3, got {mode!r}")
     fu = eigenfrequencies(bm, mode)[:, mode - 1]
     if np.any(~np.isfinite(fu)):
         raise ResonanceNotFoundError(f"could not bracket contact mode {mode}")
     fstar = complex_eigenfrequency(bm, fu)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        q = np.where(fstar.imag > 0, np.abs(fstar) / (2 * fstar.imag), np.inf)
+    q = quality_factor(fstar)
     ok = np.isfinite(fstar) & (np.abs(fstar.real - fu) < 0.5 * fu)
     fr = np.where(ok, fstar.real, fu)
     hw = np.where(np.isfinite(q) & ok, np.minimum(4 * fr / (2 * np.where(np.isfinite(q), q, 1)), 0.4 * fr),

@@ -4,15 +4,18 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
-import xarray as xr
 
 from .contact import Contact
 from .drive import CHANNELS, CHANNEL_UNITS, Drive
 from .errors import ParameterError
 from .probe import Probe
 from .solver import BeamModel
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 _NAMES = {0: ("z", "m", "displacement z"), 1: ("dz_dx", "1", "slope z′"),
           2: ("d2z_dx2", "1/m", "curvature z″"), 3: ("d3z_dx3", "1/m^2", "z‴")}
@@ -36,6 +39,8 @@ def solve(
     evenly spaced over [0, L]). With ``by_channel=True`` a ``channel`` dimension holds each
     excitation channel of ``drive`` solved alone (they sum to the combined response).
     """
+    import xarray as xr
+
     f = np.atleast_1d(np.asarray(frequencies, float))
     if f.ndim != 1:
         raise ParameterError("frequencies must be a 1-D array of Hz")
@@ -83,10 +88,11 @@ def solve(
     return ds
 
 
-def provenance_attrs(probe: Probe, contact: Contact, drive: Drive | None, bm: BeamModel) -> dict:
-    """Every input parameter as flat netCDF-safe attributes."""
-    attrs: dict = {"model": bm.model, "tip_model": bm.tip_model, "contact_position_m": probe.contact_position,
-                   "lever_mass_kg": probe.lever_mass, "nullspot_version": _version()}
+def provenance_attrs(probe: Probe, contact: Contact | None, drive: Drive | None, bm: BeamModel | None) -> dict:
+    """Every input parameter as flat netCDF-safe attributes (``model``/``tip_model`` when ``bm`` is given)."""
+    attrs: dict = {} if bm is None else {"model": bm.model, "tip_model": bm.tip_model}
+    attrs.update({"contact_position_m": probe.contact_position, "lever_mass_kg": probe.lever_mass,
+                  "nullspot_version": _version()})
     for prefix, obj in (("probe", probe), ("contact", contact), ("drive", drive)):
         if obj is None:
             continue
@@ -101,6 +107,6 @@ def provenance_attrs(probe: Probe, contact: Contact, drive: Drive | None, bm: Be
 
 
 def _version() -> str:
-    from . import __version__
+    from ._version import __version__
 
     return __version__

@@ -32,12 +32,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _series as ser
-from .contact import Contact, apex_frame, contact_operators
-from .drive import CHANNELS, VACUUM_PERMITTIVITY
-from .errors import FrequencyRangeError, ParameterError
+from .contact import Contact, apex_frame, complex_impedance, contact_operators, series_stiffness
+from .drive import CHANNELS, electrostatic_line_load
+from .errors import ParameterError
 from .probe import Probe
 
 MODELS: tuple[str, ...] = ("m1", "m2", "m3", "m4")
+
+
+class FrequencyRangeError(ParameterError):
+    """A requested frequency is outside the range where the closed-form solver is validated."""
+
+
 #: Smallest lever–sample gap (m) for which the body-electrostatic load of Eq. S4 is evaluated.
 MIN_GAP = 1e-9
 N_CHANNELS = len(CHANNELS)
@@ -121,46 +127,71 @@ class BeamModel:
             if a.size and (not np.all(np.isfinite(a)) or np.any(a < 0)):
                 raise ParameterError(f"{name} must be finite and ≥ 0 for every batch entry")
 
-        # distributed electrostatic load per unit εr·V_AC·ΔV, scaled: f̂ = q L⁴/EI (metres per V²)
-        xc_load = self.layout.contact if model != "m1" else 1.0
-        phi = probe.tilt
-        a0 = self.h * math.cos(phi)
-        b0 = math.sin(phi)
-        self._gap_min = min(a0 + xc_load * b0, a0 + (xc_load - (1.0 if model != "m2" else xc_load)) * b0)
-        coef = -math.cos(phi) * VACUUM_PERMITTIVITY * probe.width * L**4 / ei / L**2
+        # distributed electrostatic load (Eq. S4) per unit εr·V_AC·ΔV, scaled: f̂ = q L⁴/EI (metres per V²)
+        xc_load = (self.layout.contact if model != "m1" else 1.0) * L
+        x_end = L if model != "m2" else xc_load
+        self.min_gap = float(np.min(probe.gap(np.array([0.0, x_end]), xc_load)))
+        load_scale = L**4 / ei
+        width_ratio = self.overhang_width_ratio
 
-        def load1(x):
-            return coef / (a0 + (xc_load - x) * b0) ** 2
+        def load1(x):  # segment 1, x in units of L
+            return load_scale * electrostatic_line_load(probe, x * L, xc_load)
 
-        def load2(xi):
-            return self.overhang_width_ratio * coef / (a0 + (-xi) * b0) ** 2
+        def load2(xi):  # overhang, ξ = x − x_c in units of L
+            return load_scale * electrostatic_line_load(probe, xc_load + xi * L, xc_load, width_ratio)
 
         self._load1, self._load2 = load1, load2
         self.n_max = ser.n_terms(ser.MAX_ALPHA_L)
         m_max = 4 * self.n_max + 3
         xc = np.array([self.layout.contact])
         dx = np.array([self.layout.overhang])
-        self._pi_c = ser.power_table(xc, m_max)
-        self._pi_d = ser.power_table(dx, m_max)
-        if self._gap_min * L >= MIN_GAP:
-            self._mom_c = ser.moment_table(load1, 0.0, xc, m_max)
-            self._mom_d = ser.moment_table(lambda xi: load2(xi), 0.0, dx, m_max)
+        pi_c = ser.power_table(xc, m_max)
+        pi_d = ser.power_table(dx, m_max)
+        if self.min_gap >= MIN_GAP:
+            mom_c = ser.moment_table(load1, 0.0, xc, m_max)
+            mom_d = ser.moment_table(load2, 0.0, dx, m_max)
         else:
-            self._mom_c = np.zeros_like(self._pi_c)
-            self._mom_d = np.zeros_like(self._pi_d)
-        # boundary values are Σ_k λ^k B[k, col]: one small matrix product per call
+            mom_c = np.zeros_like(pi_c)
+            mom_d = np.zeros_like(pi_d)
+        # boundary values are Σ_k λ^k B[k, col]: one small matrix product per call. Columns: for
+        # j = 0..3 at x_c⁻ S3, S4, S1 (base motion) and P1 (load); for j = 2, 3 at the free end
+        # S1..S4 and P2 of the overhang
         cols = []
         for j in range(4):
-            cols += [(self._pi_c, 2 - j), (self._pi_c, 3 - j), (self._pi_c, -j), (self._mom_c, 3 - j)]
+            cols += [(pi_c, 2, j), (pi_c, 3, j), (pi_c, 0, j), (mom_c, 3, j)]
         for j in (2, 3):
-            cols += [(self._pi_d, i - j) for i in range(4)] + [(self._mom_d, 3 - j)]
-        k = np.arange(self.n_max)
-        self._bc_matrix = np.stack(
-            [np.where(4 * k + r >= 0, tab[np.clip(4 * k + r, 0, None), 0], 0.0) for tab, r in cols], axis=1)
+            cols += [(pi_d, i, j) for i in range(4)] + [(mom_d, 3, j)]
+        self._bc_matrix = np.stack([ser.series_rows(ser.pad_table(tab), r, j, self.n_max)[:, 0] for tab, r, j in cols],
+                                   axis=1)
+
+    # -- batches -----------------------------------------------------------------------------
+    @property
+    def batch_size(self) -> int:
+        """Number of contact-batch entries (1 for a single contact)."""
+        return int(np.broadcast(self.k1, self.k2, self.c1, self.c2).size)
+
+    def subset(self, rows: np.ndarray) -> "BeamModel":
+        """The same beam restricted to some batch entries (rows may repeat)."""
+        nb = self.batch_size
+
+        def pick(a):
+            return np.broadcast_to(a, (nb,))[rows] if nb > 1 or np.ndim(a) else a
+
+        return BeamModel(self.probe, self.contact, self.model, self.overhang_width_ratio,
+                         normal_stiffness=pick(self.k1), lateral_stiffness=pick(self.k2),
+                         normal_damping=pick(self.c1), lateral_damping=pick(self.c2))
+
+    def undamped(self) -> "BeamModel":
+        """The same beam (and batch) with air damping and contact dashpots removed."""
+        p = self.probe.replace(air_damping=0.0)
+        c = self.contact.replace(normal_damping=0.0, lateral_damping=0.0)
+        return BeamModel(p, c, self.model, self.overhang_width_ratio, normal_stiffness=self.k1,
+                         lateral_stiffness=self.k2, normal_damping=np.zeros_like(self.c1),
+                         lateral_damping=np.zeros_like(self.c2))
 
     # -- frequency handling ------------------------------------------------------------------
     def lam(self, omega: np.ndarray) -> np.ndarray:
-        """λ = (αL)⁴ for angular frequency ω (complex ω allowed)."""
+        """λ = (αL)⁴ = m L³ (ω² − i g ω)/EI for angular frequency ω (Eq. S2; complex ω allowed)."""
         omega = np.asarray(omega)
         return self.lam_scale * (omega**2 - 1j * self.g * omega)
 
@@ -190,10 +221,10 @@ class BeamModel:
         return math.sqrt(w2) / (2 * math.pi)
 
     def _require_load(self, amplitudes: np.ndarray) -> None:
-        if self._gap_min * self.probe.length < MIN_GAP and np.any(np.asarray(amplitudes)[..., _ES] != 0):
+        if self.min_gap < MIN_GAP and np.any(np.asarray(amplitudes)[..., _ES] != 0):
             raise ParameterError(
                 f"the electrostatic load needs a lever–sample gap d(x) = H cos φ + (x_c − x) sin φ of at least "
-                f"{MIN_GAP * 1e9:g} nm everywhere on the lever (smallest here: {self._gap_min * self.probe.length:.3g} m); "
+                f"{MIN_GAP * 1e9:g} nm everywhere on the lever (smallest here: {self.min_gap:.3g} m); "
                 "increase tip_height or reduce tilt/tip_setback"
             )
 
@@ -208,8 +239,11 @@ class BeamModel:
         """Contact jump conditions in a frame that keeps stiff directions in rows of their own.
 
         The jump conditions of Eq. S10 read J + Aᵀ K_eff A q = Aᵀ D (J = (−Δz‴, Δz″), q =
-        (z, z′) at x_c, D the apex drive). They are returned multiplied by a constant 2×2 matrix
-        P, as P J + Kq q = Dq, with Kq (…,2,2) and Dq (…,2,5) per unit drive channel (metres).
+        (z, z′) at x_c, D the apex drive, u = A q the apex displacement of Eq. S12). Aᵀ K_c A
+        holds Bradler's T, X, U (Eqs. S6–S8, with the tip-mass terms m_T/m λ and (H/4)² m_T/m λ)
+        and Aᵀ D the excitation R_M, R_F (Eq. S9); for a stiff contact the normal row becomes the
+        exact constraint z(x_c) = H tan θ z′(x_c) (Eq. S13). They are returned multiplied by a constant 2×2 matrix
+        P, as P J + Kq q = Dq, with Kq (…,2,2) and Dq (…,2,6) per unit drive channel (metres).
 
         - rigid / cone-scalar: P = Rᵀ A⁻ᵀ with R = [n t], so Kq rows are k1c (A ᵀn)ᵀ and
           k2c (Aᵀt)ᵀ exactly — a stiff normal spring never leaks into the tangential row;
@@ -219,8 +253,8 @@ class BeamModel:
         omega = np.asarray(omega)
         su = self.stiffness_unit
         b = self._batch
-        k1c = (b(self.k1, omega) + 1j * omega * b(self.c1, omega)) / su
-        k2c = (b(self.k2, omega) + 1j * omega * b(self.c2, omega)) / su
+        k1c = complex_impedance(b(self.k1, omega), b(self.c1, omega), omega) / su
+        k2c = complex_impedance(b(self.k2, omega), b(self.c2, omega), omega) / su
         k1c, k2c = np.broadcast_arrays(k1c, k2c)
         sh = k1c.shape
         c = self.contact
@@ -228,10 +262,8 @@ class BeamModel:
         tip = self.tip_model
         if tip == "cone-full" and math.isinf(c.cone_lateral_stiffness) and math.isinf(c.cone_axial_stiffness):
             tip = "rigid"
-        if tip == "cone-scalar" and math.isfinite(c.cone_lateral_stiffness):
-            kc = c.cone_lateral_stiffness / su
-            with np.errstate(invalid="ignore", divide="ignore"):
-                k2c = np.where(k2c == 0, 0.0, k2c * kc / (k2c + kc))
+        if tip == "cone-scalar":
+            k2c = series_stiffness(k2c, c.cone_lateral_stiffness / su)
         n, t = apex_frame(self.theta)
         kq = np.zeros(sh + (2, 2), complex)
         dq = np.zeros(sh + (2, N_CHANNELS), complex)
@@ -274,19 +306,12 @@ class BeamModel:
             kq = kq + p_mat @ mass
         return np.broadcast_to(p_mat, sh + (2, 2)), kq, dq
 
-    def generalized_contact(self, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Aᵀ K_eff A (+ tip-mass terms) and Aᵀ D in (z, z′) coordinates, scaled (for checks)."""
-        p_mat, kq, dq = self.contact_terms(omega)
-        p_inv = np.linalg.inv(p_mat)
-        return p_inv @ kq, p_inv @ dq
-
     # -- boundary values ---------------------------------------------------------------------
     def _boundary(self, lam: np.ndarray):
         """Segment values at x_c and at the free end for all derivative orders."""
         s_max = float(np.max(np.abs(lam))) ** 0.25 if lam.size else 0.0
         n = min(ser.n_terms(s_max * max(self.layout.contact, self.layout.overhang)), self.n_max)
-        pw = np.cumprod(np.concatenate([np.ones(lam.shape + (1,), complex),
-                                        np.broadcast_to(lam[..., None], lam.shape + (n - 1,))], axis=-1), axis=-1)
+        pw = ser.lambda_powers(lam, n)
         bc = self._bc_matrix[:n]
         v = pw.real @ bc + 1j * (pw.imag @ bc)  # (sh, 26)
         phi1 = np.empty(lam.shape + (4, 2), complex)
@@ -304,13 +329,12 @@ class BeamModel:
             p2[..., row, _ES] = v[..., base + 4]
         return phi1, p1, g, p2
 
-    def assemble(self, omega: np.ndarray, return_factor: bool = False, return_boundary: bool = False):
-        """Row-equilibrated system matrix (…,4,4) and right-hand sides (…,4,5).
+    def assemble(self, omega: np.ndarray) -> "LinearSystem":
+        """The row-equilibrated contact/free-end system (Eq. S10) at angular frequencies ``omega``.
 
-        Unknowns (a, b, z″(x_c⁺), z‴(x_c⁺)); with ``return_factor`` also the product of the
-        positive row scales, so that det(unscaled) = det(scaled)·factor·(constant); with
-        ``return_boundary`` also segment 1's values at x_c (phi1, p1), which the field
-        evaluation needs again.
+        Unknowns (a, b, z″(x_c⁺), z‴(x_c⁺)); see :class:`LinearSystem` for what is returned. With
+        the contact at the free end (m1, m2) the contact rows are Bradler's terminal conditions
+        (Eq. S5): a zero-length overhang carries no moment or shear.
         """
         omega = np.asarray(omega)
         lam = self.lam(omega)
@@ -342,21 +366,11 @@ class BeamModel:
         scale = np.max(np.abs(a), axis=-1)
         a /= scale[..., None]
         r /= scale[..., None]
-        if return_factor:
-            return a, r, np.prod(scale, axis=-1)
-        if return_boundary:
-            return a, r, phi1, p1
-        return a, r
+        return LinearSystem(a, r, np.prod(scale, axis=-1), lam, phi1, p1)
 
     def solve(self, omega: np.ndarray) -> np.ndarray:
-        """Unknowns (a, b, z″(x_c⁺), z‴(x_c⁺)) per unit drive channel, shape (…,4,5)."""
-        a, r = self.assemble(omega)
-        return np.linalg.solve(a, r)
-
-    def _solve_with_boundary(self, omega: np.ndarray):
-        """:meth:`solve` plus segment 1's values at x_c (phi1 (…,4,2), p1 (…,4,5))."""
-        a, r, phi1, p1 = self.assemble(omega, return_boundary=True)
-        return np.linalg.solve(a, r), phi1, p1
+        """Unknowns (a, b, z″(x_c⁺), z‴(x_c⁺)) per unit drive channel, shape (…,4,6)."""
+        return self.assemble(omega).solve()
 
     def determinant(self, omega: np.ndarray, analytic: bool = False) -> np.ndarray:
         """A determinant of the system that vanishes exactly at the eigenfrequencies.
@@ -366,31 +380,48 @@ class BeamModel:
         ``analytic=True`` the positive factor is removed so the result is analytic in complex ω
         (for complex-eigenvalue iteration).
         """
-        a, _, factor = self.assemble(omega, return_factor=True)
-        d = np.linalg.det(a)
-        return d * factor if analytic else d
+        system = self.assemble(omega)
+        d = np.linalg.det(system.matrix)
+        return d * system.row_scale if analytic else d
 
     # -- fields ------------------------------------------------------------------------------
-    def point_fields(self, omega: np.ndarray, x_over_l: np.ndarray, amplitudes: np.ndarray) -> np.ndarray:
-        """z, z′, z″, z‴ (SI) elementwise: one position per frequency (and per batch entry).
+    def solution(self, omega: np.ndarray, amplitudes: np.ndarray) -> "BeamSolution":
+        """Solve once at ``omega`` for drives ``amplitudes`` (n_out, 6) and return the fields' evaluator.
 
-        ``omega`` and ``x_over_l`` broadcast to a common shape ``sh``; ``amplitudes`` is (5,) or
-        sh + (5,). Returns an array of shape (4,) + sh. Used for resonance peaks and refinement.
+        The result's :meth:`BeamSolution.fields` evaluates every entry on one grid of positions.
         """
-        return self.pointwise(omega, amplitudes, np.shape(x_over_l)).eval(x_over_l)
+        omega = np.asarray(omega)
+        amps = np.atleast_2d(np.asarray(amplitudes, float))
+        self._require_load(amps)
+        system = self.assemble(omega)
+        return BeamSolution(self, system.lam, system.solve(), system.phi1, system.p1, amps)
 
-    def pointwise(self, omega: np.ndarray, amplitudes: np.ndarray, x_shape: tuple = ()) -> "PointSolution":
-        """Solve once at ``omega`` and return an evaluator of the fields at varying positions."""
+    def pointwise(self, omega: np.ndarray, amplitudes: np.ndarray, x_shape: tuple = ()) -> "BeamSolution":
+        """Solve once at ``omega`` for positions that may change (one per entry): see :meth:`BeamSolution.eval`.
+
+        ``amplitudes`` is (6,) or broadcasts to sh + (6,), where sh is the common shape of the
+        solved entries and ``x_shape``.
+        """
         omega = np.asarray(omega)
         amps = np.asarray(amplitudes, float)
         self._require_load(amps)
-        coef, phi1, p1 = self._solve_with_boundary(omega)
-        sh = np.broadcast_shapes(coef.shape[:-2], x_shape, amps.shape[:-1])
-        return PointSolution(self, np.broadcast_to(self.lam(omega), sh),
-                             np.broadcast_to(coef, sh + coef.shape[-2:]),
-                             np.broadcast_to(amps, sh + (N_CHANNELS,)),
-                             np.broadcast_to(phi1, sh + phi1.shape[-2:]),
-                             np.broadcast_to(p1, sh + p1.shape[-2:]))
+        system = self.assemble(omega)
+        coef = system.solve()
+        sh = np.broadcast_shapes(coef.shape[:-2], tuple(x_shape), amps.shape[:-1])
+
+        def b(a, tail=2):
+            return np.broadcast_to(a, sh + a.shape[a.ndim - tail:])
+
+        return BeamSolution(self, b(system.lam, 0), b(coef), b(system.phi1), b(system.p1),
+                            b(amps, 1)[..., None, :])
+
+    def point_fields(self, omega: np.ndarray, x_over_l: np.ndarray, amplitudes: np.ndarray) -> np.ndarray:
+        """z, z′, z″, z‴ (SI) elementwise: one position per frequency (and per batch entry).
+
+        ``omega`` and ``x_over_l`` broadcast to a common shape ``sh``; ``amplitudes`` is (6,) or
+        sh + (6,). Returns an array of shape (4,) + sh. Used for resonance peaks and refinement.
+        """
+        return self.pointwise(omega, amplitudes, np.shape(x_over_l)).eval(x_over_l)
 
     def fields(
         self,
@@ -399,148 +430,149 @@ class BeamModel:
         amplitudes: np.ndarray,
         orders: tuple[int, ...] = (0, 1, 2, 3),
     ) -> dict[int, np.ndarray]:
-        """Derivatives d^j z/dx^j (SI) at positions x/L for drives ``amplitudes`` (…out, 5).
+        """Derivatives d^j z/dx^j (SI) at positions x/L for drives ``amplitudes`` (n_out, 6).
 
         ``omega`` has shape ``sh`` (broadcast with the contact arrays); ``amplitudes`` is
-        (n_out, 5) in :data:`CHANNELS` order. Returns {j: array of shape sh + (n_out, n_x)}.
+        (n_out, 6) in :data:`CHANNELS` order. Returns {j: array of shape sh + (n_out, n_x)}.
         """
-        omega = np.asarray(omega)
-        amps = np.atleast_2d(np.asarray(amplitudes, float))
-        self._require_load(amps)
-        x = np.asarray(x_over_l, float).ravel()
-        coef, phi1, p1 = self._solve_with_boundary(omega)  # (sh,4,5), (sh,4,2), (sh,4,5)
-        sh = coef.shape[:-2]
-        lam = np.broadcast_to(self.lam(omega), sh)
-        c = coef @ amps.T  # (sh,4,n_out)
-        n_out = amps.shape[0]
-        e_amp = amps[:, _ES]
-        u0_amp = amps[:, _U0]
-        xc = self.layout.contact
-        # state on the left of x_c (combined)
-        left = phi1 @ c[..., 0:2, :] + p1 @ amps.T  # (sh,4,n_out): z, z', z'', z''' at x_c⁻
-        seg1 = x <= xc * (1 + 1e-15)
-        x1 = x[seg1]
-        x2 = x[~seg1] - xc
-        out = {j: np.empty(sh + (n_out, x.size), complex) for j in orders}
-        L = self.probe.length
-        s_max = float(np.max(np.abs(lam))) ** 0.25
-        if x1.size:
-            n1 = min(ser.n_terms(s_max * max(x1.max(), 1e-300)), self.n_max)
-            m = 4 * n1 + 3
-            pi = ser.power_table(x1, m)
-            mom = ser.moment_table(self._load1, 0.0, x1, m) if np.any(e_amp) else None
-            blocks = [(c[..., 0, :], pi, 2), (c[..., 1, :], pi, 3)]
-            if np.any(u0_amp):
-                blocks.append((np.broadcast_to(u0_amp, sh + (n_out,)), pi, 0))
-            if mom is not None:
-                blocks.append((np.broadcast_to(e_amp, sh + (n_out,)), mom, 3))
-            for j in orders:
-                out[j][..., seg1] = _series_matmul(lam, blocks, j, n1) / L**j
-        if x2.size:
-            if self.layout.cubic:
-                z0, z1, z2, z3 = (left[..., k, :, None] for k in range(4))
-                xi = x2[None, :]
-                poly = {
-                    0: z0 + z1 * xi + z2 * xi**2 / 2 + z3 * xi**3 / 6,
-                    1: z1 + z2 * xi + z3 * xi**2 / 2,
-                    2: z2 + z3 * xi,
-                    3: z3 + 0 * xi,
-                }
-                for j in orders:
-                    out[j][..., ~seg1] = poly[j] / L**j
-            else:
-                n2 = min(ser.n_terms(s_max * x2.max()), self.n_max)
-                m = 4 * n2 + 3
-                pi = ser.power_table(x2, m)
-                blocks = [(left[..., 0, :], pi, 0), (left[..., 1, :], pi, 1),
-                          (c[..., 2, :], pi, 2), (c[..., 3, :], pi, 3)]
-                if np.any(e_amp):
-                    mom = ser.moment_table(self._load2, 0.0, x2, m)
-                    blocks.append((np.broadcast_to(e_amp, sh + (n_out,)), mom, 3))
-                for j in orders:
-                    out[j][..., ~seg1] = _series_matmul(lam, blocks, j, n2) / L**j
-        return out
+        return self.solution(omega, amplitudes).fields(x_over_l, orders)
 
 
-class PointSolution:
-    """Fields of one solved system (per frequency/batch entry) at positions that may change."""
+def cubic_extrapolation(state: np.ndarray, xi: np.ndarray, order: int = 0) -> np.ndarray:
+    """Cubic extrapolation across the overhang (Eq. S11) and its ξ-derivatives.
 
-    def __init__(self, bm: BeamModel, lam: np.ndarray, coef: np.ndarray, amps: np.ndarray,
-                 phi1: np.ndarray, p1: np.ndarray) -> None:
-        self.bm, self.lam, self.amps = bm, lam, amps
-        self.sh = lam.shape
-        self.c = np.einsum("...ik,...k->...i", coef, amps)
-        self.left = (np.einsum("...jk,...k->...j", phi1, self.c[..., 0:2])
-                     + np.einsum("...jk,...k->...j", p1, amps))
-        s_max = float(np.max(np.abs(lam))) ** 0.25 if lam.size else 0.0
-        self.n = min(ser.n_terms(s_max), bm.n_max)
+    z(x_c + ξ) ≈ z + z′ ξ + z″ ξ²/2 + z‴ ξ³/6 from ``state`` = (z, z′, z″, z‴) at x_c (leading
+    axis of length 4, broadcasting against ξ); returns d^order/dξ^order of it.
+    """
+    return sum(state[order + k] * xi**k / math.factorial(k) for k in range(4 - order))
+
+
+@dataclass(frozen=True)
+class LinearSystem:
+    """The row-equilibrated system of :meth:`BeamModel.assemble` (entries of shape sh).
+
+    - ``matrix`` (sh, 4, 4) and ``rhs`` (sh, 4, 6): unknowns (a, b, z″(x_c⁺), z‴(x_c⁺)) per unit
+      drive channel;
+    - ``row_scale`` (sh): product of the positive row scales, det(unscaled) = det(matrix)·row_scale;
+    - ``lam`` (sh): λ = (αL)⁴ of each entry;
+    - ``phi1`` (sh, 4, 2) and ``p1`` (sh, 4, 6): z, z′, z″, z‴ at x_c⁻ of segment 1's basis
+      (S3, S4) and of its particular solutions (base motion, load), which field evaluation reuses.
+    """
+
+    matrix: np.ndarray
+    rhs: np.ndarray
+    row_scale: np.ndarray
+    lam: np.ndarray
+    phi1: np.ndarray
+    p1: np.ndarray
+
+    def solve(self) -> np.ndarray:
+        """The unknowns per unit drive channel, (sh, 4, 6)."""
+        return np.linalg.solve(self.matrix, self.rhs)
+
+
+class BeamSolution:
+    """Fields of one solved system, evaluated by one path on a grid or at one position per entry.
+
+    The closed-form solution of the beam equation EI z⁗ = (m/L)(ω² − i g ω) z + q (Eq. S1) on
+    both segments. The segment formulas live in :meth:`_evaluate` only: segment 1 is a S₃ + b S₄
+    (+ u₀ S₁ + load particular solution), the overhang the initial-value basis S₁..S₄ started
+    from the state at x_c (+ its load particular solution), or the cubic extrapolation of Eq. S11
+    (:func:`cubic_extrapolation`) for ``m2``. The basis is indexed by
+    :func:`nullspot._series.series_rows` alone and summed by :func:`nullspot._series.series_sum`
+    (its values at x_c and the free end, which the system needs, come from the same rows,
+    precomputed in :class:`BeamModel`).
+    """
+
+    def __init__(self, bm: BeamModel, lam: np.ndarray, coef: np.ndarray, phi1: np.ndarray, p1: np.ndarray,
+                 amps: np.ndarray) -> None:
+        # amps: (…, n_out, 6) broadcasting against sh = lam.shape
+        self.model, self.lam, self.amps = bm, lam, amps
+        self.shape = lam.shape
+        amps_t = np.swapaxes(amps, -1, -2)
+        self.c = coef @ amps_t  # (sh, 4, n_out): a, b, z″(x_c⁺), z‴(x_c⁺)
+        self.left = phi1 @ self.c[..., 0:2, :] + p1 @ amps_t  # (sh, 4, n_out): z..z‴ at x_c⁻
         self.e_amp, self.u0_amp = amps[..., _ES], amps[..., _U0]
 
+    def fields(self, x_over_l: np.ndarray, orders: tuple[int, ...] = (0, 1, 2, 3)) -> dict[int, np.ndarray]:
+        """{j: d^j z/dx^j (SI)} at the positions x/L shared by every entry, each sh + (n_out, n_x)."""
+        return self._evaluate(np.asarray(x_over_l, float).ravel(), orders, shared=True)
+
     def eval(self, x_over_l: np.ndarray) -> np.ndarray:
-        """(4,) + sh array of z, z′, z″, z‴ in SI at x/L (broadcast to sh)."""
-        bm, sh, lam, c, left, n = self.bm, self.sh, self.lam, self.c, self.left, self.n
-        x = np.broadcast_to(np.asarray(x_over_l, float), sh)
+        """(4,) + sh array of z, z′, z″, z‴ (SI) at one position x/L per entry (broadcast to sh).
+
+        Requires a solution from :meth:`BeamModel.pointwise` (one drive per entry).
+        """
+        if self.c.shape[-1] != 1:
+            raise ParameterError("eval needs one drive per entry: build the solution with BeamModel.pointwise")
+        x = np.broadcast_to(np.asarray(x_over_l, float), self.shape)
+        out = self._evaluate(x, (0, 1, 2, 3), shared=False)
+        return np.stack([out[j] for j in range(4)])
+
+    def _evaluate(self, x: np.ndarray, orders, shared: bool) -> dict[int, np.ndarray]:
+        """{j: d^j z/dx^j (SI)}: ``shared`` positions x (nx,) for all entries, else one x per entry (sh)."""
+        bm, lam = self.model, self.lam
         xc = bm.layout.contact
-        m = 4 * n + 3
-        x1 = np.minimum(x, xc)
-        xi = np.maximum(x - xc, 0.0)
-        has_e, has_u0 = bool(np.any(self.e_amp)), bool(np.any(self.u0_amp))
-        pi1 = ser.power_table(x1.ravel(), m).reshape((m + 1,) + sh)
-        mom1 = ser.moment_table(bm._load1, 0.0, x1.ravel(), m).reshape((m + 1,) + sh) if has_e else None
-        in_seg1 = x <= xc * (1 + 1e-15)
-        need2 = not bool(np.all(in_seg1))
-        if need2 and not bm.layout.cubic:
-            pi2 = ser.power_table(xi.ravel(), m).reshape((m + 1,) + sh)
-            mom2 = ser.moment_table(bm._load2, 0.0, xi.ravel(), m).reshape((m + 1,) + sh) if has_e else None
-        out = np.empty((4,) + sh, complex)
         L = bm.probe.length
-        for j in range(4):
-            z1 = c[..., 0] * _hseries(lam, pi1, 2 - j, n) + c[..., 1] * _hseries(lam, pi1, 3 - j, n)
+        in1 = x <= xc * (1 + 1e-15)
+        if shared:
+            x1, x2 = x[in1], x[~in1] - xc
+            need1, need2 = x1.size > 0, x2.size > 0
+            c, left, e_amp, u0_amp = self.c, self.left, self.e_amp, self.u0_amp
+            sh_out = self.shape + (c.shape[-1],)
+
+            def row(a, i):  # the i-th state row of every drive
+                return a[..., i, :]
+        else:
+            x1, x2 = np.minimum(x, xc), np.maximum(x - xc, 0.0)
+            need1, need2 = True, not bool(np.all(in1))
+            c, left, e_amp, u0_amp = self.c[..., 0], self.left[..., 0], self.e_amp[..., 0], self.u0_amp[..., 0]
+            sh_out = self.shape
+
+            def row(a, i):
+                return a[..., i]
+        has_e, has_u0 = bool(np.any(e_amp)), bool(np.any(u0_amp))
+        s_max = float(np.max(np.abs(lam))) ** 0.25 if lam.size else 0.0
+
+        def segment(xs, load, terms):
+            """Σ over the segment's basis: (coefficient, 'power' | 'moment', r) at positions xs."""
+            n = min(ser.n_terms(s_max * max(float(np.max(xs)), 1e-300)), bm.n_max)
+            m = 4 * n + 3
+            tab = {"power": ser.power_table(xs.ravel(), m).reshape((m + 1,) + xs.shape)}
+            if has_e:
+                tab["moment"] = ser.moment_table(load, 0.0, xs.ravel(), m).reshape((m + 1,) + xs.shape)
+            terms = [(np.broadcast_to(cf, sh_out), tab[kind], r) for cf, kind, r in terms if kind in tab]
+            vals = ser.series_sum(ser.lambda_powers(lam, n), terms, orders, shared_positions=shared, unit=L)
+            return dict(zip(orders, vals))
+
+        v1 = v2 = None
+        if need1:  # clamped segment: a S3 + b S4 (+ u0 S1) + load particular solution
+            terms = [(row(c, 0), "power", 2), (row(c, 1), "power", 3), (e_amp, "moment", 3)]
             if has_u0:
-                z1 = z1 + self.u0_amp * _hseries(lam, pi1, -j, n)
-            if mom1 is not None:
-                z1 = z1 + self.e_amp * _hseries(lam, mom1, 3 - j, n)
-            if not need2:
-                out[j] = z1 / L**j
-                continue
-            if bm.layout.cubic:
-                z2 = sum(left[..., j + k] * xi**k / math.factorial(k) for k in range(4 - j))
+                terms.append((u0_amp, "power", 0))
+            v1 = segment(x1, bm._load1, terms)
+        if need2 and bm.layout.cubic:  # m2: Eq. S11 from the state at x_c⁻
+            state = np.moveaxis(left, -2 if shared else -1, 0)
+            if shared:
+                state = state[..., None]
+            v2 = {j: cubic_extrapolation(state, x2, j) / L**j for j in orders}
+        elif need2:  # overhang: initial-value basis from the state at x_c + load particular solution
+            terms = [(row(left, 0), "power", 0), (row(left, 1), "power", 1), (row(c, 2), "power", 2),
+                     (row(c, 3), "power", 3), (e_amp, "moment", 3)]
+            v2 = segment(x2, bm._load2, terms)
+        if v2 is None:
+            return v1
+        if v1 is None:
+            return v2
+        if not shared:
+            return {j: np.where(in1, v1[j], v2[j]) for j in orders}
+        n1 = x1.size
+        prefix = bool(np.all(in1[:n1]))  # sorted positions: segment 1 first
+        out = {}
+        for j in orders:
+            out[j] = np.empty(sh_out + (x.size,), complex)
+            if prefix:
+                out[j][..., :n1], out[j][..., n1:] = v1[j], v2[j]
             else:
-                z2 = (left[..., 0] * _hseries(lam, pi2, -j, n) + left[..., 1] * _hseries(lam, pi2, 1 - j, n)
-                      + c[..., 2] * _hseries(lam, pi2, 2 - j, n) + c[..., 3] * _hseries(lam, pi2, 3 - j, n))
-                if mom2 is not None:
-                    z2 = z2 + self.e_amp * _hseries(lam, mom2, 3 - j, n)
-            out[j] = np.where(in_seg1, z1, z2) / L**j
+                out[j][..., in1], out[j][..., ~in1] = v1[j], v2[j]
         return out
-
-
-def _hseries(lam: np.ndarray, table: np.ndarray, r: int, n: int) -> np.ndarray:
-    """Elementwise Σ_{k<n} λ^k table[4k + r] where table rows have the shape of λ."""
-    acc = np.zeros(lam.shape, complex)
-    for k in range(n - 1, -1, -1):
-        acc = acc * lam
-        idx = 4 * k + r
-        if idx >= 0:
-            acc = acc + table[idx]
-    return acc
-
-
-def _series_matmul(lam: np.ndarray, blocks, j: int, n: int) -> np.ndarray:
-    """Σ_blocks Σ_k (λ^k c) table[4k + r − j](x) as two real matrix products.
-
-    ``lam`` has shape sh; each block's coefficient has shape sh + (n_out,); tables are (m, nx).
-    """
-    sh = lam.shape
-    n_out = blocks[0][0].shape[-1]
-    powers = lam[..., None] ** np.arange(n)  # (sh, n)
-    cols = []
-    rows = []
-    for coef, table, r in blocks:
-        cols.append(coef[..., :, None] * powers[..., None, :])  # (sh, n_out, n)
-        idx = 4 * np.arange(n) + r - j
-        tab = np.where((idx >= 0)[:, None], table[np.clip(idx, 0, None)], 0.0)
-        rows.append(tab)
-    cmat = np.concatenate(cols, axis=-1).reshape(-1, n * len(blocks))
-    tmat = np.concatenate(rows, axis=0)
-    res = cmat.real @ tmat + 1j * (cmat.imag @ tmat)
-    return res.reshape(sh + (n_out, tmat.shape[1]))

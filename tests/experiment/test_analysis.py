@@ -163,3 +163,14 @@ def test_real_sweep_dns(real_dir):
     assert d.inside_span and 10 < d.position_um < 25
     assert abs(d.branches.position - d.position_um) < 1.0
     assert d.ci_um[0] < d.position_um < d.ci_um[1]
+
+
+def test_branches_name_the_position_a_dho_fit_cannot_use(tmp_path):
+    """A tune too short for the DHO fit (core ParameterError) is an AnalysisError naming the
+    position, so a load series skips that sweep instead of stopping."""
+    from nullspot.experiment import AnalysisError, fit_branches, read_tune, spectrogram, write_tune
+
+    f = np.linspace(350e3, 360e3, 7)
+    tunes = [read_tune(write_tune(tmp_path / f"t{k}.txt", f, 1 + 0 * f, 0 * f)) for k in range(2)]
+    with pytest.raises(AnalysisError, match=r"position 0 µm: a DHO fit needs at least 8"):
+        fit_branches(spectrogram(tunes, [0.0, 1.0]))

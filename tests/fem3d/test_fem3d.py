@@ -15,7 +15,8 @@ from nullspot.errors import NullspotError  # noqa: E402
 from nullspot.fem3d import (AGREEMENT_TOLERANCE, FEMError, FEMModel, ProbeGeometry, beam_agreement,  # noqa: E402
                             build_mesh, calibrate_cone_to_fem, lever_thickness)
 from nullspot.fem3d.electrostatics import solve_field  # noqa: E402
-from nullspot.fem3d.mechanics import ContactSprings, direct_response  # noqa: E402
+from nullspot.errors import ParameterError  # noqa: E402
+from nullspot.fem3d.mechanics import ContactSprings, Material, direct_response  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -164,6 +165,14 @@ def test_cli_json(tmp_path):
     for key in ("f_cr_hz", "d_ns", "s_ns", "d_esbs", "s_esbs", "rebound", "n_dofs", "seconds", "peak_memory_mb"):
         assert key in d
     assert d["mesh"] == "coarse" and d["n_dofs"] > 0
+    # issue #12: the rebound-matched beam cone and the separation with the cone's field on and off
+    assert d["separation_cone_field_on_um"] == d["separation_um"]
+    for key in ("separation_cone_field_off_um", "k_cone_n_per_m", "k2_scalar_n_per_m"):
+        assert key in d
+    from nullspot.studies.calibration import calibrate_cone
+
+    cal = calibrate_cone(ns.preset("multi75e-g"), d["rebound"], 1e4, "kcone")
+    assert d["k_cone_n_per_m"] == pytest.approx(cal["value_n_per_m"], rel=1e-9)
     out2 = CliRunner().invoke(app, ["fem3d", "--kstar", "1e4", "--mesh", "coarse", "--no-cone-field"])
     assert out2.exit_code == 0 and "cone field off" in out2.output
 
@@ -218,3 +227,74 @@ def test_stl_import_matches_parametric_geometry(tmp_path, probe):
     assert a.resonance.frequency == pytest.approx(b.resonance.frequency, rel=1e-2)
     assert a.d_ns.from_end_um == pytest.approx(b.d_ns.from_end_um, abs=0.1)
     assert a.d_esbs.from_end_um == pytest.approx(b.d_esbs.from_end_um, abs=0.2)
+
+
+def test_bad_material_is_a_parameter_error():
+    for kw in (dict(young=-1.0), dict(poisson=0.6), dict(density=0.0)):
+        with pytest.raises(ParameterError):
+            Material(**kw)
+    with pytest.raises(ParameterError):
+        ContactSprings(-1.0, 0.0, 0.0)
+    with pytest.raises(ParameterError):
+        ProbeGeometry.from_probe(ns.preset("multi75e-g"), tip_axis_tilt=math.radians(25))  # beyond α = 20°
+
+
+@pytest.mark.parametrize("kw", [dict(tip_axis_tilt=math.radians(11)), dict(tip_wall=1e-6), dict(tip_shape="cone"),
+                                dict(tip_wall=1e-6, tip_axis_tilt=math.radians(11), split_tip=True)],
+                         ids=["rotated", "hollow", "cone", "split-rotated-hollow"])
+def test_tip_variants_mesh_to_their_volume(probe, kw):
+    from ngsolve import Integrate
+
+    g = ProbeGeometry.from_probe(probe, **kw)
+    m = build_mesh(g, "coarse")
+    vol = Integrate(1.0, m.mesh, definedon=m.mesh.Materials("probe")) * m.mirror_factor * 1e-18
+    tol = 2e-3 if g.tip_shape == "pyramid" else 2e-2 * g.tip_volume() / (g.lever_volume() + g.tip_volume()) + 2e-3
+    assert vol == pytest.approx(g.lever_volume() + g.tip_volume(), rel=tol)
+    assert ("tipbase" in set(m.mesh.GetBoundaries())) == g.split_tip
+
+
+def test_rigid_tip_and_soft_tip_move_rebound_and_f_cr_oppositely(probe, contact_1e5):
+    """A stiffer tip locks the apex (lower rebound, higher f_CR); a softer one releases it."""
+    base = contact_1e5.operating_points()
+    out = {}
+    for name, young in (("rigid", 170e12), ("soft", 50e9)):
+        m = FEMModel(probe, mesh="coarse", tip_material=Material(young=young))
+        out[name] = m.contact(1e5).operating_points()
+    assert out["rigid"].rebound < base.rebound < out["soft"].rebound
+    assert out["rigid"].resonance.frequency > base.resonance.frequency > out["soft"].resonance.frequency
+
+
+def test_f_cr_limits_frictionless_lever_is_the_beam(probe):
+    """Without lateral springs the 3-D lever is the beam's (m3, k2 = 0) to the plate/shear effect,
+    here ≤ 5 % on the coarse mesh (docs/fem3d.md: ≤ 2 % on the default mesh)."""
+    from nullspot.fem3d.compare import f_cr_limits
+
+    rows = {r["case"]: r for r in f_cr_limits(probe, k_stars=(1e5,), mesh="coarse") if r["k_star"] > 0}
+    assert abs(rows["frictionless, nu=0"]["f_cr_rel"]) < 0.05
+    assert rows["as built"]["f_cr_rel"] > rows["frictionless, nu=0"]["f_cr_rel"]
+
+
+def test_separation_dataset_is_labelled(probe, coarse):
+    from nullspot.fem3d.compare import separation_vs_kstar
+
+    ds = separation_vs_kstar(probe, (1e4, 1e5), model=coarse)
+    for name in list(ds.data_vars) + [c for c in ds.coords if ds[c].dtype.kind in "fi"]:
+        assert "units" in ds[name].attrs, name
+    assert ds.beam_k_cone.values.tolist() == ["paper", "rebound-matched"]
+    assert np.all(np.isnan(ds.d_esbs_from_end_um.values) | (ds.d_esbs_from_end_um.values > 0))  # no 0 µm points
+    assert ds.mode_shape.max() == pytest.approx(1.0)
+    # the matched cone reproduces the 3-D rebound at the matching k*
+    j = int(np.argmin(np.abs(ds.k_star.values - 1e5)))
+    assert float(ds.beam_rebound.values[j, 1]) == pytest.approx(float(ds.rebound.values[j, 0]), abs=1e-3)
+
+
+def test_parameter_sweep_caches(tmp_path, probe):
+    from nullspot.fem3d.sensitivity import parameter_sweep, sensitivities
+
+    a = parameter_sweep("tip_young_gpa", [150.0, 170.0, 190.0], (1e5,), mesh="coarse", cache_dir=tmp_path)
+    assert len(list(tmp_path.glob("*.json"))) == 3
+    b = parameter_sweep("tip_young_gpa", [150.0, 170.0, 190.0], (1e5,), mesh="coarse", cache_dir=tmp_path)
+    assert np.array_equal(a.f_cr_hz.values, b.f_cr_hz.values)
+    sl = sensitivities(a)
+    assert sl["f_cr_hz"]["slope"][0] > 0 and sl["rebound"]["slope"][0] < 0  # stiffer tip: higher f_CR, less rebound
+    assert a.rebound.attrs["units"] == "1" and a.tip_young_gpa.attrs["units"] == "GPa"

@@ -95,8 +95,8 @@ def test_cli_acquire_and_analyze_load_contract(tmp_path, capsys):
     for row in d["loads"]:
         assert {"d_ns_um", "d_ns_ci_um", "d_esbs_um", "f_cr_hz"} <= set(row)
         assert {"trace", "retrace", "average", "trace_ci_um", "retrace_ci_um", "average_ci_um"} <= set(row["d_esbs_um"])
-    assert main(["acquire", "--instrument", "asylum", "--out", str(tmp_path / "x")]) != 0
-    assert "only 'virtual'" in capsys.readouterr().err
+    assert main(["acquire", "--instrument", "nonesuch", "--out", str(tmp_path / "x")]) != 0
+    assert "unknown instrument 'nonesuch': registered are asylum, replay, virtual" in capsys.readouterr().err
 
 
 def test_stiffness_drift_moves_the_resonance_during_a_run(tmp_path):

@@ -62,3 +62,30 @@ def test_sem_measure_no_scale_raises_nullspot_error(app, images):
     r = CliRunner().invoke(app, ["sem-measure", str(back)])
     assert r.exit_code != 0
     assert isinstance(r.exception, NullspotError) and "scale" in str(r.exception)
+
+
+def _main(argv, capsys):
+    from nullspot.cli import main
+
+    code = main(argv)
+    return code, capsys.readouterr()
+
+
+def test_failed_measurement_writes_no_probe_file(images, capsys, tmp_path):
+    """A view that cannot be measured: exit ≠ 0, one `error:` line, and no probe file (nor STL, PNG)."""
+    noisy = sem.render_top_view(sem.LeverGeometry(), electrons_per_px=0.2, seed=5, streaks=4).save(tmp_path / "n.tif")
+    out, png = tmp_path / "n.toml", tmp_path / "n.png"
+    code, cap = _main(["sem-measure", str(noisy), "--out", str(out), "--png", str(png)], capsys)
+    assert code != 0
+    lines = [ln for ln in cap.err.splitlines() if ln.startswith("error:")]
+    assert len(lines) == 1, cap.err
+    assert not out.exists() and not png.exists()
+    assert not list(tmp_path.glob(".*partial*"))
+
+
+def test_stl_without_side_view_fails_before_writing(images, capsys, tmp_path):
+    d, top, _, _ = images
+    out, stl = tmp_path / "p.toml", tmp_path / "p.stl"
+    code, cap = _main(["sem-measure", str(top), "--out", str(out), "--stl", str(stl)], capsys)
+    assert code != 0 and "error:" in cap.err and "thickness" in cap.err
+    assert not out.exists() and not stl.exists()

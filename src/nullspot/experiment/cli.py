@@ -7,45 +7,23 @@ Matplotlib is imported only when ``--png`` is given.
 
 from __future__ import annotations
 
-import json
-import math
 import warnings
 from pathlib import Path
 from typing import List, Optional
 
 import typer
 
-from .errors import AnalysisError, DataWarning
+from .. import cli_kit as kit
+from ..cli_kit import JsonOpt, fmt
+from .errors import DataWarning
 
 __all__ = ["register"]
-
-
-def _clean(o):
-    if isinstance(o, float):
-        return o if math.isfinite(o) else None
-    if isinstance(o, dict):
-        return {str(k): _clean(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
-    if hasattr(o, "item") and not isinstance(o, (str, bytes)):
-        try:
-            return _clean(o.item())
-        except (ValueError, AttributeError):
-            pass
-    return o
 
 
 def _positions(text: Optional[str]) -> Optional[list[float]]:
     if text is None:
         return None
-    try:
-        return [float(v) for v in text.replace(";", ",").split(",") if v.strip()]
-    except ValueError:
-        raise AnalysisError(f"--positions must be comma-separated numbers in µm, got {text!r}") from None
-
-
-def _fmt(v, spec=".2f"):
-    return "—" if v is None else format(v, spec)
+    return kit.parse_list(text, "--positions", unit="µm", separators=",;")
 
 
 def register(app: typer.Typer) -> None:
@@ -56,7 +34,7 @@ def register(app: typer.Typer) -> None:
         paths: List[Path] = typer.Argument(..., help="tune files (Igor text) or folders"),
         log: Optional[Path] = typer.Option(None, "--log", help="laser-sweep log CSV (positions, InvOLS)"),
         positions: Optional[str] = typer.Option(None, "--positions", help="explicit positions in µm, comma-separated, in file order"),
-        as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
+        as_json: JsonOpt = False,
         png: Optional[Path] = typer.Option(None, "--png", help="write the spectrogram figure"),
         out: Optional[Path] = typer.Option(None, "--out", help="write spectrogram + branches to netCDF"),
         metres: bool = typer.Option(False, "--metres", help="amplitude in metres via InvOLS"),
@@ -77,16 +55,16 @@ def register(app: typer.Typer) -> None:
             plot_sweep(res, png)
         d = res.to_dict()
         if as_json:
-            typer.echo(json.dumps(_clean(d)))
+            kit.echo_json(d)
             return
         typer.echo(f"positions: {d['n_positions']} ({min(d['positions_um']):g}–{max(d['positions_um']):g} µm, "
                    f"from {d['position_source']})")
         for p, fr, fa in zip(d["positions_um"], d["resonance_hz"], d["antiresonance_hz"]):
-            typer.echo(f"  {p:8.2f} µm  f_res {_fmt(fr and fr / 1e3, '.3f'):>9} kHz  "
-                       f"f_anti {_fmt(fa and fa / 1e3, '.3f'):>9} kHz")
+            typer.echo(f"  {p:8.2f} µm  f_res {fmt(fr and fr / 1e3, '.3f'):>9} kHz  "
+                       f"f_anti {fmt(fa and fa / 1e3, '.3f'):>9} kHz")
         ci = d["d_ns_ci_um"]
         where = "inside the span" if d["d_ns_inside_span"] else "OUTSIDE the span (extrapolated)"
-        typer.echo(f"D-NS: {_fmt(d['d_ns_um'])} µm, 95% CI [{_fmt(ci and ci[0])}, {_fmt(ci and ci[1])}] "
+        typer.echo(f"D-NS: {fmt(d['d_ns_um'])} µm, 95% CI [{fmt(ci and ci[0])}, {fmt(ci and ci[1])}] "
                    f"({d['d_ns_method']}, {where})")
         for n in d["notes"]:
             typer.echo(f"note: {n}")
@@ -98,7 +76,7 @@ def register(app: typer.Typer) -> None:
         paths: List[Path] = typer.Argument(..., help=".ibw PFM images or folders, or one CSV table of per-domain means"),
         positions: Optional[str] = typer.Option(None, "--positions", help="positions in µm, comma-separated, in file order"),
         log: Optional[Path] = typer.Option(None, "--log", help="sweep log CSV (image_path → position)"),
-        as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
+        as_json: JsonOpt = False,
         png: Optional[Path] = typer.Option(None, "--png", help="write the contrast figure"),
         spot: float = typer.Option(4.0, "--spot-um", help="laser spot 1/e² diameter (µm)"),
         projection: str = typer.Option("axis", "--projection", help="axis (dominant phase axis) or cos (amplitude·cos phase)"),
@@ -117,23 +95,23 @@ def register(app: typer.Typer) -> None:
         d = res.to_dict()
         d["skipped"] = skipped
         if as_json:
-            typer.echo(json.dumps(_clean(d)))
+            kit.echo_json(d)
             return
         for k in ("trace", "retrace", "average"):
             if k in d["d_esbs_um"]:
                 ci = d["d_esbs_um"][f"{k}_ci_um"]
-                typer.echo(f"D-ESBS {k:8s}: {_fmt(d['d_esbs_um'][k])} µm, 95% CI "
-                           f"[{_fmt(ci and ci[0])}, {_fmt(ci and ci[1])}]")
-        typer.echo(f"gradient (average): {_fmt(d['gradient_pm_per_um'], '+.3f')} pm/µm = "
-                   f"{_fmt(d['gradient_pct_per_um'], '+.2f')} %/µm; signal {_fmt(d['signal_pm'])} pm; "
-                   f"variation over a {spot:g} µm spot {_fmt(d['spot_variation_pct'], '.1f')} %")
+                typer.echo(f"D-ESBS {k:8s}: {fmt(d['d_esbs_um'][k])} µm, 95% CI "
+                           f"[{fmt(ci and ci[0])}, {fmt(ci and ci[1])}]")
+        typer.echo(f"gradient (average): {fmt(d['gradient_pm_per_um'], '+.3f')} pm/µm = "
+                   f"{fmt(d['gradient_pct_per_um'], '+.2f')} %/µm; signal {fmt(d['signal_pm'])} pm; "
+                   f"variation over a {spot:g} µm spot {fmt(d['spot_variation_pct'], '.1f')} %")
         for n in d["notes"]:
             typer.echo(f"note: {n}")
 
     @app.command("analyze-load")
     def analyze_load_cmd(
         run_dir: Path = typer.Argument(..., help="run folder with one sub-folder per load"),
-        as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
+        as_json: JsonOpt = False,
         png: Optional[Path] = typer.Option(None, "--png", help="write the load-dependence figure"),
         slope_fraction: float = typer.Option(0.2, "--slope-fraction", help="saturation: slope below this fraction of the steepest"),
     ) -> None:
@@ -149,11 +127,11 @@ def register(app: typer.Typer) -> None:
             plot_load(series, png)
         d = series.to_dict()
         if as_json:
-            typer.echo(json.dumps(_clean(d)))
+            kit.echo_json(d)
             return
         for r in d["loads"]:
             e = r.get("d_esbs_um") or {}
-            typer.echo(f"{_fmt(r['load_nN'], 'g'):>7} nN  f_CR {_fmt(r['f_cr_hz'] and r['f_cr_hz'] / 1e3, '.2f')} kHz  "
-                       f"D-NS {_fmt(r.get('d_ns_um'))} µm  D-ESBS avg {_fmt(e.get('average'))} µm")
+            typer.echo(f"{fmt(r['load_nN'], 'g'):>7} nN  f_CR {fmt(r['f_cr_hz'] and r['f_cr_hz'] / 1e3, '.2f')} kHz  "
+                       f"D-NS {fmt(r.get('d_ns_um'))} µm  D-ESBS avg {fmt(e.get('average'))} µm")
         s = d["saturation"]
-        typer.echo(f"saturation onset: {_fmt(s.get('onset_nN'), 'g')} nN ({s.get('note', '')})")
+        typer.echo(f"saturation onset: {fmt(s.get('onset_nN'), 'g')} nN ({s.get('note', '')})")

@@ -19,6 +19,7 @@ import numpy as np
 import xarray as xr
 
 from .errors import AnalysisError
+from .phase_axis import dominant_phase_axis, signed_projection
 from .roots import PolyFit, ZeroCrossing, fit_poly, zero_crossing
 
 __all__ = ["DNSResult", "d_ns", "signed_response"]
@@ -33,8 +34,8 @@ def signed_response(branches: xr.Dataset) -> tuple[np.ndarray, np.ndarray, float
     cov = branches["peak_cov"].values
     if R.size == 0:
         raise AnalysisError("no positions")
-    theta = 0.5 * np.angle(np.sum(R**2))
-    s = (R * np.exp(-1j * theta)).real
+    theta = dominant_phase_axis(R)
+    s = signed_projection(R, theta)
     first = np.flatnonzero(np.abs(s) > 0)
     if first.size and s[first[0]] < 0:
         s, theta = -s, theta + np.pi

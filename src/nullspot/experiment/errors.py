@@ -1,8 +1,18 @@
 """Errors and warnings of the experiment analysis.
 
-Every problem with a user's file is a :class:`DataFormatError` whose message names the file and,
-where there is one, the line; problems that should not stop the rest of a sweep from being
-analysed are :class:`DataWarning` warnings and the file is reported in ``skipped``.
+The rule of the package (:mod:`nullspot.errors`): every error subclasses :class:`NullspotError`
+and the built-in it refines. Here:
+
+* :class:`DataFormatError` (``ValueError``) — an instrument file is malformed or inconsistent;
+  the message names the file and, where there is one, the line.
+* :class:`AnalysisError` (``ValueError``) — the data are readable but do not support the
+  analysis asked for (too few positions, no two domains, no zero crossing to fit, …).
+* a bad argument (an unknown ``projection``, a mask of the wrong shape, a writer's malformed
+  input) is the core's :class:`nullspot.errors.ParameterError` (``ValueError``).
+
+No analysis here fails for reasons other than its input, so there is no ``RuntimeError``
+subclass; problems that should not stop the rest of a sweep from being analysed are
+:class:`DataWarning` warnings and the file is reported in ``skipped``.
 """
 
 from __future__ import annotations
@@ -10,6 +20,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import NullspotError
+
+__all__ = ["AnalysisError", "DataFormatError", "DataWarning"]
 
 
 class DataFormatError(NullspotError, ValueError):

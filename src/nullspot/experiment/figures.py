@@ -20,7 +20,16 @@ _SCAN_STYLE = {"trace": ("s", "#1f77b4", "trace"), "retrace": ("^", "#ff7f0e", "
                "average": ("D", "k", "average")}
 
 
-def _dns_line(ax, dns, orient="v"):
+def _save(fig, path, dpi: int) -> Path:
+    """Lay out, write and close ``fig``; the one place these figures reach the disk."""
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
+def _dns_line(ax, dns):
     if dns.position_um is None:
         return
     ax.axvline(dns.position_um, color="red", ls=":", lw=2,
@@ -113,11 +122,7 @@ def plot_sweep(result, path, *, contrast=None, title: str | None = None) -> Path
     if contrast is not None:
         _contrast_bars(axes[2], contrast)
     axes[-1].set_xlabel("detection position (µm)")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return _save(fig, path, dpi=130)
 
 
 def plot_contrast(result, path, *, title: str | None = None) -> Path:
@@ -148,11 +153,7 @@ def plot_contrast(result, path, *, title: str | None = None) -> Path:
     a2.set_ylabel(f"domain-averaged amplitude ({t.attrs.get('units', 'pm')})")
     a2.set_xlabel("detection position (µm)")
     a2.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return _save(fig, path, dpi=130)
 
 
 def plot_load(series, path) -> Path:
@@ -211,8 +212,4 @@ def plot_load(series, path) -> Path:
     ax.set_title("Domain amplitude vs position")
     if any_c:
         ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path, dpi=120)

@@ -16,12 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .contrast import DESBSResult
+from .desbs import DESBSResult
 from .errors import AnalysisError, DataFormatError, DataWarning
 from .io import find_log, load_from_name, read_log
+from .jsonable import finite_or_none
 from .pipeline import SweepResult, analyze_contrast, analyze_sweep
 
-__all__ = ["LoadSeries", "analyze_load", "saturation_onset"]
+__all__ = ["LoadSeries", "analyze_load", "saturation_onset", "sweep_mean"]
 
 
 def saturation_onset(loads, freqs, *, slope_fraction: float = 0.2) -> dict:
@@ -56,6 +57,23 @@ def saturation_onset(loads, freqs, *, slope_fraction: float = 0.2) -> dict:
             "note": f"slope below {slope_fraction:.0%} of the steepest ({smax:.3g} Hz/nN)"}
 
 
+def sweep_mean(branches, name: str = "resonance_hz") -> tuple[float, float]:
+    """One value of a per-position branch quantity (``name`` with its ``name_se``, e.g. the
+    contact resonance ``resonance_hz`` or ``q_factor``) for a whole sweep: the inverse-variance
+    weighted mean over the positions where it was measured, and its standard error — the larger of
+    the weighted fit error and the spread over positions (drift) divided by √n. (NaN, NaN) when
+    no position has it."""
+    v = branches[name].values
+    se = branches[f"{name}_se"].values
+    ok = np.isfinite(v) & np.isfinite(se) & (se > 0)
+    if not ok.any():
+        return math.nan, math.nan
+    w = 1 / se[ok] ** 2
+    mean = float(np.sum(w * v[ok]) / np.sum(w))
+    spread = np.std(v[ok], ddof=1) / math.sqrt(ok.sum()) if ok.sum() > 1 else 0.0
+    return mean, float(max(math.sqrt(1 / np.sum(w)), spread))
+
+
 @dataclass
 class LoadSeries:
     loads_nn: np.ndarray
@@ -68,9 +86,7 @@ class LoadSeries:
     skipped: list[dict] = field(default_factory=list)
 
     def to_dict(self) -> dict:
-        def n(v):
-            return None if v is None or not math.isfinite(float(v)) else float(v)
-
+        n = finite_or_none
         rows = []
         for k, L in enumerate(self.loads_nn):
             sw, ct = self.sweeps[k], self.contrasts[k]
@@ -161,17 +177,7 @@ def analyze_load(run_dir: str | Path, *, slope_fraction: float = 0.2) -> LoadSer
                 skipped.extend(sk)
             except (DataFormatError, AnalysisError) as exc:
                 skipped.append({"file": str(folder), "reason": f"contrast: {exc}"})
-        f, s = math.nan, math.nan
-        if sw is not None:
-            fr = sw.branches["resonance_hz"].values
-            se = sw.branches["resonance_hz_se"].values
-            ok = np.isfinite(fr) & np.isfinite(se) & (se > 0)
-            if ok.any():
-                w = 1 / se[ok] ** 2
-                f = float(np.sum(w * fr[ok]) / np.sum(w))
-                # spread over positions (drift) dominates the fit errors: use it when larger
-                s = float(max(math.sqrt(1 / np.sum(w)),
-                              np.std(fr[ok], ddof=1) / math.sqrt(ok.sum()) if ok.sum() > 1 else 0.0))
+        f, s = sweep_mean(sw.branches, "resonance_hz") if sw is not None else (math.nan, math.nan)
         loads.append(L)
         sweeps.append(sw)
         contrasts.append(ct)

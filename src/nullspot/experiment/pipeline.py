@@ -11,15 +11,14 @@ import numpy as np
 import xarray as xr
 
 from .branches import fit_branches
-from .contrast import DESBSResult, contrast_table, d_esbs, d_esbs_from_table, load_images
+from .contrast import contrast_table
+from .desbs import DESBSResult, d_esbs, d_esbs_from_table
 from .dns import DNSResult, d_ns
+from .io.files import load_images
+from .jsonable import finite_or_none
 from .spectrogram import spectrogram_from_files
 
 __all__ = ["SweepResult", "analyze_contrast", "analyze_sweep", "to_netcdf"]
-
-
-def _num(v):
-    return None if v is None or not math.isfinite(float(v)) else float(v)
 
 
 @dataclass
@@ -34,17 +33,17 @@ class SweepResult:
         b = self.branches
         d = {
             "positions_um": [float(v) for v in b["position"].values],
-            "resonance_hz": [_num(v) for v in b["resonance_hz"].values],
-            "antiresonance_hz": [_num(v) for v in b["antiresonance_hz"].values],
+            "resonance_hz": [finite_or_none(v) for v in b["resonance_hz"].values],
+            "antiresonance_hz": [finite_or_none(v) for v in b["antiresonance_hz"].values],
         }
         d.update(self.dns.to_dict())
         d.update({
             "n_positions": int(b.sizes["position"]),
             "skipped": list(self.skipped),
-            "q_factor": [_num(v) for v in b["q_factor"].values],
+            "q_factor": [finite_or_none(v) for v in b["q_factor"].values],
             "antiresonance_status": [str(v) for v in b["antiresonance_status"].values],
             "signed_response": [float(v) for v in self.dns.signed_response],
-            "load_nN": _num(self.load_nn),
+            "load_nN": finite_or_none(self.load_nn),
             "position_source": self.spectrogram.attrs.get("position_source"),
         })
         return d

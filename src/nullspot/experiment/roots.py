@@ -1,6 +1,9 @@
-"""Zero crossing of a smooth (polynomial) fit of y(x), with a confidence interval.
+"""Zeros of sampled curves: where samples change sign, and the zero crossing of a smooth
+(polynomial) fit of y(x) with a confidence interval.
 
-Used for both the D-NS (signed resonant response, or resonance − antiresonance branch gap) and the
+* :func:`sign_changes`, :func:`first_zero` — the sign changes of samples and the linearly
+  interpolated first zero (the one home of these helpers in the experiment package).
+* :func:`zero_crossing` (with :func:`fit_poly`) — used for both the D-NS (signed resonant response, or resonance − antiresonance branch gap) and the
 D-ESBS (domain contrast). The fit is weighted least squares, its degree chosen by BIC among
 1…``max_degree``; the covariance is inflated by the reduced χ² when the scatter exceeds the stated
 errors. The root's interval is the delta method with a Student-t quantile (default) or a pairs
@@ -13,11 +16,36 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy import stats
 
 from .errors import AnalysisError
 
-__all__ = ["PolyFit", "ZeroCrossing", "fit_poly", "zero_crossing"]
+__all__ = ["PolyFit", "ZeroCrossing", "first_zero", "fit_poly", "sign_changes", "zero_crossing"]
+
+
+def sign_changes(y, *, include_zeros: bool = False) -> np.ndarray:
+    """Indices i where y[i] and y[i+1] have opposite signs (``include_zeros``: or one is 0)."""
+    y = np.asarray(y, float)
+    prod = np.sign(y[:-1]) * np.sign(y[1:])
+    return np.flatnonzero(prod <= 0 if include_zeros else prod < 0)
+
+
+def first_zero(x, y) -> float | None:
+    """Linear interpolation of the first sign change (or zero sample) of y(x), or None."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    s = sign_changes(y, include_zeros=True)
+    if s.size == 0:
+        return None
+    i = s[0]
+    return float(x[i] - y[i] * (x[i + 1] - x[i]) / (y[i + 1] - y[i]))
+
+
+def _first_change_midpoint(x: np.ndarray, y: np.ndarray) -> float | None:
+    """Midpoint of the first pair of samples (in x order) between which y changes sign."""
+    order = np.argsort(x)
+    xs = x[order]
+    ch = sign_changes(y[order])
+    return None if ch.size == 0 else float(0.5 * (xs[ch[0]] + xs[ch[0] + 1]))
 
 
 @dataclass(frozen=True)
@@ -51,25 +79,37 @@ class PolyFit:
         V = np.vander(u, self.degree + 1)
         return np.sqrt(np.einsum("ij,jk,ik->i", V, self.cov, V)).reshape(np.shape(x))
 
+    def derivative_std(self, x):
+        """Standard error of the fitted curve's slope dy/dx at x."""
+        u = np.atleast_1d(self._u(x))
+        powers = np.arange(self.degree, -1, -1)
+        dV = powers * u[:, None] ** np.maximum(powers - 1, 0) / self.x_scale
+        var = np.einsum("ij,jk,ik->i", dV, self.cov, dV)
+        return np.sqrt(np.maximum(var, 0.0)).reshape(np.shape(x))
 
-def fit_poly(x, y, sigma=None, degree: int | str = "auto", max_degree: int = 3) -> PolyFit:
-    """Weighted polynomial fit of y(x); ``degree="auto"`` picks by BIC (needs ≥ degree+3 points)."""
+
+def _usable(x, y, sigma=None, *, positive_sigma: bool = False):
+    """(x, y, sigma) restricted to the rows where all are finite (and sigma > 0 if asked)."""
     x = np.asarray(x, float)
     y = np.asarray(y, float)
     ok = np.isfinite(x) & np.isfinite(y)
     if sigma is not None:
         sigma = np.asarray(sigma, float)
-        ok &= np.isfinite(sigma) & (sigma > 0)
-    x, y = x[ok], y[ok]
+        ok &= np.isfinite(sigma) & ((sigma > 0) if positive_sigma else True)
+    return x[ok], y[ok], None if sigma is None else sigma[ok]
+
+
+def fit_poly(x, y, sigma=None, degree: int | str = "auto", max_degree: int = 3) -> PolyFit:
+    """Weighted polynomial fit of y(x); ``degree="auto"`` picks by BIC (needs ≥ degree+3 points)."""
+    x, y, sigma = _usable(x, y, sigma, positive_sigma=True)
     n = x.size
     if n < 2:
         raise AnalysisError(f"need at least 2 usable points for a fit, have {n}")
     if sigma is None:
         w = np.ones(n)
     else:
-        s = sigma[ok]
         floor = 0.01 * np.median(np.abs(y)) if np.any(y != 0) else 0.0
-        w = 1.0 / np.maximum(s, max(floor, 1e-300))
+        w = 1.0 / np.maximum(sigma, max(floor, 1e-300))
     x_mid = 0.5 * (x.min() + x.max())
     x_scale = max(0.5 * (x.max() - x.min()), 1e-12)
     u = (x - x_mid) / x_scale
@@ -133,15 +173,11 @@ def _pick_root(fit: PolyFit, x: np.ndarray, y: np.ndarray, lo: float, hi: float)
     roots = _roots(fit, lo, hi)
     if roots.size == 0:
         return None
-    span = (x.min(), x.max())
-    # where the data change sign (first change, in position order)
-    order = np.argsort(x)
-    xs, ys = x[order], y[order]
-    ch = np.flatnonzero(np.sign(ys[:-1]) * np.sign(ys[1:]) < 0)
-    if ch.size:
-        target = 0.5 * (xs[ch[0]] + xs[ch[0] + 1])
-    else:
-        target = span[0] if abs(ys[0]) < abs(ys[-1]) else span[1]
+    # where the data change sign (first change, in position order), else the end nearer zero
+    target = _first_change_midpoint(x, y)
+    if target is None:
+        ys = y[np.argsort(x)]
+        target = x.min() if abs(ys[0]) < abs(ys[-1]) else x.max()
     return float(roots[np.argmin(np.abs(roots - target))])
 
 
@@ -159,13 +195,9 @@ def zero_crossing(
     accepted. ``bootstrap`` > 0 replaces the delta-method interval by percentiles of that many
     pairs-bootstrap refits (same degree).
     """
-    x = np.asarray(x, float)
-    y = np.asarray(y, float)
-    ok = np.isfinite(x) & np.isfinite(y)
-    if sigma is not None:
-        ok &= np.isfinite(np.asarray(sigma, float))
-    xs, ys = x[ok], y[ok]
-    sg = None if sigma is None else np.asarray(sigma, float)[ok]
+    from scipy import stats
+
+    xs, ys, sg = _usable(x, y, sigma)
     if xs.size < 2:
         raise AnalysisError(f"need at least 2 positions with a value, have {xs.size}")
     fit = fit_poly(xs, ys, sg, degree=degree, max_degree=max_degree)
@@ -179,12 +211,11 @@ def zero_crossing(
     elif local is not None:
         m = int(local)
     if m is not None and m < xs.size:
-        centre = x0 if x0 is not None else 0.5 * (span[0] + span[1])
-        order = np.argsort(xs)
-        ysorted = ys[order]
-        ch = np.flatnonzero(np.sign(ysorted[:-1]) * np.sign(ysorted[1:]) < 0)
-        if x0 is None and ch.size:
-            centre = 0.5 * (xs[order][ch[0]] + xs[order][ch[0] + 1])
+        centre = x0
+        if centre is None:
+            centre = _first_change_midpoint(xs, ys)
+        if centre is None:
+            centre = 0.5 * (span[0] + span[1])
         centre = min(max(centre, span[0]), span[1])
         near = np.sort(np.argsort(np.abs(xs - centre), kind="stable")[:m])
         xs_l, ys_l = xs[near], ys[near]

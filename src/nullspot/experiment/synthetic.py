@@ -16,6 +16,7 @@ import numpy as np
 import nullspot as ns
 
 from .io import write_ibw, write_log, write_tune
+from .roots import first_zero
 
 __all__ = ["SyntheticSweep", "SyntheticImages", "synthetic_sweep", "synthetic_images",
            "default_contact"]
@@ -25,6 +26,19 @@ def default_contact(k: float = 1e4, damping: float = 6e-4) -> "ns.Contact":
     """Elastic-tip (cone-full) isotropic contact with damping giving Q of a few hundred."""
     return ns.Contact(normal_stiffness=k, lateral_ratio=1.0, normal_damping=damping,
                       tip_model="cone-full")
+
+
+def _stage(folder, probe, contact, positions_um, x0_m):
+    """Defaults shared by the generators: Multi75E-G, :func:`default_contact`, positions 0…29 µm
+    ending 1 µm before the free end (``x0_m`` = lever coordinate of position 0), folder created."""
+    probe = probe or ns.preset("multi75e-g")
+    contact = contact or default_contact()
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    pos = np.asarray(np.arange(0.0, 30.0, 1.0) if positions_um is None else positions_um, float)
+    if x0_m is None:
+        x0_m = probe.length - (pos.max() + 1.0) * 1e-6
+    return probe, contact, folder, pos, x0_m
 
 
 @dataclass
@@ -64,15 +78,7 @@ def synthetic_sweep(
     (``gain_v_per_m``), with an instrument phase offset and (``conjugate``) the Asylum phase sign.
     ``es_ratio`` scales a body-electrostatic drive added to the piezo drive (electrical drive).
     """
-    probe = probe or ns.preset("multi75e-g")
-    contact = contact or default_contact()
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    if positions_um is None:
-        positions_um = np.arange(0.0, 30.0, 1.0)
-    pos = np.asarray(positions_um, float)
-    if x0_m is None:
-        x0_m = probe.length - (pos.max() + 1.0) * 1e-6
+    probe, contact, folder, pos, x0_m = _stage(folder, probe, contact, positions_um, x0_m)
     x = x0_m + pos * 1e-6
     ops = ns.operating_points(probe, contact, model)
     fr = ops.resonance.frequency
@@ -117,12 +123,9 @@ class SyntheticImages:
     mask: np.ndarray  # True = domain A
 
 
-def _zero(x, y):
-    s = np.flatnonzero(np.sign(y[:-1]) * np.sign(y[1:]) <= 0)
-    if s.size == 0:
-        return float("nan")
-    i = s[0]
-    return float(x[i] - y[i] * (x[i + 1] - x[i]) / (y[i + 1] - y[i]))
+def _zero(x, y) -> float:
+    z = first_zero(x, y)
+    return math.nan if z is None else z
 
 
 def synthetic_images(
@@ -152,15 +155,7 @@ def synthetic_images(
     contrast gradient, like the paper's Adama probe at 250 nN. Stripe domains along the slow
     axis, ≈2-px walls, complex noise ``noise_pm`` per pixel. Truth: zeros of E ± F and of E.
     """
-    probe = probe or ns.preset("multi75e-g")
-    contact = contact or default_contact()
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    if positions_um is None:
-        positions_um = np.arange(0.0, 30.0, 1.0)
-    pos = np.asarray(positions_um, float)
-    if x0_m is None:
-        x0_m = probe.length - (pos.max() + 1.0) * 1e-6
+    probe, contact, folder, pos, x0_m = _stage(folder, probe, contact, positions_um, x0_m)
     fine_pos = np.arange(pos.min() - 5, pos.max() + 5.0001, 0.01)
     fine_pos = fine_pos[(x0_m + fine_pos * 1e-6 >= 0) & (x0_m + fine_pos * 1e-6 <= probe.length)]
 

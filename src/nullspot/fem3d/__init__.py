@@ -18,6 +18,7 @@ everything that meshes or solves raises :class:`FEMNotInstalledError` with the i
 
 from __future__ import annotations
 
+from .._lazy import lazy_exports
 from .errors import INSTALL_HINT, FEMError, FEMGeometryError, FEMNotInstalledError, FEMSolveError, require_ngsolve
 
 _LAZY = {
@@ -25,20 +26,15 @@ _LAZY = {
     "Material": "mechanics", "ContactSprings": "mechanics",
     "solve_field": "electrostatics",
     "FEMOperatingPoints": "observables", "find_null": "observables",
-    "FEMModel": "model", "ContactSolution": "model", "run": "model",
+    "FEMModel": "model", "ContactSolution": "model", "run": "model", "rebound_matched_cone": "model",
     "beam_agreement": "compare", "calibrate_cone_to_fem": "compare", "separation_vs_kstar": "compare",
-    "AGREEMENT_TOLERANCE": "compare",
+    "f_cr_limits": "compare", "AGREEMENT_TOLERANCE": "compare",
+    "parameter_sweep": "sensitivity", "sensitivities": "sensitivity", "CHOICES": "sensitivity",
     "figure_fem3d": "figures",
 }
 
 
-def __getattr__(name: str):
-    mod = _LAZY.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'nullspot.fem3d' has no attribute {name!r}")
-    import importlib
-
-    return getattr(importlib.import_module(f".{mod}", __name__), name)
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)
 
 
 def available() -> bool:

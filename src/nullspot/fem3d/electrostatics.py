@@ -32,7 +32,8 @@ from typing import Any
 import numpy as np
 
 from ..drive import VACUUM_PERMITTIVITY
-from .errors import FEMError, require_ngsolve
+from ..errors import ParameterError
+from .errors import require_ngsolve
 from .geometry import Mesh3D
 
 #: ε₀ in µN/V² (µm units: ε₀·(V/µm)² is a stress in MPa = µN/µm²).
@@ -84,7 +85,7 @@ def solve_field(m3d: Mesh3D, order: int = 2, model: str = "3d") -> FieldSolution
                          InnerProduct, Norm, VectorH1, dx, grad, specialcf, x)
 
     if model not in FIELD_MODELS:
-        raise FEMError(f"field model must be one of {', '.join(FIELD_MODELS)}, got {model!r}")
+        raise ParameterError(f"field model must be one of {', '.join(FIELD_MODELS)}, got {model!r}")
     t0 = time.perf_counter()
     mesh = m3d.mesh
     g = m3d.geometry

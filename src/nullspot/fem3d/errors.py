@@ -1,12 +1,14 @@
 """Errors raised by :mod:`nullspot.fem3d`.
 
 Every error is a :class:`nullspot.errors.NullspotError`, so the ``nullspot`` entry point prints it
-as one line with a non-zero exit code.
+as one line with a non-zero exit code. Bad input (geometry, material, contact values) raises
+:class:`~nullspot.errors.ParameterError` (a ``ValueError``); failures of meshing or solving raise
+:class:`FEMError` subclasses (``RuntimeError``).
 """
 
 from __future__ import annotations
 
-from ..errors import NullspotError
+from ..errors import NullspotError, ParameterError
 
 #: The one-line instruction given whenever NGSolve/Netgen is missing.
 INSTALL_HINT = "install the fem3d extra: pip install 'nullspot[fem3d]'"
@@ -20,8 +22,8 @@ class FEMNotInstalledError(FEMError):
     """NGSolve (with Netgen/OpenCascade) is not installed."""
 
 
-class FEMGeometryError(FEMError, ValueError):
-    """The probe geometry (parameters or STL) cannot be turned into a 3-D model."""
+class FEMGeometryError(ParameterError):
+    """The probe geometry (parameters or STL) cannot be turned into a 3-D model (bad input)."""
 
 
 class FEMSolveError(FEMError):
@@ -40,8 +42,16 @@ def require_ngsolve():
 
 
 def _threads() -> int:
+    """NGSolve's thread count: ``NULLSPOT_THREADS`` or ``OMP_NUM_THREADS`` when set, else the CPUs available."""
     import os
 
+    for var in ("NULLSPOT_THREADS", "OMP_NUM_THREADS"):
+        try:
+            n = int(os.environ.get(var, ""))
+        except ValueError:
+            continue
+        if n >= 1:
+            return n
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover

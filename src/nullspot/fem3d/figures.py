@@ -52,8 +52,9 @@ def figure_fem3d(probe: Probe | None = None, k_stars=(1e3, 1e4, 1e5, 1e6), k_map
         lab = "cone field on" if on else "cone field off"
         ax_c.semilogx(ks, sep.d_ns_from_end_um.values[:, j], ls, color="k", marker="o", label=f"D-NS (3-D)" if on else None)
         ax_c.semilogx(ks, sep.d_esbs_from_end_um.values[:, j], ls, color="C3", marker="s", label=f"D-ESBS (3-D, {lab})")
-    ax_c.semilogx(ks, sep.beam_d_ns_from_end_um.values, ":", color="k", label="D-NS (beam m4)")
-    ax_c.semilogx(ks, sep.beam_d_esbs_from_end_um.values, ":", color="C3", label="D-ESBS (beam m4)")
+    paper = sep.sel(beam_k_cone="paper")
+    ax_c.semilogx(ks, paper.beam_d_ns_from_end_um.values, ":", color="k", label="D-NS (beam m4, k_cone 2 kN/m)")
+    ax_c.semilogx(ks, paper.beam_d_esbs_from_end_um.values, ":", color="C3", label="D-ESBS (beam m4, k_cone 2 kN/m)")
     ax_c.axhline(probe.tip_setback * 1e6, color="0.4", ls=":", lw=1)
     ax_c.set(xlabel="k* (N/m)", ylabel="distance from the end (µm)", title="(c) D-NS and D-ESBS vs k*")
     ax_c.legend(fontsize=7)

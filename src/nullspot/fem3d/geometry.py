@@ -10,7 +10,13 @@ n = (−sin φ, 0, cos φ) in this frame — the gap grows towards the clamp as 
 Built-in geometry (:func:`ProbeGeometry.from_probe`): a rectangular lever of thickness
 t = (4 k L³ / (E w))^(1/3) (from k = E w t³ / (4 L³)) unless given, and a square pyramidal or a
 conical tip of height H and half-angle α set back Δx from the free end, truncated at the apex to
-a flat patch of half-width ``apex_radius`` on which the contact springs act. By default only the
+a flat patch of half-width ``apex_radius`` on which the contact springs act. The tip may be
+"rotated" (``tip_axis_tilt`` β: its sections are sheared so that the apex sits H tan β towards the
+free end of the base centre, as on tips made to stand upright at the mounting tilt) and hollow
+(``tip_wall``: a shell of that wall thickness, closed by the lever). The tip below the lever's
+underside is its own region of the probe when ``split_tip`` (same material name, an interior face
+``tipbase``), so a different tip material (:class:`~nullspot.fem3d.mechanics.Material`) changes on
+element boundaries; :class:`~nullspot.fem3d.model.FEMModel` sets it when a tip material is given. By default only the
 half y ≥ 0 is meshed (the probe, the drives and diagonal contact springs are mirror-symmetric in
 y, so the bending response is exactly that of the full model; antisymmetric torsion/lateral modes,
 which no symmetric drive excites, are dropped). An imported STL (µm, the convention of
@@ -105,6 +111,9 @@ class ProbeGeometry:
     tip_half_angle: float = math.radians(20.0)
     apex_radius: float = 0.3e-6
     apex_gap: float = 0.3e-6
+    tip_axis_tilt: float = 0.0  # rad; > 0: apex towards the free end of the base centre
+    tip_wall: float | None = None  # m; None: a solid tip
+    split_tip: bool = False  # mesh the tip below the underside as its own region (for a tip material)
     air_margin: float = 40e-6
     symmetric: bool = True
     stl_path: str | None = None
@@ -123,6 +132,18 @@ class ProbeGeometry:
             raise FEMGeometryError(f"tip_shape must be 'pyramid' or 'cone', got {self.tip_shape!r}")
         if not math.radians(2) <= self.tip_half_angle <= math.radians(70):
             raise FEMGeometryError(f"tip half-angle must lie in [2°, 70°], got {math.degrees(self.tip_half_angle):.3g}°")
+        if not -math.radians(30) < self.tip_axis_tilt < math.radians(30):
+            raise FEMGeometryError(f"tip axis tilt must lie in (−30°, 30°), got {math.degrees(self.tip_axis_tilt):.3g}°")
+        if abs(math.tan(self.tip_axis_tilt)) >= math.tan(self.tip_half_angle):
+            raise FEMGeometryError(f"tip axis tilt {math.degrees(self.tip_axis_tilt):.3g}° must be below the half-angle "
+                                   f"{math.degrees(self.tip_half_angle):.3g}° (the apex must lie above the base)")
+        if self.tip_wall is not None:
+            wall = self.tip_wall
+            if not (isinstance(wall, (int, float)) and math.isfinite(wall) and wall > 0):
+                raise FEMGeometryError(f"tip_wall must be a positive length in m or None (solid), got {wall!r}")
+            if wall >= 0.3 * self.tip_height * math.tan(self.tip_half_angle):
+                raise FEMGeometryError(f"tip_wall {wall * 1e6:.3g} µm must be below 0.3 × the tip's base half-width "
+                                       f"{self.tip_height * math.tan(self.tip_half_angle) * 1e6:.3g} µm")
         if self.stl_path is None:
             base = self.tip_height * math.tan(self.tip_half_angle)
             if self.apex_radius >= 0.5 * base:
@@ -173,6 +194,7 @@ class ProbeGeometry:
         d = asdict(self)
         d["tilt_deg"] = math.degrees(self.tilt)
         d["tip_half_angle_deg"] = math.degrees(self.tip_half_angle)
+        d["tip_axis_tilt_deg"] = math.degrees(self.tip_axis_tilt)
         return d
 
     # -- volumes (for the mass) -----------------------------------------------------------
@@ -180,11 +202,15 @@ class ProbeGeometry:
         return self.length * self.width * self.thickness
 
     def tip_volume(self) -> float:
+        """Volume of the tip below the lever's underside (a shear keeps it; a hollow tip less its cavity)."""
         a, H, r = math.tan(self.tip_half_angle), self.tip_height, self.apex_radius
         h_cut = r / a
-        if self.tip_shape == "pyramid":
-            return 4 * a * a * (H**3 - h_cut**3) / 3
-        return math.pi * a * a * (H**3 - h_cut**3) / 3
+        k = 4.0 if self.tip_shape == "pyramid" else math.pi
+        v = k * a * a * (H**3 - h_cut**3) / 3
+        if self.tip_wall is not None:
+            hi = H - self.tip_wall / math.sin(self.tip_half_angle)  # the cavity: the tip offset inwards by the wall
+            v -= k * a * a * max(hi, 0.0) ** 3 / 3
+        return v
 
 
 @dataclass
@@ -212,30 +238,51 @@ class Mesh3D:
                 "mesh_seconds": self.seconds}
 
 
-def _square_wire(occ, cx, hw, z, y0=None):
+def _section_wire(occ, shape: str, cx: float, hw: float, z: float):
+    """A horizontal section of the tip at height z: a square of half-width hw or a circle of radius hw."""
     P = occ.Pnt
+    if shape == "cone":
+        return occ.Wire([occ.Circle(P(cx, 0, z), occ.Z, hw)])
     ps = [P(cx - hw, -hw, z), P(cx + hw, -hw, z), P(cx + hw, hw, z), P(cx - hw, hw, z)]
     return occ.Wire([occ.Segment(ps[i], ps[(i + 1) % 4]) for i in range(4)])
 
 
+def _tip_solid(occ, g: ProbeGeometry, z_top: float, z_apex: float, r_apex: float):
+    """The (sheared) pyramid/cone between the apex patch at z_apex and the section at z_top (µm)."""
+    a = math.tan(g.tip_half_angle)
+    xc = g.contact_position * 1e6
+    shift = math.tan(g.tip_axis_tilt)  # centre(z) = x_c − (z − z_apex) tan β
+
+    def wire(z, hw):
+        return _section_wire(occ, g.tip_shape, xc - (z - z_apex) * shift, hw, z)
+
+    return occ.ThruSections([wire(z_top, r_apex + (z_top - z_apex) * a), wire(z_apex, r_apex)], True)
+
+
 def _parametric_probe(occ, g: ProbeGeometry, sizes):
     u = 1e6
-    L, w, t, H, xc = g.length * u, g.width * u, g.thickness * u, g.tip_height * u, g.contact_position * u
+    L, w, t, H = g.length * u, g.width * u, g.thickness * u, g.tip_height * u
     a = math.tan(g.tip_half_angle)
     r = g.apex_radius * u
     za = -H + r / a  # the truncated apex sits a hair above −H
     lever = occ.Box(occ.Pnt(0, -w / 2, 0), occ.Pnt(L, w / 2, t))
-    base = H * a
-    if g.tip_shape == "pyramid":
-        # the tip is extended to mid-thickness so that it fuses with the lever (the part inside
-        # the lever merges with it); the section at z = t/2 has half-width (H + t/2)·tan α
-        tip = occ.ThruSections([_square_wire(occ, xc, base + t / 2 * a, t / 2), _square_wire(occ, xc, r, za)], True)
-    else:
-        tip = occ.Cone(occ.Axes(occ.Pnt(xc, 0, za), occ.Z), r, base + t / 2 * a, t / 2 - za)
-    probe = lever + tip
+    # fused: the tip is extended to mid-thickness so that it merges with the lever; split: it ends
+    # at the underside and is glued there (an interior face ``tipbase`` of the probe)
+    z_top = 0.0 if g.split_tip else t / 2
+    tip = _tip_solid(occ, g, z_top, za, r)
+    if g.tip_wall is not None:
+        wall = g.tip_wall * u
+        dz = wall / math.sin(g.tip_half_angle)  # the inner flanks are the outer ones moved in by the wall
+        tip = tip - _tip_solid(occ, g, 0.0, za + dz, max(r, 1e-3))
     if g.symmetric:
-        probe = probe * occ.Box(occ.Pnt(-1, 0, za - 1), occ.Pnt(L + 1, w, t + 1))
-    return probe, za, _patch_area(g, r)
+        half = occ.Box(occ.Pnt(-1, 0, za - 1), occ.Pnt(L + 1, w, t + 1))
+        lever, tip = lever * half, tip * half
+    if not g.split_tip:
+        return lever + tip, za, _patch_area(g, r)
+    for f in tip.faces:
+        if abs(f.center.z) < 1e-6 * t:
+            f.name = "tipbase"
+    return occ.Glue([lever, tip]), za, _patch_area(g, r)
 
 
 def _patch_area(g: ProbeGeometry, r: float) -> float:
@@ -318,7 +365,7 @@ def build_mesh(g: ProbeGeometry, mesh: str | float = "default") -> Mesh3D:
         "lever": s * 2.0 * t,
         "overhang": s * 1.0 * t,
         "tip": s * max(H / 5.0, 0.5),
-        "apex": s * max(g.apex_radius * u, 0.05),
+        "apex": s * max(g.apex_radius * u, 0.01),
         "air": s * 40.0,
     }
     if g.stl_path is None:
@@ -328,6 +375,8 @@ def build_mesh(g: ProbeGeometry, mesh: str | float = "default") -> Mesh3D:
     # name the probe faces by position
     for f in probe.faces:
         c = f.center
+        if f.name == "tipbase":
+            continue
         f.name = "lever"
         f.maxh = sizes["lever"]
         if abs(c.x) < 1e-6 * L:
@@ -342,7 +391,7 @@ def build_mesh(g: ProbeGeometry, mesh: str | float = "default") -> Mesh3D:
     apex_face = probe.faces.Min(occ.Z)
     apex_face.name = "apex"
     apex_face.maxh = sizes["apex"]
-    if g.stl_path is not None:
+    if g.stl_path is not None or g.tip_shape == "cone":
         patch = float(apex_face.mass)
     probe.mat("probe")
     # air: a box aligned with the sample, its bottom face a gap below the apex, cut at the chip
@@ -379,5 +428,7 @@ def build_mesh(g: ProbeGeometry, mesh: str | float = "default") -> Mesh3D:
         if need not in bnds:
             raise FEMSolveError(f"mesh lacks the {need!r} boundary (found {sorted(bnds)})")
     n_probe = sum(1 for el in msh.Elements(ngs.VOL) if el.mat == "probe")
+    # the springs are spread over the meshed patch: its area on the mesh (a curved rim is faceted)
+    patch = float(ngs.Integrate(1.0, msh, ngs.BND, definedon=msh.Boundaries("apex")))
     return Mesh3D(mesh=msh, geometry=g, scale=s, apex_z_um=za, apex_area_um2=patch, sizes_um=sizes,
                   n_elements=msh.ne, n_probe_elements=n_probe, seconds=time.perf_counter() - t0)

@@ -30,7 +30,8 @@ from typing import Any
 import numpy as np
 
 from ..probe import Probe
-from .errors import FEMError, FEMSolveError, require_ngsolve
+from ..errors import ParameterError
+from .errors import FEMSolveError, require_ngsolve
 from .geometry import SI_DENSITY, SI_POISSON, SI_YOUNG, Mesh3D
 
 #: Vertical contact damping of Table S1 (20 µN·s/m), N·s/m.
@@ -47,11 +48,11 @@ class Material:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.young) and self.young > 0):
-            raise FEMError(f"Young's modulus must be positive, got {self.young!r} Pa")
+            raise ParameterError(f"Young's modulus must be positive, got {self.young!r} Pa")
         if not -1.0 < self.poisson < 0.5:
-            raise FEMError(f"Poisson ratio must lie in (−1, 0.5), got {self.poisson!r}")
+            raise ParameterError(f"Poisson ratio must lie in (−1, 0.5), got {self.poisson!r}")
         if self.density is not None and not (math.isfinite(self.density) and self.density > 0):
-            raise FEMError(f"density must be positive, got {self.density!r} kg/m³")
+            raise ParameterError(f"density must be positive, got {self.density!r} kg/m³")
 
     def resolved_density(self, probe: Probe, lever_volume_m3: float) -> tuple[float, str]:
         """(ρ in kg/m³, how it was chosen)."""
@@ -75,7 +76,7 @@ class ContactSprings:
         for f in ("kx", "ky", "kz", "cx", "cy", "cz"):
             v = getattr(self, f)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise FEMError(f"contact {f} must be finite and ≥ 0, got {v!r}")
+                raise ParameterError(f"contact {f} must be finite and ≥ 0, got {v!r}")
 
     @classmethod
     def isotropic(cls, k_star: float, normal_damping: float = DEFAULT_NORMAL_DAMPING,
@@ -127,8 +128,12 @@ class MechanicalSystem:
 
 
 def assemble(m3d: Mesh3D, probe: Probe, springs: ContactSprings, material: Material = Material(),
-             order: int = 3) -> MechanicalSystem:
-    """Assemble the elastic, mass and dashpot matrices and the piezo loads (µm units)."""
+             order: int = 3, tip_material: Material | None = None) -> MechanicalSystem:
+    """Assemble the elastic, mass and dashpot matrices and the piezo loads (µm units).
+
+    ``tip_material`` (default: ``material``) acts below the lever's underside (z < 0), i.e. on the
+    tip; its ``density=None`` means the lever's resolved density.
+    """
     ngs = require_ngsolve()
     from ngsolve import BND, BilinearForm, CoefficientFunction, Id, LinearForm, Sym, Trace, VectorH1, ds, dx, grad
 
@@ -143,12 +148,19 @@ def assemble(m3d: Mesh3D, probe: Probe, springs: ContactSprings, material: Mater
     fes = VectorH1(mesh, **kw)
     freedofs = fes.FreeDofs() & fes.GetDofs(mesh.Materials("probe"))
     u, v = fes.TnT()
-    E = material.young * 1e-6  # MPa = µN/µm²
-    nu = material.poisson
-    mu = E / (2 * (1 + nu))
-    lam = E * nu / ((1 + nu) * (1 - 2 * nu))
     rho_si, src = material.resolved_density(probe, g.lever_volume())
-    rho = rho_si * 1e-18  # kg/µm³
+    tip = material if tip_material is None else tip_material
+    rho_tip = rho_si if tip.density is None else tip.density
+
+    def lame(mat: Material):
+        E, nu = mat.young * 1e-6, mat.poisson  # MPa = µN/µm²
+        return E / (2 * (1 + nu)), E * nu / ((1 + nu) * (1 - 2 * nu))
+
+    (mu_l, lam_l), (mu_t, lam_t) = lame(material), lame(tip)
+    from ngsolve import IfPos, z as zc
+
+    mu, lam = IfPos(zc, mu_l, mu_t), IfPos(zc, lam_l, lam_t)  # the tip is the probe below z = 0
+    rho = IfPos(zc, rho_si, rho_tip) * 1e-18  # kg/µm³
 
     def sigma(e):
         return 2 * mu * e + lam * Trace(e) * Id(3)

@@ -22,7 +22,7 @@ from ..errors import ParameterError
 from ..probe import Probe
 from ..resonance import Resonance
 from .electrostatics import FieldSolution, solve_field, traction_loads
-from .errors import FEMError, FEMSolveError, require_ngsolve
+from .errors import FEMSolveError, require_ngsolve
 from .geometry import Mesh3D, ProbeGeometry, build_mesh, field_order_for, mech_order_for
 from .mechanics import (ContactSprings, Material, MechanicalSystem, RitzBasis, assemble,
                         reduced_response, ritz_basis)
@@ -45,6 +45,7 @@ class FEMModel:
     - ``geometry``: a :class:`~nullspot.fem3d.geometry.ProbeGeometry` (default: from ``probe``).
     - ``mesh``: ``coarse`` | ``default`` | ``fine`` or a size factor.
     - ``material``: E, ν, ρ (default Si, 170 GPa, ν = 0.28, ρ from the beam's lever mass).
+    - ``tip_material``: E, ν, ρ of the tip below the lever (default: ``material``).
     - ``order``: polynomial order of the displacement (default by level: coarse 2, else 3).
     - ``field_order``: polynomial order of the potential (default by level: 2, 3, 4).
     - ``field``: ``3d`` (Laplace in the air box) or ``parallel-plate`` (the beam's Eq. S4 load).
@@ -52,7 +53,7 @@ class FEMModel:
 
     def __init__(self, probe: Probe, *, geometry: ProbeGeometry | None = None, mesh: str | float = "default",
                  material: Material | None = None, order: int | None = None, field: str = "3d", field_order: int | None = None,
-                 n_modes: int = 8) -> None:
+                 n_modes: int = 8, tip_material: Material | None = None) -> None:
         require_ngsolve()
         if not isinstance(probe, Probe):
             raise ParameterError("probe must be a nullspot.Probe")
@@ -64,7 +65,10 @@ class FEMModel:
         t0 = time.perf_counter()
         self.probe = probe
         self.geometry = geometry if geometry is not None else ProbeGeometry.from_probe(probe)
+        if tip_material is not None and self.geometry.stl_path is None and not self.geometry.split_tip:
+            self.geometry = self.geometry.replace(split_tip=True)  # the tip's own region for its material
         self.material = material if material is not None else Material()
+        self.tip_material = tip_material
         self.order = int(order)
         self.n_modes = int(n_modes)
         self.mesh_level = mesh
@@ -96,6 +100,9 @@ class FEMModel:
             "apex_gap_um": g.apex_gap * 1e6,
             "young_pa": self.material.young,
             "poisson": self.material.poisson,
+            "tip_young_pa": (self.tip_material or self.material).young,
+            "tip_axis_tilt_deg": math.degrees(g.tip_axis_tilt),
+            "tip_wall_um": None if g.tip_wall is None else g.tip_wall * 1e6,
             "order": self.order,
             "field_order": self.field_order,
         }
@@ -108,7 +115,8 @@ class ContactSolution:
         t0 = time.perf_counter()
         self.model = model
         self.springs = springs
-        self.system: MechanicalSystem = assemble(model.m3d, model.probe, springs, model.material, model.order)
+        self.system: MechanicalSystem = assemble(model.m3d, model.probe, springs, model.material, model.order,
+                                                 model.tip_material)
         es = traction_loads(model.field, self.system)
         self.ritz: RitzBasis = ritz_basis(self.system, model.n_modes, es)
         self._setup_observation()
@@ -173,7 +181,7 @@ class ContactSolution:
     # -- forced response --------------------------------------------------------------------------
     def _load(self, drive: Drive, cone_field: bool) -> tuple[np.ndarray, np.ndarray]:
         if drive.sample_lateral or drive.tip_force or drive.base_displacement:
-            raise FEMError("fem3d supports the piezo (sample_normal) and body-electrostatic channels only")
+            raise ParameterError("fem3d supports the piezo (sample_normal) and body-electrostatic channels only")
         red = self.ritz.loads
         d_um = drive.sample_normal * 1e6
         f = d_um * red["piezo_k"]
@@ -361,16 +369,49 @@ class ContactSolution:
             eigenfrequencies_hz=tuple(float(v) for v in self.ritz.eigenfrequencies_hz), info=info, **pts)
 
 
+def rebound_matched_cone(probe: Probe, rebound_value: float, k_star: float) -> dict:
+    """The beam model's lateral cone stiffness that reproduces a (3-D) rebound at k* (Fig. S10a).
+
+    ``k_cone_n_per_m``: explicit elastic cone (m4, Eq. S13 released by the 2×2 apex balance);
+    ``k2_scalar_n_per_m``: the scalar compliance-limited spring (rigid tip, Eq. S18's k2). None
+    (with the reason) when no stiffness in 10 N/m … 10 MN/m gives that rebound.
+    """
+    from ..errors import NullspotError
+    from ..studies.calibration import calibrate_cone
+
+    out: dict[str, Any] = {}
+    for key, vary in (("k_cone_n_per_m", "kcone"), ("k2_scalar_n_per_m", "k2")):
+        try:
+            out[key] = calibrate_cone(probe, float(rebound_value), float(k_star), vary)["value_n_per_m"]
+        except NullspotError as exc:
+            out[key] = None
+            out[f"{key}_note"] = str(exc)
+    return out
+
+
 def run(probe: Probe, k_star: float, *, mesh: str | float = "default", cone_field: bool = True,
         geometry: ProbeGeometry | None = None, material: Material | None = None, order: int | None = None,
         field: str = "3d") -> dict:
-    """One k*: resonance + quasistatic solve → the ``nullspot fem3d`` JSON document."""
+    """One k*: resonance + quasistatic solve → the ``nullspot fem3d`` JSON document.
+
+    Besides the operating points (with the cone's field as asked) it reports the D-NS − D-ESBS
+    separation with the cone's field on and off and the beam model's rebound-matched cone
+    stiffness for this geometry (:func:`rebound_matched_cone`).
+    """
     t0 = time.perf_counter()
     model = FEMModel(probe, geometry=geometry, mesh=mesh, material=material, order=order, field=field)
-    ops = model.contact(k_star).operating_points(cone_field=cone_field)
+    contact = model.contact(k_star)
+    both = {on: contact.operating_points(cone_field=on) for on in (True, False)}
+    ops = both[bool(cone_field)]
     d = ops.to_dict()
     d["probe"] = probe.name
     d["k_star"] = float(k_star)
+    for on, label in ((True, "on"), (False, "off")):
+        sep = both[on].separation_um
+        d[f"separation_cone_field_{label}_um"] = sep if math.isfinite(sep) else None
+        d[f"d_esbs_cone_field_{label}_from_end_um"] = (both[on].d_esbs.from_end_um
+                                                      if both[on].d_esbs.kind == "interior" else None)
+    d.update(rebound_matched_cone(probe, ops.rebound, k_star))
     d["field"] = model.field.summary()
     d["seconds"] = time.perf_counter() - t0
     d["peak_memory_mb"] = peak_memory_mb()

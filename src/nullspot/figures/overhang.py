@@ -10,35 +10,58 @@ from ..drive import Drive
 from ..nulls import operating_points
 from ..response import solve
 from ..studies.benchmark import fold_study, four_model_benchmark
-from .common import GREEN, mark_contact, multi75, new, suptitle
+from .common import GREEN, attr, branch, finish, mark_contact, multi75, new, suptitle
+from .fem import draw_fem_profile, fem_overlay
 
 MODEL_STYLE = {"m1": dict(color="0.35"), "m2": dict(color="tab:blue", ls="--"), "m3": dict(color="tab:orange"),
                "m4": dict(color="tab:green")}
+#: Boundary-minimum markers per model, distinct so that coinciding ones stay visible.
+MODEL_MARKER = {"m1": "s", "m2": "o", "m3": "x", "m4": "+"}
+BENCH_K1 = np.geomspace(1e2, 1e9, 57)
+S15_K = (1e3, 1e4, 1e5, 1e6)
 
 
-def figS2():
+def _profile(probe, contact, model, frequency, x):
+    """|z(x)| at one frequency, piezo drive."""
+    return np.abs(solve(probe, contact, Drive.piezo(), [frequency], x, model, orders=(0,)).z.values[0])
+
+
+def data_figS2() -> xr.Dataset:
     probe = multi75()
     c = Contact(normal_stiffness=1e4)
     x = np.linspace(0, probe.length, 1201)
-    xl = x / probe.length
     shapes, fcr = {}, {}
     for m in ("m2", "m3"):
         fcr[m] = operating_points(probe, c, m).resonance.frequency
-        z = np.abs(solve(probe, c, Drive.piezo(), [fcr[m]], x, m, orders=(0,)).z.values[0])
+        z = _profile(probe, c, m, fcr[m], x)
         shapes[m] = z / z.max()
     f = np.linspace(0.994, 1.008, 1401) * fcr["m3"]
     spec = {m: np.abs(solve(probe, c, Drive.piezo(), f, [0.53 * probe.length], m, orders=(0,)).z.values[:, 0])
             for m in ("m2", "m3")}
+    ds = xr.Dataset({"shape_m2": ("x", shapes["m2"], {"units": "1"}), "shape_m3": ("x", shapes["m3"], {"units": "1"}),
+                     "spectrum_m2": ("frequency", spec["m2"], {"units": "m"}),
+                     "spectrum_m3": ("frequency", spec["m3"], {"units": "m"})},
+                    coords={"x": ("x", x, {"units": "m"}), "x_over_l": ("x", x / probe.length, {"units": "1"}),
+                            "frequency": ("frequency", f, {"units": "Hz"})})
+    return finish(ds, "figS2", {"a": "on-resonance |z|/max, m2 and m3", "b": "residual m2 − m3 (% of peak)",
+                                "c": "|z(0.53 L)| spectra, d1 = 3 pm"},
+                  f_cr_m2_hz=fcr["m2"], f_cr_m3_hz=fcr["m3"], k1=1e4)
+
+
+def draw_figS2(ds: xr.Dataset):
     fig, (a, b, s) = new(1, 3, figsize=(12, 3.6))
+    xl = ds.x_over_l.values
+    f = ds.frequency.values
+    fcr = {m: attr(ds, f"f_cr_{m}_hz") for m in ("m2", "m3")}
     for m, lab in (("m2", "terminal BC + cubic extrapolation (m2)"), ("m3", "two-segment (m3)")):
-        a.plot(xl, shapes[m], label=lab, **MODEL_STYLE[m])
-        s.plot(f / 1e3, spec[m] * 1e12, label=f"{lab}: f_CR = {fcr[m] / 1e3:.3f} kHz", **MODEL_STYLE[m])
+        a.plot(xl, ds[f"shape_{m}"].values, label=lab, **MODEL_STYLE[m])
+        s.plot(f / 1e3, ds[f"spectrum_{m}"].values * 1e12, label=f"{lab}: f_CR = {fcr[m] / 1e3:.3f} kHz", **MODEL_STYLE[m])
     a.axvspan(0.9, 1.0, color="0.9", zorder=0)
     a.set_xlabel("x/L")
     a.set_ylabel("|z| / max")
     a.set_title("(a) on-resonance mode shape")
     a.legend(fontsize=7)
-    resid = 100 * (shapes["m2"] - shapes["m3"])
+    resid = 100 * (ds.shape_m2.values - ds.shape_m3.values)
     b.plot(xl, resid, color="k")
     b.axvspan(0.9, 1.0, color="0.9", zorder=0)
     b.set_xlabel("x/L")
@@ -49,104 +72,130 @@ def figS2():
     s.set_title(f"(c) mid-lever spectra: Δf_CR = {fcr['m2'] - fcr['m3']:.0f} Hz")
     s.legend(fontsize=7)
     suptitle(fig, "Fig. S2 two-segment solution vs terminal BC + cubic extrapolation (Multi75E-G)",
-             "frictionless k2 = 0, k* = 1e4 N/m, rigid tip")
-    ds = xr.Dataset({"shape_m2": ("x", shapes["m2"]), "shape_m3": ("x", shapes["m3"]),
-                     "spectrum_m2": ("frequency", spec["m2"]), "spectrum_m3": ("frequency", spec["m3"])},
-                    coords={"x": ("x", x, {"units": "m"}), "frequency": ("frequency", f, {"units": "Hz"})},
-                    attrs={"figure": "figS2", "f_cr_m2_hz": fcr["m2"], "f_cr_m3_hz": fcr["m3"]})
-    return fig, ds
+             f"frictionless k2 = 0, k* = {attr(ds, 'k1'):g} N/m, rigid tip")
+    return fig
 
 
-def figS13():
+def data_figS13() -> xr.Dataset:
     probe = multi75()
     ds = fold_study(probe)
+    return finish(ds, "figS13", {"a": "D-NS vs k1 per overhang/contact combination; × spurious second node"})
+
+
+def draw_figS13(ds: xr.Dataset):
     fig, ax = new(figsize=(7, 4.2))
     colors = {"m2/rigid": "0.45", "m2/cone": "tab:blue", "m3/rigid": "tab:orange", "m3/cone": "tab:green"}
     for comb in ds.combination.values:
         d = ds.sel(combination=comb)
         ax.semilogx(ds.k1, d.d_ns_from_end_um, color=colors[str(comb)], label=str(comb))
         ax.semilogx(ds.k1, d.secondary_node_from_end_um, "x", color=colors[str(comb)], ms=6)
-    ax.axhline(probe.tip_setback * 1e6, color="0.4", ls=":", label="contact")
+    ax.axhline(attr(ds, "contact_from_end_um"), color="0.4", ls=":", label="contact")
     ax.set_xlabel("k1 (N/m)")
     ax.set_ylabel("D-NS, distance from the free end (µm)")
     ax.legend(title="overhang / contact  (× spurious second node)", fontsize=7)
-    suptitle(fig, "Fig. S13 decomposition of the spurious D-NS fold (tall tip H = 15 µm)",
-             "k2 = 0.85 k1; rigid tip or elastic cone k_cone = 2 kN/m (full 2×2)")
-    return fig, ds.assign_attrs(figure="figS13")
+    suptitle(fig, f"Fig. S13 decomposition of the spurious D-NS fold (tall tip H = {attr(ds, 'tip_height_um'):g} µm)",
+             f"k2 = {attr(ds, 'k2_ratio'):g} k1; rigid tip or elastic cone k_cone = {attr(ds, 'kcone') / 1e3:g} kN/m (full 2×2)")
+    return fig
 
 
-def figS14():
+def data_figS14() -> xr.Dataset:
     probe = multi75()
-    c = Contact(normal_stiffness=7.1e3, lateral_ratio=0.85)
+    k1 = 7.1e3
+    c = Contact(normal_stiffness=k1, lateral_ratio=0.85)
     x = np.linspace(0.85, 1.0, 601) * probe.length
-    fig, (a, b) = new(1, 2, figsize=(11, 3.8))
+    grid = np.unique(np.concatenate([np.linspace(0.0, probe.length, 601), x]))
     prof = {}
     for m in ("m2", "m3"):
-        f = operating_points(probe, c, m).resonance.frequency
-        full = np.abs(solve(probe, c, Drive.piezo(), [f], None, m, orders=(0,)).z.values[0]).max()
-        prof[m] = np.abs(solve(probe, c, Drive.piezo(), [f], x, m, orders=(0,)).z.values[0]) / full
-        a.plot(x / probe.length, prof[m], label={"m2": "previous: terminal BC + cubic", "m3": "two-segment"}[m],
-               **MODEL_STYLE[m])
-    mark_contact(a, probe.contact_position / probe.length)
+        z = _profile(probe, c, m, operating_points(probe, c, m).resonance.frequency, grid)
+        prof[m] = np.interp(x, grid, z) / z.max()
+    bench = four_model_benchmark(probe, BENCH_K1, ratios=(0.85,)).sel(model=["m2", "m3"], ratio=0.85)
+    ds = xr.Dataset({"profile_m2": ("x", prof["m2"], {"units": "1"}), "profile_m3": ("x", prof["m3"], {"units": "1"}),
+                     "d_ns_from_end_um": bench.d_ns_from_end_um.drop_vars("ratio"),
+                     "d_ns_kind": bench.d_ns_kind.drop_vars("ratio")},
+                    coords={"x": ("x", x, {"units": "m"}), "x_over_l": ("x", x / probe.length, {"units": "1"})})
+    ds = fem_overlay(ds, probe, [(k1, 0.85 * k1)], "figS14")
+    return finish(ds, "figS14", {"a": f"on-resonance near-tip |z|/max at k1 = {k1 / 1e3:g} kN/m, k2 = 0.85 k1, with the 3-D model",
+                                 "b": "D-NS vs k1 of the previous (m2) and corrected (m3) treatment"},
+                  k1=k1, k2_ratio=0.85, contact_x_over_l=probe.contact_position / probe.length,
+                  contact_from_end_um=probe.tip_setback * 1e6)
+
+
+def draw_figS14(ds: xr.Dataset):
+    fig, (a, b) = new(1, 2, figsize=(11, 3.8))
+    draw_fem_profile(a, ds, 0)
+    for m in ("m2", "m3"):
+        a.plot(ds.x_over_l.values, ds[f"profile_{m}"].values,
+               label={"m2": "previous: terminal BC + cubic", "m3": "two-segment"}[m], **MODEL_STYLE[m])
+    mark_contact(a, attr(ds, "contact_x_over_l"))
+    a.set_xlim(ds.x_over_l.values[0], 1.0)
+    a.set_ylim(0, 1.15 * max(float(ds.profile_m2.max()), float(ds.profile_m3.max())))
     a.set_xlabel("x/L")
     a.set_ylabel("|z| / max")
-    a.set_title("(a) on-resonance near-tip profile, k1 = 7.1 kN/m")
+    a.set_title(f"(a) on-resonance near-tip profile, k1 = {attr(ds, 'k1') / 1e3:g} kN/m")
     a.legend(fontsize=7)
-    bench = four_model_benchmark(probe, np.geomspace(1e2, 1e9, 57))
     for m in ("m2", "m3"):
-        d = bench.sel(model=m, ratio=0.85)
-        inner = d.d_ns_kind.values == "interior"
-        b.semilogx(bench.k1, np.where(inner, d.d_ns_from_end_um, np.nan), label=m, **MODEL_STYLE[m])
-        b.semilogx(bench.k1.values[~inner], d.d_ns_from_end_um.values[~inner], "x", color=MODEL_STYLE[m]["color"])
-    b.axhline(probe.tip_setback * 1e6, color="0.4", ls=":", label="contact")
+        d = ds.sel(model=m)
+        branch(b, ds.k1, d.d_ns_from_end_um, d.d_ns_kind, label=m, marker=MODEL_MARKER[m], ms=6, **MODEL_STYLE[m])
+    b.axhline(attr(ds, "contact_from_end_um"), color="0.4", ls=":", label="contact")
     b.set_xlabel("k1 (N/m)")
     b.set_ylabel("D-NS from the free end (µm)")
-    b.set_title("(b) D-NS branch: previous (fold) vs corrected")
+    b.set_title("(b) D-NS branch: previous (fold) vs corrected (markers: boundary minima)")
     b.legend(fontsize=7)
-    suptitle(fig, "Fig. S14 (beam parts) previous vs corrected two-segment solution",
-             "k2 = 0.85 k1, rigid tip, zero-damping branch from the m2/m3 benchmark")
-    ds = xr.Dataset({"profile_m2": ("x", prof["m2"]), "profile_m3": ("x", prof["m3"])},
-                    coords={"x": ("x", x, {"units": "m"})}, attrs={"figure": "figS14"})
-    return fig, ds
+    suptitle(fig, "Fig. S14 previous vs corrected two-segment solution",
+             f"k2 = {attr(ds, 'k2_ratio'):g} k1, rigid tip, zero-damping branch from the m2/m3 benchmark")
+    return fig
 
 
-def figS15():
+def data_figS15() -> xr.Dataset:
     # FE geometry of the paper: L = 240 µm with the contact at x/L = 0.955
     probe = multi75().replace(length=240e-6, tip_setback=0.045 * 240e-6, name="multi75e-g FE geometry")
-    ks = (1e3, 1e4, 1e5, 1e6)
-    fig, axes = new(2, 4, figsize=(12, 5.2))
     x = np.linspace(0, probe.length, 801)
-    xl = x / probe.length
     out = {}
-    for col, k in enumerate(ks):
-        for m, tip, lab in (("m4", "cone-full", "two-segment, elastic tip"), ("m2", "cone-full", "cubic extrapolation, same contact")):
-            c = Contact.isotropic(k, tip_model=tip)
-            f = operating_points(probe, c, m).resonance.frequency
-            z = np.abs(solve(probe, c, Drive.piezo(), [f], x, m, orders=(0,)).z.values[0])
-            z /= z.max()
-            out[f"{m}_{k:g}"] = z
-            style = dict(color="tab:orange") if m == "m4" else dict(color="tab:blue", ls="--")
-            for row in (0, 1):
-                axes[row, col].plot(xl, z, label=lab, **style)
+    for m in ("m4", "m2"):
+        rows = []
+        for k in S15_K:
+            c = Contact.isotropic(k, tip_model="cone-full")
+            z = _profile(probe, c, m, operating_points(probe, c, m).resonance.frequency, x)
+            rows.append(z / z.max())
+        out[f"shape_{m}"] = (("k_star", "x"), np.array(rows), {"units": "1", "long_name": f"|z|/max at f_CR, {m}"})
+    ds = xr.Dataset(out, coords={"k_star": ("k_star", list(S15_K), {"units": "N/m"}), "x": ("x", x, {"units": "m"}),
+                                 "x_over_l": ("x", x / probe.length, {"units": "1"})})
+    ds = fem_overlay(ds, probe, [(k, k) for k in S15_K], "figS15")
+    return finish(ds, "figS15", {"top": "on-resonance |z|/max over the lever per k*", "bottom": "near-tip zoom"},
+                  length_um=240.0, contact_x_over_l=probe.contact_position / probe.length)
+
+
+def draw_figS15(ds: xr.Dataset):
+    fig, axes = new(2, ds.sizes["k_star"], figsize=(12, 5.4))
+    xl = ds.x_over_l.values
+    for col, k in enumerate(ds.k_star.values):
         for row in (0, 1):
-            mark_contact(axes[row, col], probe.contact_position / probe.length)
+            ax = axes[row, col]
+            draw_fem_profile(ax, ds, col, label=(row, col) == (0, 0))
+            ax.plot(xl, ds.shape_m4.values[col], color="tab:orange", label="two-segment, elastic tip (m4)")
+            ax.plot(xl, ds.shape_m2.values[col], color="tab:blue", ls="--", label="cubic extrapolation, same contact (m2)")
+            mark_contact(ax, attr(ds, "contact_x_over_l"))
         axes[0, col].set_title(f"k* = {k:g} N/m")
         axes[1, col].set_xlim(0.85, 1.0)
         axes[1, col].set_ylim(0, 0.4)
         axes[1, col].set_xlabel("x/L (near-tip zoom)")
     axes[0, 0].set_ylabel("|z| / max (full lever)")
     axes[1, 0].set_ylabel("|z| / max (near tip)")
-    axes[0, 0].legend(fontsize=7)
-    suptitle(fig, "Fig. S15 (beam parts) on-resonance shapes on the FE geometry (L = 240 µm, contact at x/L = 0.955)",
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="outside lower center", ncol=3, fontsize=8)
+    suptitle(fig, f"Fig. S15 on-resonance shapes on the FE geometry (L = {attr(ds, 'length_um'):g} µm, contact at "
+                  f"x/L = {attr(ds, 'contact_x_over_l'):.3f}); grey: 3-D model",
              "elastic-tip contact k1 = k2 = k* through k_cone = 2 kN/m for both overhang treatments")
-    ds = xr.Dataset({k: ("x", v) for k, v in out.items()}, coords={"x": ("x", x, {"units": "m"})},
-                    attrs={"figure": "figS15", "length_um": 240.0, "contact_x_over_l": 0.955})
-    return fig, ds
+    return fig
 
 
-def figS16():
+def data_figS16() -> xr.Dataset:
     probe = multi75()
-    ds = four_model_benchmark(probe, np.geomspace(1e2, 1e9, 57))
+    ds = four_model_benchmark(probe, BENCH_K1, ratios=(0.85,))
+    return finish(ds, "figS16", {"a": "what each model captures and misses", "b": "f_CR vs k1, k2/k1 = 0.85",
+                                 "c": "D-NS branches (× boundary minima)", "d": "near-tip mode shape at k1 = 1e6 N/m"})
+
+
+def draw_figS16(ds: xr.Dataset):
     fig, axes = new(2, 2, figsize=(11, 7.5))
     a, b, c, d = axes.ravel()
     a.axis("off")
@@ -161,29 +210,29 @@ def figS16():
         a.text(0.1, y, what, transform=a.transAxes)
         a.text(0.1, y - 0.08, "✓ " + good, color=GREEN, transform=a.transAxes)
         a.text(0.55, y - 0.08, "✗ " + bad, color="tab:red", transform=a.transAxes)
+    L = attr(ds, "probe_length")
     for m in ("m1", "m2", "m3", "m4"):
         sel = ds.sel(model=m, ratio=0.85)
         b.semilogx(ds.k1, sel.f_cr_hz / 1e3, label=m, **MODEL_STYLE[m])
-        inner = sel.d_ns_kind.values == "interior"
-        c.semilogx(ds.k1, np.where(inner, sel.d_ns_from_end_um, np.nan), label=m, **MODEL_STYLE[m])
-        c.semilogx(ds.k1.values[~inner], sel.d_ns_from_end_um.values[~inner], "x", color=MODEL_STYLE[m]["color"], ms=4)
-        d.plot(ds.x.values / probe.length, ds.near_tip_shape.sel(model=m), label=m, **MODEL_STYLE[m])
+        branch(c, ds.k1, sel.d_ns_from_end_um, sel.d_ns_kind, label=m, marker=MODEL_MARKER[m], ms=3 if m == "m1" else 6,
+               **MODEL_STYLE[m])
+        d.plot(ds.x.values / L, ds.near_tip_shape.sel(model=m), label=m, **MODEL_STYLE[m])
     if "k1_fine" in ds:
         c.semilogx(ds.k1_fine, ds.m3_fine_d_ns_from_end_um, color="tab:blue", lw=0.8, label="m3 fine grid (46 pts)")
     b.set_xlabel("k1 (N/m)")
     b.set_ylabel("first contact resonance (kHz)")
     b.set_title("(b) resonance, k2/k1 = 0.85")
     b.legend()
-    c.axhline(probe.tip_setback * 1e6, color="0.4", ls=":", label="contact (10.9 µm)")
+    c.axhline(attr(ds, "contact_from_end_um"), color="0.4", ls=":", label=f"contact ({attr(ds, 'contact_from_end_um'):.1f} µm)")
     c.set_xlabel("k1 (N/m)")
     c.set_ylabel("D-NS from the free end (µm)")
-    c.set_title("(c) displacement-null branches (× boundary minima)")
+    c.set_title("(c) displacement-null branches (markers: boundary minima)")
     c.legend(fontsize=7)
-    mark_contact(d, probe.contact_position / probe.length)
+    mark_contact(d, attr(ds, "contact_position_m") / L)
     d.set_xlabel("x/L")
     d.set_ylabel("|z| / max")
     d.set_title("(d) near-tip mode shape at k1 = 1e6 N/m")
     d.legend()
     suptitle(fig, "Fig. S16 four-model benchmark (Multi75E-G, piezo drive, zero contact damping)",
-             "k2 = 0.85 k1; m4: k_cone = 2 kN/m (full 2×2)")
-    return fig, ds.assign_attrs(figure="figS16")
+             f"k2 = 0.85 k1; m4: k_cone = {attr(ds, 'kcone') / 1e3:g} kN/m (full 2×2)")
+    return fig

@@ -1,4 +1,7 @@
-"""Figure names -> builders (imported lazily so `nullspot figures --only fig1` stays quick)."""
+"""Figure names -> modules (imported lazily so `nullspot figures --only fig1` stays quick).
+
+Each module defines ``data_NAME() -> xarray.Dataset`` and ``draw_NAME(ds) -> Figure``.
+"""
 
 from __future__ import annotations
 
@@ -6,32 +9,62 @@ import importlib
 
 from ..errors import ParameterError
 
-FIGURES: dict[str, tuple[str, str]] = {
-    "fig1": ("concept", "fig1"),
-    "fig2a": ("stiffness", "fig2a"),
-    "fig2b": ("stiffness", "fig2b"),
-    "fig2c": ("stiffness", "fig2c"),
-    "figS2": ("overhang", "figS2"),
-    "figS3": ("design", "figS3"),
-    "figS9": ("stiffness", "figS9"),
-    "figS10": ("stiffness", "figS10"),
-    "figS11": ("design", "figS11"),
-    "figS13": ("overhang", "figS13"),
-    "figS14": ("overhang", "figS14"),
-    "figS15": ("overhang", "figS15"),
-    "figS16": ("overhang", "figS16"),
-    "figS17": ("design", "figS17"),
+FIGURES: dict[str, str] = {
+    "fig1": "concept",
+    "fig2a": "stiffness",
+    "fig2b": "stiffness",
+    "fig2c": "stiffness",
+    "fig5": "fem",
+    "figS2": "overhang",
+    "figS3": "design",
+    "figS9": "stiffness",
+    "figS10": "stiffness",
+    "figS11": "design",
+    "figS13": "overhang",
+    "figS14": "overhang",
+    "figS15": "overhang",
+    "figS16": "overhang",
+    "figS17": "design",
 }
+#: Figures that need an extra, and what to tell the user when it is missing.
+NEEDS_EXTRA = {"fig5": "fem3d"}
 
 
 def names() -> list[str]:
     return list(FIGURES)
 
 
-def build(name: str):
-    """(Figure, Dataset) for one figure name."""
+def _check(name: str) -> None:
     if name not in FIGURES:
         raise ParameterError(f"unknown figure {name!r}; choose from {', '.join(FIGURES)}")
-    module, func = FIGURES[name]
-    mod = importlib.import_module(f".{module}", __package__)
-    return getattr(mod, func)()
+
+
+def _module(name: str):
+    _check(name)
+    return importlib.import_module(f".{FIGURES[name]}", __package__)
+
+
+def missing_extra(name: str) -> str | None:
+    """The extra ``name`` needs and that is not installed, else None."""
+    extra = NEEDS_EXTRA.get(name)
+    if extra == "fem3d":
+        from .fem import fem_available
+
+        return None if fem_available() else "fem3d"
+    return None
+
+
+def data(name: str):
+    """The Dataset behind one figure (everything its drawing needs)."""
+    return getattr(_module(name), f"data_{name}")()
+
+
+def draw(name: str, ds):
+    """The figure drawn from its Dataset alone."""
+    return getattr(_module(name), f"draw_{name}")(ds)
+
+
+def build(name: str):
+    """(Figure, Dataset) for one figure name."""
+    ds = data(name)
+    return draw(name, ds), ds

@@ -1,4 +1,8 @@
-"""Write figures to disk: DIR/NAME.png and DIR/NAME.nc, each atomically."""
+"""Write figures to disk: DIR/NAME.png and DIR/NAME.nc, each atomically; or redraw PNGs from .nc files.
+
+Figures are independent tasks on the local pool (fork: workers inherit the imported modules), the
+slow ones first so that two workers finish together.
+"""
 
 from __future__ import annotations
 
@@ -9,40 +13,114 @@ from pathlib import Path
 from ..errors import ParameterError
 from ..parallel import run_tasks
 from ..store import StoreError, write_netcdf
-from .registry import build, names
+from .registry import build, draw, missing_extra, names
+
+#: Rough relative cost of computing each figure (longest first on the pool); unlisted ones are cheap.
+COST = {"fig5": 100, "figS15": 90, "figS14": 80, "figS10": 9, "figS11": 8, "figS17": 7, "figS16": 6, "fig2a": 6,
+        "figS13": 5, "figS9": 5, "figS3": 4, "fig2c": 3, "fig1": 2}
+SKIP_MESSAGE = {"fem3d": "skipped: the fem3d extra is not installed (pip install 'nullspot[fem3d]')"}
 
 
-def _render(args: tuple[str, str]) -> tuple[str, str, str]:
-    name, out = args
+def save_png(fig, path: Path) -> Path:
+    """Save and close ``fig`` as ``path`` atomically."""
     import matplotlib.pyplot as plt
 
-    fig, ds = build(name)
-    outdir = Path(out)
-    png = outdir / f"{name}.png"
-    fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".png", dir=outdir)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".png", dir=path.parent)
     os.close(fd)
     try:
         fig.savefig(tmp, format="png")
-        os.replace(tmp, png)
+        os.replace(tmp, path)
     finally:
         plt.close(fig)
         if os.path.exists(tmp):
             os.unlink(tmp)
+    return path
+
+
+def _render(args: tuple[str, str]) -> tuple[str, str, str]:
+    name, out = args
+    fig, ds = build(name)
+    outdir = Path(out)
+    png = save_png(fig, outdir / f"{name}.png")
     nc = write_netcdf(ds, outdir / f"{name}.nc")
     return name, str(png), str(nc)
 
 
-def render(out: str | Path, only: list[str] | None = None, *, workers: int | None = None,
-           scheduler: str | None = None, progress: bool = False) -> list[tuple[str, str, str]]:
-    """Render the chosen figures (default all) into ``out``; returns (name, png, nc) per figure."""
+def _redraw(args: tuple[str, str, str]) -> tuple[str, str, str]:
+    name, nc, out = args
+    import xarray as xr
+
+    try:
+        with xr.open_dataset(nc) as ds:
+            ds.load()
+    except (OSError, ValueError) as exc:
+        raise StoreError(f"cannot read {nc}: {exc}") from None
+    png = save_png(draw(name, ds), Path(out) / f"{name}.png")
+    return name, str(png), nc
+
+
+def _chosen(only: list[str] | None) -> list[str]:
     chosen = list(only) if only else names()
     unknown = [n for n in chosen if n not in names()]
     if unknown:
         raise ParameterError(f"unknown figure name(s) {', '.join(unknown)}; choose from {', '.join(names())}")
+    return chosen
+
+
+def _outdir(out: str | Path) -> Path:
     outdir = Path(out)
     try:
         outdir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise StoreError(f"cannot create {outdir}: {exc.strerror or exc}") from None
-    return run_tasks(_render, [(n, str(outdir)) for n in chosen], workers=workers, scheduler=scheduler,
-                     progress=progress, desc="figures")
+    return outdir
+
+
+def _run(func, tasks: list[tuple], workers, scheduler, progress) -> list[tuple[str, str, str]]:
+    """Run figure tasks, the costly ones first; results in the order of ``tasks``."""
+    order = sorted(range(len(tasks)), key=lambda i: -COST.get(tasks[i][0], 1))
+    if len(tasks) > 1 and workers != 1 and scheduler is None:
+        import matplotlib.pyplot  # noqa: F401  (imported once here, inherited by forked workers)
+
+        from . import common, concept, design, overhang, stiffness  # noqa: F401
+    res = run_tasks(func, [tasks[i] for i in order], workers=workers, scheduler=scheduler, progress=progress,
+                    desc="figures")
+    back = [None] * len(tasks)
+    for i, r in zip(order, res):
+        back[i] = r
+    return back
+
+
+def render(out: str | Path, only: list[str] | None = None, *, workers: int | None = None,
+           scheduler: str | None = None, progress: bool = False) -> list[tuple[str, str, str]]:
+    """Render the chosen figures (default all) into ``out``; returns (name, png, nc) per figure.
+
+    A figure whose extra is not installed is not rendered: its entry is (name, "", reason).
+    """
+    chosen = _chosen(only)
+    outdir = _outdir(out)
+    skipped = {n: SKIP_MESSAGE[e] for n in chosen if (e := missing_extra(n))}
+    todo = [(n, str(outdir)) for n in chosen if n not in skipped]
+    done = {r[0]: r for r in _run(_render, todo, workers, scheduler, progress)}
+    return [done[n] if n in done else (n, "", skipped[n]) for n in chosen]
+
+
+def redraw(folder: str | Path, only: list[str] | None = None, out: str | Path | None = None, *,
+           workers: int | None = None, progress: bool = False) -> list[tuple[str, str, str]]:
+    """Redraw DIR/NAME.png from DIR/NAME.nc alone for every figure whose .nc is in ``folder``.
+
+    PNGs go to ``out`` (default: ``folder``); returns (name, png, nc) per figure redrawn.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise ParameterError(f"--from-nc {folder}: not a folder")
+    chosen = _chosen(only)
+    found = [n for n in chosen if (folder / f"{n}.nc").is_file()]
+    if only:
+        missing = [n for n in chosen if n not in found]
+        if missing:
+            raise ParameterError(f"--from-nc {folder}: no {', '.join(f'{n}.nc' for n in missing)}")
+    if not found:
+        raise ParameterError(f"--from-nc {folder}: no figure .nc files ({', '.join(names())})")
+    outdir = _outdir(out if out is not None else folder)
+    return _run(_redraw, [(n, str(folder / f"{n}.nc"), str(outdir)) for n in found], workers, None, progress)

@@ -18,7 +18,7 @@ from ..experiment.dns import d_ns
 from ..experiment.errors import AnalysisError
 from ..experiment.io import read_tune, write_tune
 from ..experiment.spectrogram import spectrogram
-from .protocol import Instrument
+from .protocol import Instrument, reachable_position
 from .workflow import locate_resonance
 
 
@@ -54,7 +54,9 @@ def adaptive_d_ns(inst: Instrument, load_nn: float, span_um: tuple[float, float]
         pos.append(float(p))
 
     for p in np.linspace(lo, hi, start_points):
-        measure(p)
+        p = reachable_position(inst, p, pos, (lo, hi))  # a replay offers only its recorded positions
+        if p is not None:
+            measure(p)
     history = []
     side = 1
     while True:
@@ -80,6 +82,9 @@ def adaptive_d_ns(inst: Instrument, load_nn: float, span_um: tuple[float, float]
             side = -side
         if any(abs(nxt - q) < 1e-6 for q in pos):
             nxt = float(np.clip(nxt + 0.37 * side, lo, hi))
+        nxt = reachable_position(inst, nxt, pos, (lo, hi))
+        if nxt is None:
+            break  # every position the instrument offers in the span has been measured
         measure(nxt)
     return {"load_nN": load_nn, "positions_um": pos, "history": history, "d_ns_um": history[-1]["d_ns_um"],
             "d_ns_ci_um": history[-1]["ci_um"], "converged": history[-1]["width_um"] is not None

@@ -1,47 +1,53 @@
-"""``nullspot acquire``: run the automated load × position workflow on an instrument."""
+"""``nullspot acquire`` (the load × position workflow on an instrument), ``instruments`` (the registered
+drivers), ``calibrate`` and ``fit-sweep``.
+
+``register(app)`` adds them to a typer app; module level imports only typer and the CLI kit.
+"""
 
 from __future__ import annotations
 
-import json
-import math
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 import typer
 
+from .. import cli_kit as kit
+from ..cli_kit import JsonOpt, ProbeFileOpt, ProbeOpt, QuietOpt
 from ..errors import ParameterError
 
 
-def _list(text: str, option: str) -> list[float]:
-    try:
-        vals = [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise ParameterError(f"{option} must be comma-separated numbers, got {text!r}") from None
-    if not vals:
-        raise ParameterError(f"{option} is empty")
-    return vals
+def _loads(text: str) -> list[float]:
+    return kit.parse_list(text, "--loads", unit="nN", positive=True)
 
 
-def _range(text: str, option: str) -> np.ndarray:
-    parts = text.split(":")
-    try:
-        if len(parts) != 3:
-            raise ValueError
-        a, b, s = (float(p) for p in parts)
-    except ValueError:
-        raise ParameterError(f"{option} must be START:STOP:STEP in µm (STOP excluded), got {text!r}") from None
-    if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(s)) or s <= 0 or b <= a:
-        raise ParameterError(f"{option} needs START < STOP and STEP > 0, got {text!r}")
-    return np.arange(a, b - 1e-9 * abs(s), s)
+def _positions(text: str):
+    return kit.parse_range(text, "--positions", "step", unit="µm")
+
+
+def _write_report(out: Path, cfg, quiet: bool) -> Path:
+    """``acquire --report``: the run report OUT/report.html (probe, detection, spot of a virtual
+    instrument's config; the report's defaults for other instruments)."""
+    from ..report.cli import write_run_report
+
+    kw = {} if cfg is None else {"probe": cfg.probe, "detection": cfg.detection, "spot_um": cfg.spot_diameter_um}
+    return write_run_report(out, out / "report.html", progress=not quiet, **kw)[0]
 
 
 def register(app: typer.Typer) -> None:
+    """Add ``acquire``, ``instruments``, ``calibrate`` and ``fit-sweep`` to ``app``."""
+
     @app.command("acquire")
     def acquire_cmd(
-        instrument: str = typer.Option("virtual", "--instrument", help="Instrument driver (only 'virtual' ships)."),
-        loads: str = typer.Option("250,750,1250,1750", "--loads", help="Comma-separated loads, nN."),
-        positions: str = typer.Option("0:30:1", "--positions", help="Laser stage positions START:STOP:STEP, µm."),
+        instrument: str = typer.Option("virtual", "--instrument",
+                                       help="virtual | replay:DIR | asylum[:SETTINGS.toml] | any registered driver "
+                                            "(see `nullspot instruments`)."),
+        igor_progid: Optional[str] = typer.Option(None, "--igor-progid",
+                                                  help="COM ProgID of Igor Pro for --instrument asylum "
+                                                       "(default IgorPro.Application)."),
+        loads: Optional[str] = typer.Option(None, "--loads", help="Comma-separated loads, nN (default 250,750,1250,1750; "
+                                                               "a replay: the recorded loads)."),
+        positions: Optional[str] = typer.Option(None, "--positions", help="Laser stage positions START:STOP:STEP, µm "
+                                                                       "(default 0:30:1; a replay: the recorded ones)."),
         out: Path = typer.Option(..., "--out", help="Run folder."),
         seed: int = typer.Option(0, "--seed", help="Noise seed of the virtual instrument."),
         detection: str = typer.Option("displacement", "--detection", help="displacement (interferometer) | slope (OBD)."),
@@ -56,54 +62,69 @@ def register(app: typer.Typer) -> None:
         adaptive_tol_um: Optional[float] = typer.Option(None, "--adaptive-tol-um",
                                                         help="Adaptive D-NS search (tunes only) until its 95 % interval "
                                                              "is narrower than this, within the --positions span."),
-        quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
-        as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+        quiet: QuietOpt = False,
+        as_json: JsonOpt = False,
+        report: bool = typer.Option(False, "--report", help="At the end, write the run report OUT/report.html "
+                                                            "(as `nullspot report`)."),
     ) -> None:
         """Tunes and PFM images at every load × laser position, as an Asylum run folder."""
-        from .virtual import VirtualConfig, VirtualInstrument
+        from contextlib import ExitStack
+
+        from .registry import open_instrument, parse_spec
         from .workflow import acquire
 
-        if instrument != "virtual":
-            raise ParameterError(f"unknown instrument {instrument!r}: only 'virtual' ships; real drivers implement "
-                                 "nullspot.instrument.Instrument")
-        cfg = VirtualConfig(detection=detection, seed=seed, tip_radius_m=tip_radius_nm * 1e-9,
-                            reduced_modulus_pa=reduced_modulus_gpa * 1e9, friction_force_n=friction_nn * 1e-9,
-                            noise_pm_per_rthz=noise_fm * 1e-3, spot_diameter_um=spot_um,
-                            stiffness_drift_per_hour=drift, fail_at_step=fail_at_step)
-        if adaptive_tol_um is not None:
-            from .adaptive import adaptive_d_ns
+        name, _ = parse_spec(instrument)
+        if igor_progid is not None and name != "asylum":
+            raise ParameterError(f"--igor-progid applies to --instrument asylum, not {instrument!r}")
+        options: dict = {}
+        if name == "virtual":
+            from .virtual import VirtualConfig
 
-            span = _range(positions, "--positions")
-            out.mkdir(parents=True, exist_ok=True)
-            inst = VirtualInstrument(cfg)
-            runs = []
-            for load in _list(loads, "--loads"):
-                folder = out / f"L{int(round(load))}nN"
-                folder.mkdir(exist_ok=True)
-                r = adaptive_d_ns(inst, load, (float(span[0]), float(span[-1])), tol_um=adaptive_tol_um,
-                                  max_points=max(len(span), 5), folder=folder)
-                r["truth_ns_um"] = inst.truth(load, (float(span[0]), float(span[-1])))["ns_um"]
-                r["dense_positions"] = len(span)
-                runs.append(r)
-            if as_json:
-                typer.echo(json.dumps({"adaptive": runs}))
-            else:
-                for r in runs:
-                    ci = r["d_ns_ci_um"]
-                    typer.echo(f"{r['load_nN']:g} nN: D-NS {r['d_ns_um']:.3f} µm, CI [{ci[0]:.3f}, {ci[1]:.3f}] after "
-                               f"{r['n_positions']} positions (dense sweep: {r['dense_positions']}); "
-                               f"model truth {r['truth_ns_um']:.3f} µm")
-            return
-        summary = acquire(VirtualInstrument(cfg), _list(loads, "--loads"), _range(positions, "--positions"), out,
-                          resume=resume, progress=not quiet and not as_json)
+            options["config"] = VirtualConfig(detection=detection, seed=seed, tip_radius_m=tip_radius_nm * 1e-9,
+                                              reduced_modulus_pa=reduced_modulus_gpa * 1e9,
+                                              friction_force_n=friction_nn * 1e-9, noise_pm_per_rthz=noise_fm * 1e-3,
+                                              spot_diameter_um=spot_um, stiffness_drift_per_hour=drift,
+                                              fail_at_step=fail_at_step)
+        elif name == "asylum" and igor_progid is not None:
+            options["progid"] = igor_progid
+        with ExitStack() as stack:
+            inst = open_instrument(instrument, **options)
+            if callable(getattr(inst, "close", None)):  # drivers holding hardware make it safe on exit
+                stack.callback(inst.close)
+            load_list = _loads(loads) if loads is not None else list(getattr(inst, "loads_nn", None)
+                                                                     or [250.0, 750.0, 1250.0, 1750.0])
+            recorded = getattr(inst, "positions_um", None)
+            span = _positions(positions) if positions is not None else (
+                recorded if recorded is not None else _positions("0:30:1"))
+            if adaptive_tol_um is not None:
+                _adaptive(inst, load_list, span, adaptive_tol_um, out, as_json,
+                          report=(lambda: _write_report(out, options.get("config"), quiet or as_json)) if report else None)
+                return
+            summary = acquire(inst, load_list, span, out, resume=resume, progress=not quiet and not as_json)
+        if report:
+            summary["report"] = str(_write_report(out, options.get("config"), quiet or as_json))
         if as_json:
-            typer.echo(json.dumps(summary))
+            kit.echo_json(summary)
         else:
             typer.echo(f"acquired {summary['acquired']} positions × loads into {summary['run']}"
-                       + (f"; model truth in {summary['truth']}" if summary["truth"] else ""))
+                       + (f"; model truth in {summary['truth']}" if summary["truth"] else "")
+                       + (f"; report {summary['report']}" if report else ""))
 
+    @app.command("instruments")
+    def instruments_cmd(as_json: JsonOpt = False) -> None:
+        """Registered instrument drivers (entry points nullspot.instruments) and whether each is usable here."""
+        from .registry import list_instruments
 
-def register_fits(app: typer.Typer) -> None:
+        infos = list_instruments()
+        if as_json:
+            kit.echo_json({"instruments": [i.to_dict() for i in infos]})
+            return
+        for i in infos:
+            typer.echo(f"{i.name:10s} {'usable' if i.usable else 'not usable here'}: {i.description} "
+                       f"[{i.usage}; {i.entry_point} from {i.distribution}]")
+            if not i.usable:
+                typer.echo(f"{'':10s} {i.reason}")
+
     @app.command("calibrate")
     def calibrate_cmd(
         f1_khz: float = typer.Option(..., "--f1-khz", help="Measured first free resonance, kHz."),
@@ -113,17 +134,18 @@ def register_fits(app: typer.Typer) -> None:
         fcr_khz: Optional[float] = typer.Option(None, "--fcr-khz", help="Measured contact resonance, kHz (→ k1)."),
         qcr: Optional[float] = typer.Option(None, "--qcr", help="Q of the contact resonance (→ c1)."),
         k2_ratio: float = typer.Option(1.0, "--k2-ratio", help="k2/k1 assumed for the contact."),
-        probe: Optional[str] = typer.Option(None, "--probe", help="Built-in probe (default multi75e-g)."),
-        probe_file: Optional[Path] = typer.Option(None, "--probe-file", help="Probe TOML file."),
+        probe: ProbeOpt = None,
+        probe_file: ProbeFileOpt = None,
         out: Optional[Path] = typer.Option(None, "--out", help="Write the calibrated probe as TOML."),
-        as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+        as_json: JsonOpt = False,
     ) -> None:
         """Lever mass, tip mass, air damping, k1 and c1 from measured resonances."""
-        from ..cli import _probe
+        import numpy as np
+
         from ..probe import dump_probe
         from .calibrate import calibrate_contact, calibrate_free
 
-        pr = _probe(probe, probe_file)
+        pr = kit.select_probe(probe, probe_file)
         free = calibrate_free(pr, f1_khz * 1e3, None if f2_khz is None else f2_khz * 1e3, q1, q2)
         cal = free.pop("probe")
         result: dict = {"mass_ng": free["mass_kg"] * 1e12, "tip_mass_ng": free["tip_mass_kg"] * 1e12,
@@ -137,7 +159,7 @@ def register_fits(app: typer.Typer) -> None:
             out.write_text(dump_probe(cal.replace(name=f"{cal.name}-calibrated")))
             result["probe_file"] = str(out)
         if as_json:
-            typer.echo(json.dumps({k: (float(v) if isinstance(v, (np.floating, float)) else v) for k, v in result.items()}))
+            kit.echo_json(result)
         else:
             for k, v in result.items():
                 typer.echo(f"{k:22s} {v:.6g}" if isinstance(v, (float, np.floating)) else f"{k:22s} {v}")
@@ -146,22 +168,21 @@ def register_fits(app: typer.Typer) -> None:
     def fit_sweep_cmd(
         paths: list[Path] = typer.Argument(..., help="Tune files or a folder."),
         log: Optional[Path] = typer.Option(None, "--log", help="Laser-sweep log CSV (default: found in the folder)."),
-        probe: Optional[str] = typer.Option(None, "--probe", help="Built-in probe (default multi75e-g)."),
-        probe_file: Optional[Path] = typer.Option(None, "--probe-file", help="Probe TOML file."),
+        probe: ProbeOpt = None,
+        probe_file: ProbeFileOpt = None,
         detection: str = typer.Option("displacement", "--detection", help="displacement | slope."),
         origin_from_end_um: float = typer.Option(35.0, "--origin-from-end-um",
                                                  help="First guess: distance of stage position 0 from the free end, µm."),
         free: str = typer.Option("", "--free", help="Extra fit parameters, comma-separated: kcone,tilt,setback."),
         spot_um: float = typer.Option(4.0, "--spot-um", help="Laser spot 1/e² diameter, µm."),
-        as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+        as_json: JsonOpt = False,
     ) -> None:
         """Fit k*, c1, stage origin (and optionally k_cone, tilt, setback) to a spectrogram; predict NS/ESBS."""
-        from ..cli import _probe
         from ..experiment import spectrogram_from_files
         from ..experiment.io import find_log
         from .fit import fit_sweep
 
-        pr = _probe(probe, probe_file)
+        pr = kit.select_probe(probe, probe_file)
         if log is None and len(paths) == 1 and paths[0].is_dir():
             log = find_log(paths[0])
         spec, _ = spectrogram_from_files([str(p) for p in paths], log=log)
@@ -169,7 +190,7 @@ def register_fits(app: typer.Typer) -> None:
         res = fit_sweep(spec, pr, detection=detection, origin_from_end_um=origin_from_end_um, free=names,
                         spot_diameter_um=spot_um).to_dict()
         if as_json:
-            typer.echo(json.dumps(res))
+            kit.echo_json(res)
             return
         for n, v in res["parameters"].items():
             typer.echo(f"{n:8s} {v['value']:.6g} ± {v['stderr']:.2g}")
@@ -177,3 +198,33 @@ def register_fits(app: typer.Typer) -> None:
         for key, lab in (("ns", "null spot"), ("esbs", "blind spot")):
             ci = res[f"{key}_ci_um"]
             typer.echo(f"{lab:10s} {res[f'{key}_um']:.3f} µm" + (f"  95% CI [{ci[0]:.3f}, {ci[1]:.3f}]" if ci else ""))
+
+
+def _adaptive(inst, loads: list[float], span, tol_um: float, out: Path, as_json: bool, report=None) -> None:
+    """``acquire --adaptive-tol-um``: the adaptive D-NS search per load (tunes only)."""
+    import numpy as np
+
+    from .adaptive import adaptive_d_ns
+
+    out.mkdir(parents=True, exist_ok=True)
+    lo, hi = float(np.min(span)), float(np.max(span))
+    runs = []
+    for load in loads:
+        folder = out / f"L{int(round(load))}nN"
+        folder.mkdir(exist_ok=True)
+        r = adaptive_d_ns(inst, load, (lo, hi), tol_um=tol_um, max_points=max(len(span), 5), folder=folder)
+        if hasattr(inst, "truth"):
+            r["truth_ns_um"] = inst.truth(load, (lo, hi))["ns_um"]
+        r["dense_positions"] = len(span)
+        runs.append(r)
+    written = report() if report is not None else None
+    if as_json:
+        kit.echo_json({"adaptive": runs, **({"report": str(written)} if written else {})})
+        return
+    for r in runs:
+        ci = r["d_ns_ci_um"]
+        typer.echo(f"{r['load_nN']:g} nN: D-NS {r['d_ns_um']:.3f} µm, CI [{ci[0]:.3f}, {ci[1]:.3f}] after "
+                   f"{r['n_positions']} positions (dense sweep: {r['dense_positions']})"
+                   + (f"; model truth {r['truth_ns_um']:.3f} µm" if "truth_ns_um" in r else ""))
+    if written:
+        typer.echo(f"report: {written}")

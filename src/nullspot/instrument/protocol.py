@@ -1,19 +1,31 @@
-"""The instrument protocol a real driver implements.
+"""The instrument protocol every driver implements (virtual, replay, Asylum/Igor, a lab's own).
 
-An Asylum/Igor driver plugs in by implementing these four calls on top of the vendor's scripting
-interface (the paper used AEcroscopy from Python): ``set_load`` writes the deflection setpoint
-(nN → V via InvOLS and k) and waits for the feedback to settle; ``move_laser`` drives the
-interferometer / OBD laser stage to a position in µm along the lever (the stage's own
-coordinate); ``acquire_tune`` runs a drive-frequency sweep with the tip in contact and returns the
-lock-in amplitude (V) and phase (deg); ``acquire_image`` scans a PFM image and returns the
-AmplitudeTrace/Retrace and PhaseTrace/Retrace layers. Anything the vendor reports (InvOLS, drive
-amplitude, setpoint) goes into ``metadata``; the workflow stores it in the file notes and the
-sweep log. nullspot ships no vendor driver.
+Four calls: ``set_load`` writes the deflection setpoint (nN → V via InvOLS and k) and waits for the
+feedback to settle; ``move_laser`` drives the interferometer / OBD laser stage to a position in µm
+along the lever (the stage's own coordinate); ``acquire_tune`` runs a drive-frequency sweep with the
+tip in contact and returns the lock-in amplitude (V) and phase (deg); ``acquire_image`` scans a PFM
+image and returns its trace/retrace layers (AmplitudeTrace, PhaseRetrace, …). Anything the vendor
+reports (InvOLS, drive amplitude, setpoint) goes into ``metadata``; the workflow stores it in the
+file notes and the sweep log. When the instrument saved its own file (an Asylum Igor-text tune, an
+.ibw frame) it names it in ``source_file`` and the workflow copies that file into the run folder
+instead of writing one from the arrays.
+
+One attribute: ``stage_resolution_um``, the smallest laser-stage step the instrument resolves
+(µm; 0.1 by default), which bounds how finely an adaptive search may place positions.
+
+Optional: ``check_position(position_um)`` raises the error ``move_laser`` would raise, without
+moving (the workflow validates every position of a run with it before anything moves), and
+``close()`` / the context-manager protocol for drivers that hold hardware.
+Drivers are found through the entry-point group ``nullspot.instruments`` (see
+:mod:`nullspot.instrument.registry`).
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -25,6 +37,9 @@ class InstrumentError(NullspotError, RuntimeError):
     """The instrument failed or refused a command."""
 
 
+DEFAULT_STAGE_RESOLUTION_UM = 0.1  # laser-stage step (µm) assumed when an instrument does not say
+
+
 @dataclass(frozen=True)
 class TuneData:
     """A drive-frequency sweep at one laser position: frequency (Hz), amplitude (V), phase (deg)."""
@@ -33,6 +48,7 @@ class TuneData:
     amplitude_v: np.ndarray
     phase_deg: np.ndarray
     metadata: dict[str, Any] = field(default_factory=dict)
+    source_file: Path | None = None  # the instrument's own saved tune file, if it wrote one
 
 
 @dataclass(frozen=True)
@@ -42,11 +58,18 @@ class ImageData:
     layers: dict[str, np.ndarray]
     scan_size_m: float
     metadata: dict[str, Any] = field(default_factory=dict)
+    source_file: Path | None = None  # the instrument's own saved image file (.ibw), if it wrote one
 
 
 @runtime_checkable
 class Instrument(Protocol):
-    """What the automated workflow needs from a microscope."""
+    """What the automated workflow needs from a microscope.
+
+    Subclass it explicitly to inherit the ``stage_resolution_um`` default; a class that only
+    matches it structurally must define the attribute itself.
+    """
+
+    stage_resolution_um: float = DEFAULT_STAGE_RESOLUTION_UM
 
     def set_load(self, load_nn: float) -> None:
         """Apply a normal load (nN) and let the contact settle."""
@@ -59,3 +82,22 @@ class Instrument(Protocol):
 
     def acquire_image(self, scan_size_m: float, lines: int, points: int) -> ImageData:
         """Quasistatic PFM image (trace and retrace) across oppositely polarised domains."""
+
+
+def reachable_position(inst: object, position_um: float, taken: Sequence[float],
+                       span_um: tuple[float, float] | None = None) -> float | None:
+    """Where an instrument can actually measure near ``position_um``, not yet in ``taken``.
+
+    Instruments with a finite set of positions (a replay: ``positions_um``) give the nearest of
+    those inside ``span_um`` not yet measured, or None when every one has been; others give
+    ``position_um`` itself.
+    """
+    offered = getattr(inst, "positions_um", None)
+    if offered is None:
+        return float(position_um)
+    lo, hi = span_um if span_um is not None else (-math.inf, math.inf)
+    free = [float(p) for p in offered
+            if lo <= float(p) <= hi and all(abs(float(p) - q) > 1e-9 for q in taken)]
+    if not free:
+        return None
+    return min(free, key=lambda p: (abs(p - position_um), p))

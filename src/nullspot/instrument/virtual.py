@@ -31,7 +31,7 @@ from ..probe import Probe, preset
 from ..resonance import resonances
 from ..solver import BeamModel
 from .detection import DETECTIONS, detect, refined_min, refined_zero
-from .protocol import ImageData, InstrumentError, TuneData
+from .protocol import DEFAULT_STAGE_RESOLUTION_UM, ImageData, InstrumentError, TuneData
 
 
 @dataclass(frozen=True)
@@ -86,6 +86,8 @@ class VirtualConfig:
 
 class VirtualInstrument:
     """Implements :class:`nullspot.instrument.Instrument` with the two-segment beam model."""
+
+    stage_resolution_um: float = DEFAULT_STAGE_RESOLUTION_UM
 
     def __init__(self, config: VirtualConfig | None = None) -> None:
         self.config = config or VirtualConfig()

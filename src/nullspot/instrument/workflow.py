@@ -4,7 +4,11 @@ The run folder holds one sub-folder per load (``L<load>nN``) with exactly the fi
 produces and :mod:`nullspot.experiment` reads: Igor-text tunes ``Tune_LaserSweep_X<nm>_..._<i>.txt``,
 PFM images ``PFM_LaserSweep_X<nm>_..._<i>.ibw`` and the sweep log CSV whose row i belongs to file i.
 Every file is written atomically and the log only lists finished positions, so an interrupted run
-is consistent and ``resume`` continues it. A virtual instrument also gets ``truth.json``.
+is consistent and ``resume`` continues it. A virtual instrument also gets ``truth.json``. When the
+instrument saved its own file for a tune or an image (``TuneData.source_file``, e.g. Igor's
+``Save/T`` of an Asylum tune) that file is copied in byte for byte; otherwise it is written from the
+arrays. Positions are validated before anything moves (``check_position`` where the instrument has
+one, so a real stage is not driven through the whole run just to check it).
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 from collections.abc import Sequence
 from datetime import datetime, timedelta
 from pathlib import Path
@@ -69,8 +74,10 @@ def acquire(
         raise ParameterError("loads must be a non-empty list of positive forces in nN")
     if not pos or any(not math.isfinite(v) for v in pos):
         raise ParameterError("positions must be a non-empty list of finite stage positions in µm")
-    for p in pos:  # fail early, before anything is written, on positions off the lever
-        inst.move_laser(p)
+    check = getattr(inst, "check_position", inst.move_laser)
+    for p in pos:  # fail early, before anything is written, on positions off the lever or the stage
+        check(p)
+    bias_v = float(getattr(inst, "dc_bias_v", 0.0))
     run = Path(out)
     if run.exists() and any(run.iterdir()) and not resume:
         raise StoreError(f"{run} already holds a run; use --resume to continue it or choose another folder")
@@ -97,7 +104,7 @@ def acquire(
         for load in loads:
             folder = run / f"L{int(round(load))}nN"
             folder.mkdir(exist_ok=True)
-            log_path = folder / f"LaserSweep_log_DC{_tag(0.0)}V_L{int(round(load))}nN.csv"
+            log_path = folder / f"LaserSweep_log_DC{_tag(bias_v)}V_L{int(round(load))}nN.csv"
             rows = _rows(log_path)
             inst.set_load(load)
             state = folder / "window.json"
@@ -118,14 +125,17 @@ def acquire(
                 tune = inst.acquire_tune(f_lo, f_hi, tune_points, None)
                 image = inst.acquire_image(scan_size_m, image_lines, image_points)
                 xtag = f"X{int(round(p * 1000)):03d}"
-                stem = f"LaserSweep_{xtag}_DC{_tag(0.0)}V_L{int(round(load))}nN_{i:04d}"
+                stem = f"LaserSweep_{xtag}_DC{_tag(bias_v)}V_L{int(round(load))}nN_{i:04d}"
                 tpath = folder / f"Tune_{stem}.txt"
                 ipath = folder / f"PFM_{stem}.ibw"
-                _atomic(tpath, lambda q: write_tune(q, tune.frequency_hz, tune.amplitude_v, tune.phase_deg,
-                                                    note={**tune.metadata, "LaserPositionUm": p}))
-                _atomic(ipath, lambda q: write_ibw(q, image.layers, scan_size_m=image.scan_size_m,
-                                                   note=image.metadata, name=f"PFM{i:04d}"))
-                rows.append({"position_x_um": p, "dc_bias_V": 0.0, "load_nN": load, "setpoint_V": load * 1e-3,
+                _atomic(tpath, _copy_from(tune.source_file) if tune.source_file is not None else
+                        lambda q: write_tune(q, tune.frequency_hz, tune.amplitude_v, tune.phase_deg,
+                                             note={**tune.metadata, "LaserPositionUm": p}))
+                _atomic(ipath, _copy_from(image.source_file) if image.source_file is not None else
+                        lambda q: write_ibw(q, image.layers, scan_size_m=image.scan_size_m,
+                                            note=image.metadata, name=f"PFM{i:04d}"))
+                rows.append({"position_x_um": p, "dc_bias_V": bias_v, "load_nN": load,
+                             "setpoint_V": tune.metadata.get("DeflectionSetpointVolts", load * 1e-3),
                              "invols_m_per_V": tune.metadata.get("InvOLS", float("nan")),
                              "resonance_freq_Hz": f_center, "q_factor": float("nan"), "image_path": ipath.name,
                              "timestamp": (t0 + timedelta(seconds=90 * done_total)).strftime("%Y-%m-%d %H:%M:%S")})
@@ -141,6 +151,11 @@ def acquire(
             bar.close()
     return {"run": str(run), "loads_nN": loads, "positions": len(pos), "acquired": done_total,
             "truth": str(run / "truth.json") if truths else None}
+
+
+def _copy_from(source: Path):
+    """A writer for :func:`_atomic` that copies the instrument's own file."""
+    return lambda q: shutil.copyfile(source, q)
 
 
 def _rows(log_path: Path) -> list[dict]:

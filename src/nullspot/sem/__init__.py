@@ -13,24 +13,29 @@ Quick use::
 Needs scikit-image, tifffile and trimesh (matplotlib for overlays); the nullspot core does not.
 """
 
-from .errors import (
-    FeatureNotFoundError,
-    LeverCutOffError,
-    ScaleError,
-    SEMError,
-    SEMWarning,
-    TipNotVisibleWarning,
-)
-from .images import SEMImage, from_array, load_image, write_tiff
-from .measurement import Measurement
-from .mesh import LeverShape, Silhouette, mesh_summary, shape_from_geometry, silhouettes, surface_mesh, visual_hull, write_stl
-from .probe_geometry import ProbeGeometry, combine
-from .side_view import SideView, measure_side_view
-from .synthetic import LeverGeometry, SyntheticImage, render_side_view, render_top_view
-from .top_view import TopView, measure_top_view
+from __future__ import annotations
+
+from .._lazy import lazy_exports
+
+#: public name -> submodule that defines it (loaded on first use: importing the package is cheap)
+_LAZY = {
+    "FeatureNotFoundError": "errors", "ImplausibleGeometryError": "errors", "LeverCutOffError": "errors", "ScaleError": "errors",
+    "SEMError": "errors", "SEMWarning": "errors", "TipNotVisibleWarning": "errors",
+    "SEMImage": "images", "from_array": "images", "load_image": "images", "write_tiff": "images",
+    "Measurement": "measurement",
+    "LeverShape": "mesh", "Silhouette": "mesh", "mesh_summary": "mesh", "shape_from_geometry": "mesh",
+    "silhouettes": "mesh", "surface_mesh": "mesh", "visual_hull": "mesh", "write_stl": "mesh",
+    "ProbeGeometry": "probe_geometry", "combine": "probe_geometry",
+    "SideView": "side_view", "measure_side_view": "side_view",
+    "LeverGeometry": "synthetic", "SyntheticImage": "synthetic", "render_side_view": "synthetic",
+    "render_top_view": "synthetic",
+    "TopView": "top_view", "measure_top_view": "top_view",
+}
+
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)
 
 __all__ = [
-    "FeatureNotFoundError", "LeverCutOffError", "ScaleError", "SEMError", "SEMWarning", "TipNotVisibleWarning",
+    "FeatureNotFoundError", "ImplausibleGeometryError", "LeverCutOffError", "ScaleError", "SEMError", "SEMWarning", "TipNotVisibleWarning",
     "SEMImage", "from_array", "load_image", "write_tiff", "Measurement",
     "LeverShape", "Silhouette", "mesh_summary", "shape_from_geometry", "silhouettes", "surface_mesh",
     "visual_hull", "write_stl", "ProbeGeometry", "combine", "SideView", "measure_side_view",

@@ -5,7 +5,6 @@ Wire it into the main app with ``nullspot.sem.cli.register(app)``.
 
 from __future__ import annotations
 
-import json
 import math
 import warnings
 from pathlib import Path
@@ -13,17 +12,30 @@ from typing import Optional
 
 import typer
 
-from .errors import SEMError
+from .. import cli_kit as kit
 
 
 def _parse_xy(text: Optional[str], option: str) -> Optional[tuple[float, float]]:
     if text is None:
         return None
-    try:
-        x, y = (float(p) for p in text.split(","))
-    except ValueError:
-        raise SEMError(f"{option} must be X,Y in pixels, e.g. 512.5,300, got {text!r}") from None
+    x, y = kit.parse_list(text, option, unit="pixels", count=2, metavar="X,Y", example="512.5,300")
     return x, y
+
+
+def _atomic(path: Path, write) -> None:
+    """``write(tmp)`` to a temporary file beside ``path`` (same suffix), then rename it onto ``path``."""
+    import os
+
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise SEMError(f"cannot write {path}: {exc.strerror or exc}") from None
+    finally:
+        if tmp.exists():
+            tmp.unlink()
 
 
 def _fmt(m, spec=".2f") -> str:
@@ -42,9 +54,10 @@ def run_sem_measure(
     apex_px: Optional[str] = None,
 ) -> dict:
     """The command's work (also callable from Python); returns the JSON document."""
-    from ..probe import dump_probe, load_probe, preset
+    from ..probe import dump_probe
     from .errors import require_sem_extra
 
+    apex = _parse_xy(apex_px, "--apex-px")
     require_sem_extra("tifffile", "skimage", *(("trimesh",) if stl is not None else ()))
     from .images import load_image
     from .probe_geometry import combine
@@ -53,9 +66,9 @@ def run_sem_measure(
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        base = load_probe(probe_file) if probe_file is not None else preset(base_probe)
+        base = kit.select_probe(None if probe_file is not None else base_probe, probe_file)
         top_img = load_image(top, scale_um_per_px)
-        tv = measure_top_view(top_img, apex_px=_parse_xy(apex_px, "--apex-px"))
+        tv = measure_top_view(top_img, apex_px=apex)
         side_img = sv = None
         if side is not None:
             side_img = load_image(side, side_scale_um_per_px if side_scale_um_per_px is not None else scale_um_per_px)
@@ -67,28 +80,33 @@ def run_sem_measure(
                   + (f" and {Path(side).name}" if side else "") + "\n"
                   + f"# spring constant, free resonance, tip mass, damping: {geom.sources['spring_constant']}\n"
                   + "".join(f"# {k}: {v}\n" for k, v in geom.sources.items() if k not in ("spring_constant", "free_resonance/mass")))
-        out_path.write_text(header + dump_probe(probe), encoding="utf-8")
         doc = geom.as_dict()
         doc["probe_file"] = str(out_path)
         doc["probe"] = probe.to_lab_units()
+        mesh = None
         if stl is not None:
-            from .mesh import mesh_summary, shape_from_geometry, surface_mesh, write_stl
+            from .mesh import mesh_summary, shape_from_geometry, surface_mesh
 
             mesh = surface_mesh(shape_from_geometry(geom))
-            write_stl(mesh, stl)
             doc["stl"] = dict(path=str(stl), units="um", **mesh_summary(mesh))
         summary = (f"L {_fmt(geom.length)}   w {_fmt(geom.width)}   Δx {_fmt(geom.tip_setback)}   "
                    f"H {_fmt(geom.tip_height)}   tilt {geom.tilt_deg:.1f}° ({'given' if tilt_deg is not None else 'base probe'})")
+        # every measurement succeeded: only now write the outputs, each atomically
+        if mesh is not None:
+            from .mesh import write_stl
+
+            _atomic(stl, lambda tmp: write_stl(mesh, tmp))
         if png is not None:
             from .overlay import write_overlay
 
-            write_overlay(png, top_img, tv, side_img, sv, summary=summary)
+            _atomic(png, lambda tmp: write_overlay(tmp, top_img, tv, side_img, sv, summary=summary))
             doc["overlay_png"] = str(png)
+        _atomic(out_path, lambda tmp: tmp.write_text(header + dump_probe(probe), encoding="utf-8"))
     doc["warnings"] = [str(w.message) for w in caught if issubclass(w.category, UserWarning)]
     for msg in doc["warnings"]:
         typer.echo(f"warning: {msg}", err=True)
     if as_json:
-        typer.echo(json.dumps(doc, indent=2, default=float, ensure_ascii=False))
+        kit.echo_json(doc, indent=2, ensure_ascii=False)
     else:
         lines = [
             f"SEM probe geometry ({Path(top).name}{', ' + Path(side).name if side else ''}):",
@@ -131,7 +149,7 @@ def register(app: typer.Typer) -> None:
             "multi75e-g", "--base-probe", help="Preset supplying k, f_free, tilt (SEM cannot measure them)."),
         probe_file: Optional[Path] = typer.Option(None, "--probe-file", help="Probe TOML supplying k, f_free, tilt instead."),
         tilt_deg: Optional[float] = typer.Option(None, "--tilt-deg", help="Mounting tilt φ in degrees."),
-        as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+        as_json: kit.JsonOpt = False,
         png: Optional[Path] = typer.Option(None, "--png", help="Write an overlay PNG of detected edges and distances."),
         out: Optional[Path] = typer.Option(None, "--out", help="Probe TOML to write (default: TOP.probe.toml)."),
         stl: Optional[Path] = typer.Option(None, "--stl", help="Write the lever+tip surface as STL (µm; needs --side)."),

@@ -75,6 +75,11 @@ def edge_sigma_px(image: np.ndarray, edge: "Edge", pts: np.ndarray, half_len: fl
     return max(0.3, (cross(0.75) - cross(0.25)) / 1.349)
 
 
+#: Largest robust scatter (px) of an edge's outline points about its line: beyond it the points do
+#: not trace one straight edge (noise, or two edges mixed) and the edge counts as not resolved.
+MAX_SCATTER_PX = 4.0
+
+
 def fit_edge(pts: np.ndarray, what: str, min_points: int = 8, correlation_px: float = 3.0,
              floor_px: float = EDGE_FLOOR_PX) -> Edge:
     """Robust line through ``pts`` (N × 2, x/y in px); ``what`` names the edge in errors."""
@@ -103,6 +108,10 @@ def fit_edge(pts: np.ndarray, what: str, min_points: int = 8, correlation_px: fl
     n = np.array([-d[1], d[0]])
     r = (sel - c) @ n
     scatter = float(np.std(r))
+    if scatter > MAX_SCATTER_PX:
+        raise FeatureNotFoundError(f"the {what} is not resolved: its outline points scatter by {scatter:.1f} px "
+                                   f"about a straight line (> {MAX_SCATTER_PX:g} px); the image is too noisy or the edge is "
+                                   "not straight")
     extent = float(np.ptp((sel - c) @ d))
     n_eff = max(1.0, min(len(sel), extent / correlation_px))
     err = math.hypot(floor_px, scatter / math.sqrt(n_eff))

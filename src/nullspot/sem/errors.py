@@ -26,6 +26,10 @@ class LeverCutOffError(SEMError):
     """A feature needed for a measurement touches the image border, so it is not fully imaged."""
 
 
+class ImplausibleGeometryError(SEMError):
+    """A measured probe dimension lies outside what a real AFM probe (or the image) allows."""
+
+
 class SEMWarning(UserWarning):
     """A measurement was made but is less reliable than usual, or a value came from elsewhere."""
 

@@ -58,7 +58,8 @@ def _top_panel(ax, data, top):
         if f.get("tip_contour") is not None:
             tc = np.asarray(f["tip_contour"])
             ax.plot(tc[:, 0], tc[:, 1], color=POINT, lw=0.8)
-        _dim(ax, f["apex_on_axis_px"], end, f"Δx = {top.tip_setback:.2f}", -side * n * (hw + 0.06 * min(nx, ny)))
+        label = "Δx" if top.apex_from == "user" else "Δx (footprint centre)"
+        _dim(ax, f["apex_on_axis_px"], end, f"{label} = {top.tip_setback:.2f}", -side * n * (hw + 0.06 * min(nx, ny)))
     else:
         ax.text(end[0], end[1] - side * 2 * hw, "tip not visible", color="white", fontsize=9, ha="center",
                 bbox=dict(fc="k", alpha=0.6))

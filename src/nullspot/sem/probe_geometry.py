@@ -15,6 +15,7 @@ from typing import Any
 from ..probe import Probe, preset
 from .errors import SEMWarning
 from .measurement import Measurement
+from .sanity import check_geometry
 from .side_view import SideView
 from .top_view import TopView
 
@@ -73,6 +74,16 @@ def _weighted(a: Measurement, b: Measurement) -> Measurement:
     return Measurement((a.value * wa + b.value * wb) / (wa + wb), (wa + wb) ** -0.5)
 
 
+def _from_base(base: Probe, field_name: str, label: str, why: str, sources: dict, notes: list) -> Measurement:
+    """The base probe's value of a dimension the views did not measure (error NaN), with a warning."""
+    m = Measurement(getattr(base, field_name) * 1e6, float("nan"))
+    sources[field_name] = f"base probe {base.name} ({why.split(', ')[0]})"
+    msg = f"{label} not measured ({why}): using {m.value:g} µm from {base.name}"
+    notes.append(msg)
+    warnings.warn(msg, SEMWarning, stacklevel=3)
+    return m
+
+
 def combine(
     top: TopView,
     side: SideView | None = None,
@@ -88,9 +99,16 @@ def combine(
         "free_resonance/mass": f"base probe {base.name} (not measurable by SEM)",
     }
     notes: list[str] = []
-    # tip setback
+    # tip setback; the top view sees the centre of the tip's footprint, the apex of a rotated tip
+    # lies the side view's apex–base offset nearer the free end
     if top.tip_setback is not None and side is not None:
         a, b = top.tip_setback, side.tip_setback
+        if top.apex_from == "footprint":
+            off = side.tip_base_offset
+            a = Measurement(a.value - off.value, math.hypot(a.error, off.error))
+            if abs(off.value) > 2.0 * off.error:
+                notes.append(f"the tip is rotated: its apex lies {off.value:.2f} ± {off.error:.2f} µm from its base centre "
+                             "along the lever (side view); the top view's footprint centre was moved by that")
         if abs(a.value - b.value) > 3.0 * math.hypot(a.error, b.error):
             msg = (f"tip setback from the top view ({a.value:.2f} ± {a.error:.2f} µm) and the side view "
                    f"({b.value:.2f} ± {b.error:.2f} µm) disagree; using their weighted mean")
@@ -103,24 +121,18 @@ def combine(
     elif side is not None:
         setback, sources["tip_setback"] = side.tip_setback, "side view"
     else:
-        setback = Measurement(base.tip_setback * 1e6, float("nan"))
-        sources["tip_setback"] = f"base probe {base.name} (tip not visible)"
-        msg = f"tip setback not measured (no tip in the top view, no side view): using {setback.value:g} µm from {base.name}"
-        notes.append(msg)
-        warnings.warn(msg, SEMWarning, stacklevel=2)
+        setback = _from_base(base, "tip_setback", "tip setback", "no tip in the top view, no side view", sources, notes)
     if side is not None:
         height, sources["tip_height"] = side.tip_height, "side view"
     else:
-        height = Measurement(base.tip_height * 1e6, float("nan"))
-        sources["tip_height"] = f"base probe {base.name} (no side view)"
-        msg = f"tip height not measured (no side view): using {height.value:g} µm from {base.name}"
-        notes.append(msg)
-        warnings.warn(msg, SEMWarning, stacklevel=2)
+        height = _from_base(base, "tip_height", "tip height", "no side view", sources, notes)
     if tilt_deg is None:
         tilt = math.degrees(base.tilt)
         sources["tilt"] = f"base probe {base.name} (mounting tilt is not visible in the SEM)"
     else:
         tilt = float(tilt_deg)
         sources["tilt"] = "given"
-    return ProbeGeometry(top.length, top.width, setback, height, tilt, base, top, side, sources,
+    geom = ProbeGeometry(top.length, top.width, setback, height, tilt, base, top, side, sources,
                          tuple(notes) + top.notes + (side.notes if side else ()))
+    check_geometry(geom)
+    return geom

@@ -28,6 +28,7 @@ from .edges import EDGE_FLOOR_PX, Edge, edge_floor_px, edge_sigma_px, fit_edge
 from .errors import FeatureNotFoundError, LeverCutOffError, SEMWarning
 from .images import SEMImage
 from .measurement import Measurement, hypot_px
+from .sanity import check_side_view
 from .segment import segment
 from .top_view import _Frame, _segment_ends
 
@@ -41,8 +42,9 @@ class SideView:
 
     tip_height: Measurement
     tip_half_angle: Measurement  #: half the opening angle between the two flanks, deg
-    tip_axis_tilt: Measurement  #: angle of the tip axis from the lever normal (toward the free end > 0), deg
+    tip_axis_tilt: Measurement  #: angle of the base-centre → apex axis from the lever normal (apex toward the free end > 0), deg
     tip_setback: Measurement  #: free end − apex along the lever
+    tip_base_offset: Measurement  #: apex − centre of the tip's base along the lever (> 0: apex nearer the free end)
     thickness: Measurement | None  #: None when the band is thinner than MIN_THICKNESS_PX
     rotation_deg: float
     scale_um_per_px: float
@@ -56,6 +58,7 @@ class SideView:
         out.update(self.tip_half_angle.as_dict("tip_half_angle"))
         out.update(self.tip_axis_tilt.as_dict("tip_axis_tilt"))
         out.update(self.tip_setback.as_dict("tip_setback"))
+        out.update(self.tip_base_offset.as_dict("tip_base_offset"))
         if self.thickness is not None:
             out.update(self.thickness.as_dict("thickness"))
         out["rotation_deg"] = round(self.rotation_deg, 4)
@@ -179,9 +182,6 @@ def measure_side_view(image: SEMImage, *, smooth_px: float = 1.0) -> SideView:
         dirs.append(dv)
     opening = math.acos(max(-1.0, min(1.0, float(dirs[0] @ dirs[1]))))
     half = 0.5 * opening
-    bis = dirs[0] + dirs[1]
-    bis /= np.linalg.norm(bis)
-    axis_tilt = math.degrees(math.atan2(float(bis @ frame.d), float(bis @ frame.n)))
     along = hypot_px(f1.error_px, f2.error_px) / (2.0 * max(math.sin(half), 0.05))
     across = hypot_px(f1.error_px, f2.error_px) / (2.0 * max(math.cos(half), 0.05))
     H = Measurement.from_px(va, hypot_px(along, e_under.error_px), scale)
@@ -190,7 +190,6 @@ def measure_side_view(image: SEMImage, *, smooth_px: float = 1.0) -> SideView:
     u, v = frame.uv(pts)
     ang_err = math.degrees(0.5 * math.hypot(*(math.sqrt(12.0) * f.error_px / max(L, 1.0) for f, L in zip((f1, f2), flank_len))))
     half_angle = Measurement(math.degrees(half), ang_err, None, "deg")
-    tilt = Measurement(axis_tilt, ang_err, None, "deg")
     if va <= 0 or va < 1.5 * t0:
         raise FeatureNotFoundError("the side view shows no tip deeper than the lever is thick")
     # free end face
@@ -207,6 +206,15 @@ def measure_side_view(image: SEMImage, *, smooth_px: float = 1.0) -> SideView:
         end_err = max(1.0, floor)
         end_seg = None
     setback = Measurement.from_px(u_end - ua, hypot_px(end_err, across), scale)
+    # where the flanks meet the underside: the tip's base, whose centre the top view sees
+    under_line = Edge(frame.p0, frame.d, 0, 0, 0)
+    base_u = [float(frame.uv(f.intersect(under_line))[0][0]) for f in (f1, f2)]
+    base_err = hypot_px(*(f.error_px / max(abs(float(f.direction @ frame.n)), 0.2) for f in (f1, f2))) / 2.0
+    base_offset = Measurement.from_px(ua - 0.5 * sum(base_u), hypot_px(along * math.tan(half), base_err, e_under.error_px),
+                                      scale)
+    # the tip's axis: base centre → apex (for a sheared/rotated tip, not the flanks' bisector)
+    tilt = Measurement(math.degrees(math.atan2(base_offset.value, H.value)),
+                       math.degrees(base_offset.error / max(H.value, 1e-9)), None, "deg")
     if setback.value < 0:
         notes.append("the apex is beyond the free end in the side view")
     rot = math.degrees(math.atan2(frame.d[1], frame.d[0]))
@@ -226,8 +234,10 @@ def measure_side_view(image: SEMImage, *, smooth_px: float = 1.0) -> SideView:
         edge_sigma_px=float(sig),
     )
     del a1, a2
-    return SideView(
-        tip_height=H, tip_half_angle=half_angle, tip_axis_tilt=tilt, tip_setback=setback,
+    side = SideView(
+        tip_height=H, tip_half_angle=half_angle, tip_axis_tilt=tilt, tip_setback=setback, tip_base_offset=base_offset,
         thickness=thickness, rotation_deg=rot, scale_um_per_px=scale, scale_source=image.scale_source,
         features=features, notes=tuple(notes),
     )
+    check_side_view(side, seg.mask.shape)
+    return side

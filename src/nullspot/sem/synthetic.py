@@ -3,10 +3,11 @@
 Used by the tests and useful to users who want to check the pipeline (and its pixel tolerance) at
 their own magnification before trusting it on real images: render, measure, compare.
 
-The renderer draws the lever, the chip and the tip analytically with 4×4 supersampling, adds the
-SEM's edge brightening, then the nuisances of real images: Gaussian blur (beam/focus), an uneven
-background (detector shading), horizontal charging streaks, rotation of the lever by a few degrees,
-and shot/amplifier noise; it returns 8-bit data like most SEM TIFFs.
+The renderer draws the lever, the chip and the tip analytically with 5×5 supersampling at edges,
+adds the SEM's edge brightening, then the nuisances of real images (:class:`Nuisances`): Gaussian
+blur (beam/focus), an uneven background (detector shading), horizontal charging streaks, rotation
+of the lever by a few degrees, amplifier noise and detector shot noise (Poisson statistics of a
+given number of detected electrons per pixel); it returns 8-bit data like most SEM TIFFs.
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ class LeverGeometry:
     is ``"rectangle"``, ``"trapezoid"`` (corners cut over ``end_taper_um`` down to
     ``end_width_um``) or ``"triangle"`` (pointed, taper over ``end_taper_um``). The tip is a
     square pyramid of height ``tip_height_um`` whose apex sits ``tip_setback_um`` behind the
-    free end, with flank half-angle ``tip_half_angle_deg``.
+    free end, with flank half-angle ``tip_half_angle_deg``; a rotated tip (``tip_axis_tilt_deg``
+    β > 0) has its base centre H tan β behind the apex (towards the clamp), its sections sheared.
     """
 
     length_um: float = 225.0
@@ -41,6 +43,7 @@ class LeverGeometry:
     end_shape: str = "trapezoid"
     end_taper_um: float = 8.0
     end_width_um: float = 12.0
+    tip_axis_tilt_deg: float = 0.0
 
     def half_width(self, u: np.ndarray) -> np.ndarray:
         """Half-width of the top-view outline at axial position u (0 outside the lever)."""
@@ -59,6 +62,62 @@ class LeverGeometry:
     @property
     def tip_base_half_um(self) -> float:
         return self.tip_height_um * math.tan(math.radians(self.tip_half_angle_deg))
+
+    @property
+    def tip_base_shift_um(self) -> float:
+        """Apex − base centre along the lever (> 0: the apex is nearer the free end)."""
+        return self.tip_height_um * math.tan(math.radians(self.tip_axis_tilt_deg))
+
+
+@dataclass(frozen=True)
+class Nuisances:
+    """What a real SEM adds to the ideal picture (intensities: background 0.12, lever 0.5, 1 = white).
+
+    ``electrons_per_px``: mean number of detected electrons per pixel on the lever body; the image
+    is then Poisson counts scaled back (None: no shot noise). ``noise``: σ of additive amplifier
+    noise (plus a signal-dependent part of σ/2·√I).
+    """
+
+    blur_px: float = 1.2
+    noise: float = 0.03
+    background_gradient: float = 0.1
+    streaks: int = 0
+    streak_amplitude: float = 0.25
+    electrons_per_px: float | None = None
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not (self.blur_px >= 0 and self.noise >= 0 and self.streaks >= 0):
+            raise SEMError("blur_px, noise and streaks must be ≥ 0")
+        if self.electrons_per_px is not None and not self.electrons_per_px > 0:
+            raise SEMError(f"electrons_per_px must be positive, got {self.electrons_per_px!r}")
+
+    def apply(self, img: np.ndarray) -> np.ndarray:
+        """The rendered intensities with blur, shading, streaks and noise, as 8-bit data."""
+        from scipy.ndimage import gaussian_filter
+
+        rng = np.random.default_rng(self.seed)
+        ny, nx = img.shape
+        if self.blur_px > 0:
+            img = gaussian_filter(img, self.blur_px)
+        yy, xx = np.mgrid[0:ny, 0:nx]
+        if self.background_gradient:
+            g = self.background_gradient
+            img = img * (1.0 + 0.5 * g * (xx / nx - 0.5)) + g * (0.6 * xx / nx + 0.4 * ((yy / ny - 0.5) * 2) ** 2)
+        for _ in range(int(self.streaks)):
+            r = int(rng.integers(0, ny))
+            c0 = int(rng.integers(0, nx // 2))
+            thick = int(rng.integers(1, 3))
+            decay = float(rng.uniform(0.1, 0.5)) * nx
+            prof = self.streak_amplitude * np.exp(-np.clip(np.arange(nx) - c0, 0, None) / decay) * (np.arange(nx) >= c0)
+            img[r:r + thick] += prof[None, :]
+        if self.electrons_per_px is not None:
+            per_unit = self.electrons_per_px / 0.5  # electrons per unit intensity (lever body = 0.5)
+            img = rng.poisson(np.clip(img, 0, None) * per_unit) / per_unit
+        if self.noise > 0:
+            img = (img + rng.normal(0.0, self.noise, img.shape)
+                   + rng.normal(0.0, self.noise * 0.5, img.shape) * np.sqrt(np.clip(img, 0, None)))
+        return np.clip(np.round(np.clip(img, 0, 1) * 255), 0, 255).astype(np.uint8)
 
 
 @dataclass(frozen=True)
@@ -101,28 +160,6 @@ def _render(shape, origin_px, rotation_deg, scale, shade, ss=5):
     return img
 
 
-def _nuisances(img, rng, *, blur_px, noise, background_gradient, streaks, streak_amplitude=0.25):
-    from scipy.ndimage import gaussian_filter
-
-    ny, nx = img.shape
-    if blur_px > 0:
-        img = gaussian_filter(img, blur_px)
-    yy, xx = np.mgrid[0:ny, 0:nx]
-    if background_gradient:
-        g = background_gradient
-        img = img * (1.0 + 0.5 * g * (xx / nx - 0.5)) + g * (0.6 * xx / nx + 0.4 * ((yy / ny - 0.5) * 2) ** 2)
-    for _ in range(int(streaks)):
-        r = int(rng.integers(0, ny))
-        c0 = int(rng.integers(0, nx // 2))
-        thick = int(rng.integers(1, 3))
-        decay = float(rng.uniform(0.1, 0.5)) * nx
-        prof = streak_amplitude * np.exp(-np.clip(np.arange(nx) - c0, 0, None) / decay) * (np.arange(nx) >= c0)
-        img[r:r + thick] += prof[None, :]
-    if noise > 0:
-        img = img + rng.normal(0.0, noise, img.shape) + rng.normal(0.0, noise * 0.5, img.shape) * np.sqrt(np.clip(img, 0, None))
-    return np.clip(np.round(np.clip(img, 0, 1) * 255), 0, 255).astype(np.uint8)
-
-
 def render_top_view(
     geometry: LeverGeometry | None = None,
     *,
@@ -132,13 +169,11 @@ def render_top_view(
     rotation_deg: float = 0.0,
     chip_side: str = "left",
     tip_visible: bool = True,
-    blur_px: float = 1.2,
-    noise: float = 0.03,
-    background_gradient: float = 0.1,
-    streaks: int = 0,
-    seed: int = 0,
+    **nuisances: Any,
 ) -> SyntheticImage:
     """A top view (looking at the tip side when ``tip_visible``) of lever, chip and tip.
+
+    ``nuisances`` are the fields of :class:`Nuisances` (blur_px, noise, electrons_per_px, ...).
 
     ``clamp_px = (x, y)`` is where the lever axis meets the chip edge, in the frame drawn with the
     chip on the left (default: 12 % from the chip side, centred), before the image is turned so
@@ -158,7 +193,10 @@ def render_top_view(
     truth: dict[str, Any] = {}
     b = g.tip_base_half_um
     ua = g.length_um - g.tip_setback_um
-    levels = np.array([0.78, 0.92, 0.85, 0.70])
+    shift = g.tip_base_shift_um
+    # angles from the apex to the base corners (+u, +v, −u, −v of the base centre), ascending
+    corners = np.sort(np.arctan2([0.0, b, 0.0, -b], [b - shift, -shift, -b - shift, -shift]))[:3]
+    levels = np.array([0.70, 0.78, 0.92, 0.85])
 
     def shade(u, v):
         hw = g.half_width(u)
@@ -172,18 +210,18 @@ def render_top_view(
         img[lever & (inner < edge) & (u > edge)] = 0.72
         img[chip & (u > -edge)] = 0.62
         if tip_visible:
-            du, dv = u - ua, v
-            inside = (np.abs(du) + np.abs(dv) <= b) & lever  # pyramid, base edges at 45°
-            facet = np.where(np.abs(du) >= np.abs(dv), np.where(du > 0, 0, 1), np.where(dv > 0, 2, 3))
+            du, dv = u - (ua - shift), v  # from the base centre
+            inside = (np.abs(du) + np.abs(dv) <= b) & lever  # pyramid footprint, base edges at 45°
+            # facets: the footprint split by the lines from the (projected) apex to the base corners
+            ang = np.arctan2(dv, du - shift)
+            facet = np.digitize(ang, corners)
             img[inside] = levels[facet[inside]]
-            img[(du**2 + dv**2 < (0.08 * b) ** 2) & inside] = 1.0
+            img[((du - shift) ** 2 + dv**2 < (0.08 * b) ** 2) & inside] = 1.0
         return img
 
     img = _render(rshape, (cx, cy), rotation_deg, s, shade)
     img = np.rot90(img, k=-k) if k else img
-    rng = np.random.default_rng(seed)
-    data = _nuisances(img.copy(), rng, blur_px=blur_px, noise=noise, background_gradient=background_gradient,
-                      streaks=streaks)
+    data = Nuisances(**nuisances).apply(img.copy())
     th = math.radians(rotation_deg)
     def to_px(uu, vv):
         x = cx + (uu * math.cos(th) - vv * math.sin(th)) / s
@@ -205,16 +243,9 @@ def render_top_view(
 def render_side_view(
     geometry: LeverGeometry | None = None,
     *,
-    scale_um_per_px: float = 0.1,
-    shape: tuple[int, int] = (600, 800),
-    free_end_px: tuple[float, float] | None = None,
-    rotation_deg: float = 0.0,
-    tip_visible: bool = True,
-    blur_px: float = 1.2,
-    noise: float = 0.03,
-    background_gradient: float = 0.1,
-    streaks: int = 0,
-    seed: int = 0,
+    scale_um_per_px: float = 0.1, shape: tuple[int, int] = (600, 800),
+    free_end_px: tuple[float, float] | None = None, rotation_deg: float = 0.0, tip_visible: bool = True,
+    **nuisances: Any,
 ) -> SyntheticImage:
     """A side view of the lever's free-end part: the lever band (thickness) and the tip below it.
 
@@ -241,15 +272,14 @@ def render_side_view(
         img[lever & ((v > -edge) | (v < -g.thickness_um + edge) | (u > g.length_um - edge))] = 0.7
         if tip_visible:
             half = b * (1.0 - v / g.tip_height_um)
-            tip = (v > 0) & (v <= g.tip_height_um) & (np.abs(u - ua) <= half)
+            centre = ua - g.tip_base_shift_um * (1.0 - v / g.tip_height_um)
+            tip = (v > 0) & (v <= g.tip_height_um) & (np.abs(u - centre) <= half)
             img[tip] = 0.62 + 0.2 * (v[tip] / g.tip_height_um)
-            img[tip & (half - np.abs(u - ua) < edge)] = 0.9
+            img[tip & (half - np.abs(u - centre) < edge)] = 0.9
         return img
 
     img = _render((ny, nx), (ox, oy), rotation_deg, s, shade)
-    rng = np.random.default_rng(seed)
-    data = _nuisances(img.copy(), rng, blur_px=blur_px, noise=noise, background_gradient=background_gradient,
-                      streaks=streaks)
+    data = Nuisances(**nuisances).apply(img.copy())
     th = math.radians(rotation_deg)
     def to_px(uu, vv):
         return (float(ox + (uu * math.cos(th) - vv * math.sin(th)) / s),

@@ -6,13 +6,19 @@ v across it) the measurement uses straight-edge fits to sub-pixel outline points
 
 - the two lateral edges → lever axis (their mean direction) and width w;
 - the chip edge on both sides of the lever → the clamp, where the chip edge crosses the axis;
-- the free end: a flat end face (rectangle, trapezoid) is fitted as a line; a pointed end is the
-  intersection of its two flanks; the taper (cut corners) gives the end shape;
+- the free end: its shape (rectangle, trapezoid or pointed triangle) is the model of the lever's
+  width profile with the lowest BIC (:mod:`nullspot.sem.free_end`); then a flat end face is fitted
+  as a line, a pointed end is the intersection of its two flanks, both inside the windows the
+  profile fit sets and checked against its end position (an undecided shape widens L's error);
 - the tip apex (visible when the lever is imaged from the tip side): the centroid of the bright
-  tip footprint inside the lever; Δx = free end − apex along the axis.
+  tip footprint inside the lever; Δx = free end − apex along the axis. For a rotated tip the apex
+  is not above the footprint's centre: :func:`~nullspot.sem.combine` moves it by the apex–base
+  offset the side view measures.
 
 L is clamp → free end along the axis. Every length carries the localisation errors of the edges
-that define it (see :mod:`nullspot.sem.edges`) times the pixel size.
+that define it (see :mod:`nullspot.sem.edges`: a floor ⊕ the fit residuals' scatter, so they grow
+with the noise) times the pixel size. A result outside physical sanity is an error
+(:mod:`nullspot.sem.sanity`).
 """
 
 from __future__ import annotations
@@ -28,6 +34,8 @@ from .edges import EDGE_FLOOR_PX, Edge, edge_floor_px, edge_sigma_px, fit_edge
 from .errors import FeatureNotFoundError, LeverCutOffError, SEMWarning, TipNotVisibleWarning
 from .images import SEMImage
 from .measurement import Measurement, hypot_px
+from .free_end import DECISIVE_BIC
+from .sanity import check_top_view
 from .segment import Segmentation, segment
 
 #: Localisation error of the tip apex taken as the centroid of the tip footprint, px.
@@ -51,6 +59,9 @@ class TopView:
     scale_source: str | None
     features: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
     notes: tuple[str, ...] = ()
+    #: where the apex came from: "footprint" (centre of the tip's footprint: the apex of an upright
+    #: tip; a rotated tip's apex lies H tan β further, see :func:`~nullspot.sem.combine`) or "user"
+    apex_from: str = "footprint"
 
     def as_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {}
@@ -277,7 +288,11 @@ def measure_top_view(
         warnings.warn(f"{image.path or 'top view'}: lateral lever edges are not parallel; the width is a mean", SEMWarning, stacklevel=2)
 
     # chip edge -> clamp
-    chip_sel = (np.abs(v) > h + max(4.0, 0.3 * h)) & (np.abs(v) < h + max(8.0 * h, 100.0)) & (u < u_a) & (u > -u_a - 0.3 * np.abs(v))
+    # chip edge: first next to the lever (where an oblique chip edge barely moves), then along it
+    beside = np.abs(v) > h + max(4.0, 0.3 * h)
+    near = beside & (np.abs(v) < 3.0 * h) & (np.abs(u) < u_a)
+    e_near = fit_edge(pts[near], "chip edge (clamp) next to the lever", floor_px=floor)
+    chip_sel = beside & (np.abs(v) < h + max(8.0 * h, 100.0)) & (np.abs(e_near.distance(pts)) < max(4.0, 4.0 * e_near.scatter_px))
     e_chip = fit_edge(pts[chip_sel], "chip edge (clamp) next to the lever", floor_px=floor)
     cu, cv = frame.uv(pts[chip_sel])
     inl = np.abs(e_chip.distance(pts[chip_sel])) < 3 * max(e_chip.scatter_px, 0.5)
@@ -293,68 +308,61 @@ def measure_top_view(
             f"{image.path or 'top view'}: the chip edge meets the lever at {chip_angle:.0f}°, not ~90°; "
             "check the clamp position in the overlay", SEMWarning, stacklevel=2)
 
-    # free end and end shape
+    # free end: its shape chosen by comparing fits of the width profile, its edges then fitted on
+    # the outline inside the windows that fit sets (see nullspot.sem.free_end)
     inl = np.abs(v) < 1.5 * h
-    u_end_c = float(u[inl].max())
-    up_res = e_up.distance(pts)  # signed, sign convention from fit
-    lo_res = e_lo.distance(pts)
-    dev = np.minimum(np.abs(up_res), np.abs(lo_res))
-    near_end = inl & (u > u_b - 2.0 * h)
-    departing = near_end & (dev > 1.5) & (np.abs(v) > 0.2 * h)
-    u_taper = float(np.percentile(u[departing], 2)) if departing.sum() > 5 else u_end_c
-    face = inl & (u > u_end_c - 3.0)
-    span = float(np.ptp(v[face])) if face.sum() > 2 else 0.0
+    end_fit = _fit_free_end(seg, frame, width_px, h, u_a, float(u[inl].max()), sigma_edge)
+    end_shape = end_fit.shape
     end_edges: list[Edge] = []
     flank_pts: list[np.ndarray] = []
-    taper_len_px = max(0.0, u_end_c - u_taper)
-    flat_end = False
-    if span > 4.0:
-        fsel = face & (np.abs(v - np.median(v[face])) < 0.35 * span)
-        try:
-            e_end = fit_edge(pts[fsel], "free end face of the lever", floor_px=floor)
-            perp = abs(float(e_end.direction @ frame.d)) < math.sin(math.radians(10.0))
-            flat_end = perp and e_end.scatter_px < 0.5
-        except FeatureNotFoundError:
-            flat_end = False
-    if flat_end:
+    blur_pad = 1.0 + 2.0 * sigma_edge
+    u_t = end_fit.u_end - end_fit.taper_px
+    if end_fit.flat:
+        half_face = 0.5 * (end_fit.end_width_px if end_shape == "trapezoid" else width_px)
+        fsel = inl & (np.abs(u - end_fit.u_end) < 3.0 + blur_pad) & (np.abs(v) < max(half_face - blur_pad, 2.0))
+        e_end = fit_edge(pts[fsel], "free end face of the lever", floor_px=floor)
+        if abs(float(e_end.direction @ frame.d)) > math.sin(math.radians(20.0)):
+            raise FeatureNotFoundError("the free end face found in the top view is not across the lever "
+                                       f"({math.degrees(math.acos(min(1.0, abs(float(e_end.direction @ frame.n))))):.0f}° "
+                                       "from perpendicular); the end is not resolved")
         end_edges.append(e_end)
         flank_pts.append(pts[fsel])
         end_xy = e_end.intersect(axis_edge)
         u_end = float(frame.uv(end_xy)[0][0])
         end_err = e_end.error_px
     else:
-        # pointed end: intersect the two flanks
-        fl = inl & (u > u_taper + 3.0) & (u < u_end_c - 4.0)
-        try:
-            f_up = fit_edge(pts[fl & (v > 0)], "upper flank of the pointed free end", floor_px=floor)
-            f_lo = fit_edge(pts[fl & (v < 0)], "lower flank of the pointed free end", floor_px=floor)
-            end_xy = f_up.intersect(f_lo)
-            u_end = float(frame.uv(end_xy)[0][0])
-            end_err = hypot_px(f_up.error_px, f_lo.error_px)
-            end_edges += [f_up, f_lo]
-            flank_pts += [pts[fl & (v > 0)], pts[fl & (v < 0)]]
-            ut = [float(frame.uv(f_up.intersect(e_up))[0][0]), float(frame.uv(f_lo.intersect(e_lo))[0][0])]
-            taper_len_px = u_end - float(np.mean(ut))
-        except FeatureNotFoundError:
-            u_end = u_end_c
-            end_err = 2.0
-            end_xy = frame.xy(u_end, 0.0)
-            notes.append("free end located as the outline's extreme point (no end face or flanks resolved)")
-            warnings.warn(f"{image.path or 'top view'}: free end shape not resolved; end taken as the "
-                          "outline's extreme point (±2 px)", SEMWarning, stacklevel=2)
-    if taper_len_px < 3.0:
-        end_shape = "rectangle"
-        taper_len_px = 0.0
-        end_w_px = width_px
-    elif flat_end:
-        end_shape = "trapezoid"
-        end_w_px = span + 2.0 * 0.0
-    else:
-        end_shape = "triangle"
+        fl = inl & (u > u_t + blur_pad) & (u < end_fit.u_end - 2.0 * blur_pad)
+        f_up = fit_edge(pts[fl & (v > 0)], "upper flank of the pointed free end", floor_px=floor)
+        f_lo = fit_edge(pts[fl & (v < 0)], "lower flank of the pointed free end", floor_px=floor)
+        end_xy = f_up.intersect(f_lo)
+        u_end = float(frame.uv(end_xy)[0][0])
+        end_err = hypot_px(f_up.error_px, f_lo.error_px)
+        end_edges += [f_up, f_lo]
+        flank_pts += [pts[fl & (v > 0)], pts[fl & (v < 0)]]
+    if end_fit.model_spread_px > 0:
+        end_err = hypot_px(end_err, end_fit.model_spread_px)
+        msg = (f"the free end's shape is not decided by the image (flat vs pointed within ΔBIC "
+               f"{DECISIVE_BIC:g}); L includes the {end_fit.model_spread_px * scale:.2f} µm difference of the two models")
+        notes.append(msg)
+        warnings.warn(f"{image.path or 'top view'}: {msg}", SEMWarning, stacklevel=2)
+    # the edge fit and the width profile must have found the same end
+    gap = abs(u_end - end_fit.u_end)
+    allowed = 2.0 + 3.0 * hypot_px(end_err, end_fit.u_end_error)
+    if gap > allowed:
+        raise FeatureNotFoundError(
+            f"the free end of the lever is not resolved in the top view: its edge fit and its width profile "
+            f"place it {gap:.1f} px apart (allowed {allowed:.1f} px at this noise level); image it with a "
+            "longer dwell time or a higher beam current")
+    taper_len_px = 0.0
+    end_w_px = width_px
+    if end_shape == "triangle":
         end_w_px = 0.0
-    if end_shape == "trapezoid":
+        ut = [float(frame.uv(end_edges[0].intersect(e_up))[0][0]), float(frame.uv(end_edges[1].intersect(e_lo))[0][0])]
+        taper_len_px = u_end - float(np.mean(ut))
+    elif end_shape == "trapezoid":
         # flat-face width from the corners of the face with the two flanks (blur rounds corners)
-        fl = inl & (u > u_taper + 2.0) & (u < u_end - 3.0) & (np.abs(v) > 0.5 * span + 1.0)
+        fl = inl & (u > u_t + blur_pad) & (u < u_end - blur_pad) & (np.abs(v) > 0.5 * end_fit.end_width_px + blur_pad)
+        end_w_px, taper_len_px = end_fit.end_width_px, end_fit.taper_px
         try:
             f_up = fit_edge(pts[fl & (v > 0)], "upper cut corner of the free end", floor_px=floor)
             f_lo = fit_edge(pts[fl & (v < 0)], "lower cut corner of the free end", floor_px=floor)
@@ -366,7 +374,7 @@ def measure_top_view(
             ut = [float(frame.uv(f_up.intersect(e_up))[0][0]), float(frame.uv(f_lo.intersect(e_lo))[0][0])]
             taper_len_px = u_end - float(np.mean(ut))
         except FeatureNotFoundError:
-            pass
+            notes.append("cut corners of the free end taken from its width profile (too few outline points)")
     length = Measurement.from_px(u_end - u_clamp, hypot_px(end_err, e_chip.error_px), scale)
     end_width = Measurement.from_px(end_w_px, math.sqrt(2.0) * floor if end_shape != "rectangle" else width.error_px, scale)
     end_taper = Measurement.from_px(taper_len_px, hypot_px(end_err, floor) if end_shape != "rectangle" else 0.0, scale)
@@ -377,10 +385,12 @@ def measure_top_view(
     if apex_px is not None:
         apex_xy = np.asarray(apex_px, float)
         apex_err = APEX_ERROR_PX
+        apex_from = "user"
         notes.append("tip apex position given by the user")
     else:
-        apex_xy, tip_contour = _find_tip(seg, frame, u_clamp, u_end, h, scale)
-        apex_err = math.hypot(APEX_ERROR_PX, floor)
+        apex_xy, tip_contour, apex_stat = _find_tip(seg, frame, u_clamp, u_end, h, scale)
+        apex_err = hypot_px(APEX_ERROR_PX, floor, apex_stat or 0.0)
+        apex_from = "footprint"
     if apex_xy is not None:
         ua, va = frame.uv(apex_xy)
         setback = Measurement.from_px(u_end - float(ua[0]), hypot_px(end_err, apex_err), scale)
@@ -412,16 +422,46 @@ def measure_top_view(
         half_width_px=float(0.5 * width_px),
         edge_sigma_px=float(sigma_edge),
         edge_errors_px=dict(upper=e_up.error_px, lower=e_lo.error_px, chip=e_chip.error_px, end=end_err),
+        end_bic=dict(end_fit.bic),
+        end_profile_noise=end_fit.noise,
     )
-    return TopView(
+    top = TopView(
         length=length, width=width, tip_setback=setback, end_shape=end_shape, end_width=end_width,
         end_taper_length=end_taper, tip_lateral_offset=lateral, rotation_deg=rot, chip_side=side,
         scale_um_per_px=scale, scale_source=image.scale_source, features=features, notes=tuple(notes),
+        apex_from=apex_from,
     )
+    check_top_view(top, seg.mask.shape)
+    return top
+
+
+def _fit_free_end(seg: Segmentation, frame: "_Frame", width_px: float, h: float, u_from: float, u_outline_end: float,
+                  blur_px: float):
+    """The free end's model and position from the width profile (:func:`nullspot.sem.free_end.fit_end`)."""
+    from scipy.ndimage import map_coordinates
+
+    from .free_end import fit_end, width_profile
+
+    # the lever's level in the flattened image: the median over its middle
+    us = np.linspace(u_from, u_from + 0.5 * (u_outline_end - u_from), 60)
+    vs = np.linspace(-0.5 * h, 0.5 * h, 15)
+    U, V = np.meshgrid(us, vs)
+    xy = frame.p0[:, None] + np.outer(frame.d, U.ravel()) + np.outer(frame.n, V.ravel())
+    level = float(np.median(map_coordinates(seg.flat, [xy[1], xy[0]], order=0, mode="nearest")))
+    lo = max(u_from, u_outline_end - max(3.0 * width_px, 60.0))
+    hi = u_outline_end + 6.0 * blur_px + 12.0
+    uc, A = width_profile(seg.flat, frame.p0, frame.d, 0.5 * width_px, (lo, hi), seg.background_level, level, blur_px)
+    # first guess of the end: where the smoothed profile falls below half-way from the lever to the offset
+    As = np.convolve(A, np.ones(3) / 3.0, mode="same")
+    far, off = float(np.median(A[: max(5, A.size // 5)])), float(np.median(A[-5:]))
+    above = np.nonzero(As > off + 0.5 * (far - off))[0]
+    guess = float(uc[above[-1]]) if above.size else u_outline_end
+    return fit_end(uc, A, width_px, guess, blur_px)
 
 
 def _find_tip(seg: Segmentation, frame: _Frame, u_clamp: float, u_end: float, h: float, scale: float):
-    """Centroid of the bright tip footprint inside the lever, or (None, None)."""
+    """(centroid of the bright tip footprint inside the lever, its outline, a statistical error in px), or
+    (None, None, None)."""
     from scipy import ndimage as ndi
     from skimage.measure import find_contours
     from scipy.ndimage import binary_erosion
@@ -435,31 +475,44 @@ def _find_tip(seg: Segmentation, frame: _Frame, u_clamp: float, u_end: float, h:
     margin = max(3.0, 0.12 * h)
     interior = binary_erosion(seg.mask, structure=disk(3)) & (u > u_clamp + 2 * h) & (u < u_end - margin) & (np.abs(v) < h - margin)
     if interior.sum() < 50:
-        return None, None
-    vals = seg.smooth[interior]
+        return None, None, None
+    # the footprint is ≥ 1 µm across: smooth over ~0.3 µm (≥ 2 px) so shot noise does not hide it
+    from skimage.filters import gaussian
+
+    img = gaussian(seg.flat, max(2.0, 0.3 / scale))
+    vals = img[interior]
     lev = float(np.median(vals))
     sig = float(1.4826 * np.median(np.abs(vals - lev)))
     contrast = seg.object_level - seg.background_level
     thr = lev + max(6.0 * sig, 0.15 * contrast)
-    cand = interior & (seg.smooth > thr)
+    cand = interior & (img > thr)
     labels, n = ndi.label(cand)
     if n == 0:
-        return None, None
+        return None, None, None
     sizes = np.bincount(labels.ravel())
     sizes[0] = 0
     best = int(np.argmax(sizes))
     min_area = max(12.0, math.pi * (1.0 / scale) ** 2)  # footprint of at least 1 µm radius
     if sizes[best] < min_area:
-        return None, None
+        return None, None, None
     blob = labels == best
     # second pass: threshold half-way to the dimmest facets, so unequal facet brightness does
     # not pull the centroid toward the bright side
-    tip_lo = float(np.percentile(seg.smooth[blob], 20))
-    cand = interior & (seg.smooth > lev + 0.5 * (tip_lo - lev))
+    tip_lo = float(np.percentile(img[blob], 20))
+    cand = interior & (img > lev + 0.5 * (tip_lo - lev))
     labels, n = ndi.label(cand)
     best = int(np.bincount(labels[blob]).argmax())
     blob = ndi.binary_fill_holes(labels == best)
     cy, cx = ndi.center_of_mass(blob)
+    # noise-level-dependent localisation: the spread of the centroid over thresholds a third and
+    # two thirds of the way to the dimmest facets (a noisy outline moves with the threshold)
+    spread = []
+    for frac in (1.0 / 3.0, 2.0 / 3.0):
+        lab, _ = ndi.label(interior & (img > lev + frac * (tip_lo - lev)))
+        k = int(np.bincount(lab[blob]).argmax())
+        if k > 0:
+            spread.append(ndi.center_of_mass(ndi.binary_fill_holes(lab == k)))
+    stat = float(np.hypot(*(np.array(spread[0]) - np.array(spread[1])))) if len(spread) == 2 else 1.0
     cont = find_contours(blob.astype(float), 0.5)
     tip_contour = max(cont, key=len)[:, ::-1] if cont else None
-    return np.array([cx, cy]), tip_contour
+    return np.array([cx, cy]), tip_contour, stat

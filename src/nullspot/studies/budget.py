@@ -20,6 +20,7 @@ from ..errors import NullspotError, ParameterError
 from ..nulls import operating_points
 from ..parallel import run_tasks
 from ..probe import Probe
+from .provenance import labelled
 from .sensitivity import laser_position_error
 
 TOLERANCE_FIELDS = ("length", "width", "tip_height", "tilt", "tip_setback", "spring_constant")
@@ -110,7 +111,9 @@ def error_budget(
     data["k_star"] = ("sample", kstars, {"units": "N/m"})
     for k, v in draws.items():
         data[k] = ("sample", np.array(v))
-    ds = xr.Dataset(data, coords={"sample": np.arange(samples)})
+    ds = labelled(xr.Dataset(data, coords={"sample": np.arange(samples)}), nominal, None, "m4",
+                  tip_model="cone-full", contact_cone_lateral_stiffness=kcone, d33_pm_per_v=d33_pm_per_v,
+                  ac_voltage=ac_voltage, potential_difference=potential_difference, spot_diameter_um=spot_diameter_um)
     ok = ds.parked_error_pm_per_v.values[np.isfinite(ds.parked_error_pm_per_v.values)]
     okp = ds.parked_error_pct.values[np.isfinite(ds.parked_error_pct.values)]
     ds.attrs.update({"tolerances": str(tolerances), "k_star_min": lo, "k_star_max": hi, "seed": seed,

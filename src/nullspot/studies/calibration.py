@@ -17,8 +17,10 @@ from scipy.optimize import brentq
 
 from ..contact import Contact
 from ..errors import NullspotError, ParameterError
-from ..nulls import operating_points
+from ..nulls import operating_points, operating_points_batch
 from ..probe import Probe
+from ..solver import BeamModel
+from .provenance import labelled
 
 
 def _ops(probe, contact, model):
@@ -34,21 +36,22 @@ def rebound_curve(probe: Probe, k_star: float, values: np.ndarray, vary: str = "
     values = np.asarray(values, float)
     if values.size == 0 or np.any(~np.isfinite(values)) or np.any(values <= 0):
         raise ParameterError(f"{vary} values must be positive and finite")
-    reb, sep, dns, desbs = [], [], [], []
-    for v in values:
-        c = _contact(k_star, v, vary)
-        o = _ops(probe, c, "m4" if vary == "kcone" else model)
-        reb.append(o.rebound)
-        sep.append(o.separation_um)
-        dns.append(o.d_ns.from_end_um)
-        desbs.append(o.d_esbs.from_end_um)
-    return xr.Dataset(
-        {"rebound": (vary, np.array(reb)), "separation_um": (vary, np.array(sep), {"units": "um"}),
-         "d_ns_from_end_um": (vary, np.array(dns), {"units": "um"}),
-         "d_esbs_from_end_um": (vary, np.array(desbs), {"units": "um"})},
+    used = "m4" if vary == "kcone" else model
+    if vary == "k2":  # one batch over the lateral spring
+        bm = BeamModel(probe, _contact(k_star, 1.0, vary), used, lateral_stiffness=values)
+        ops = operating_points_batch(bm)
+    else:  # the cone stiffness is not a batch axis of the solver
+        ops = [_ops(probe, _contact(k_star, v, vary), used) for v in values]
+    ds = xr.Dataset(
+        {"rebound": (vary, np.array([o.rebound for o in ops])),
+         "separation_um": (vary, np.array([o.separation_um for o in ops]), {"units": "um"}),
+         "d_ns_from_end_um": (vary, np.array([o.d_ns.from_end_um for o in ops]), {"units": "um"}),
+         "d_ns_kind": (vary, np.array([o.d_ns.kind for o in ops], dtype=str)),
+         "d_esbs_from_end_um": (vary, np.array([o.d_esbs.from_end_um for o in ops]), {"units": "um"}),
+         "d_esbs_kind": (vary, np.array([o.d_esbs.kind for o in ops], dtype=str))},
         coords={vary: (vary, values, {"units": "N/m"})},
-        attrs={"k_star": k_star, "vary": vary},
     )
+    return labelled(ds, probe, None, used, k_star=k_star, vary=vary)
 
 
 def _contact(k_star: float, v: float, vary: str) -> Contact:

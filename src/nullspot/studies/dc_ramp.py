@@ -16,6 +16,7 @@ from ..errors import ParameterError
 from ..nulls import DISPLACEMENT_WINDOW, QUASISTATIC_HZ, operating_points
 from ..probe import Probe
 from ..response import solve
+from .provenance import labelled
 
 
 def dc_ramp(
@@ -34,8 +35,8 @@ def dc_ramp(
     if bias.size < 2:
         raise ParameterError("a DC ramp needs at least two bias values")
     x = np.linspace(0.0, probe.length, n_positions)
-    by = solve(probe, contact, Drive.piezo(piezo_amplitude) + Drive.body_electrostatic(ac_voltage, 1.0),
-               [quasistatic_hz], x, model, orders=(0,), by_channel=True)
+    drive = Drive.piezo(piezo_amplitude) + Drive.body_electrostatic(ac_voltage, 1.0)
+    by = solve(probe, contact, drive, [quasistatic_hz], x, model, orders=(0,), by_channel=True)
     zp = by.z.sel(channel="d1").values[0]
     ze = by.z.sel(channel="electrostatic").values[0]  # per volt of ΔV
     prof = np.abs(zp[None, :] + bias[:, None] * ze[None, :])
@@ -49,10 +50,9 @@ def dc_ramp(
         coords={"bias": ("bias", bias, {"units": "V", "long_name": "V_DC − V_CPD"}),
                 "x": ("x", x, {"units": "m"}), "x_over_l": ("x", xl)},
     )
-    ds.attrs.update({"model": model, "k1": contact.normal_stiffness, "quasistatic_hz": quasistatic_hz,
+    return labelled(ds, probe, contact, model, drive, **{"k1": contact.normal_stiffness, "quasistatic_hz": quasistatic_hz,
                      "pinch_x_over_l": float(xl[i]), "pinch_from_end_um": float((1 - xl[i]) * probe.length * 1e6),
                      "d_esbs_x_over_l": ops.d_esbs.x_over_l, "d_esbs_from_end_um": ops.d_esbs.from_end_um,
                      "d_esbs_kind": ops.d_esbs.kind, "d_ns_x_over_l": ops.d_ns.x_over_l,
                      "d_ns_from_end_um": ops.d_ns.from_end_um, "contact_x_over_l": ops.contact_x_over_l,
                      "grid_step_um": float(probe.length / (n_positions - 1) * 1e6)})
-    return ds

@@ -16,9 +16,10 @@ import xarray as xr
 
 from ..contact import Contact
 from ..errors import NullspotError, ParameterError
-from ..nulls import operating_points
+from ..nulls import operating_points, separation_um
 from ..parallel import run_tasks
 from ..probe import LAB_FIELDS, Probe
+from .provenance import labelled
 
 #: Probe fields that can be swept (SI attribute names).
 DESIGN_AXES = ("length", "width", "tip_height", "tilt", "tip_setback", "spring_constant", "mass",
@@ -78,41 +79,32 @@ def design_study(
 
     d_ns, d_es = arr("d_ns"), arr("d_esbs")
     es_kind = arr("d_esbs_kind", object, "none").astype(str)
+    ns_kind = arr("d_ns_kind", object, "none").astype(str)
     ds = xr.Dataset(
         {"f_cr_hz": (names, arr("f_cr_hz"), {"units": "Hz"}),
          "d_ns_from_end_um": (names, d_ns, {"units": "um"}),
-         "d_ns_kind": (names, arr("d_ns_kind", object, "none").astype(str)),
+         "d_ns_kind": (names, ns_kind),
          "d_esbs_from_end_um": (names, d_es, {"units": "um"}),
          "d_esbs_kind": (names, es_kind),
-         "separation_um": (names, np.where(es_kind == "interior", d_ns - d_es, np.nan),
-                           {"units": "um", "long_name": "D-NS − D-ESBS (from the end); NaN: no interior D-ESBS"}),
+         "separation_um": (names, separation_um(d_ns, ns_kind, d_es, es_kind),
+                           {"units": "um", "long_name": "D-NS − D-ESBS (from the end); NaN unless both interior"}),
          "contact_from_end_um": (names, arr("contact_from_end_um"), {"units": "um"}),
          "error": (names, np.array([r["error"] for r in res], dtype=str).reshape(shape))},
-        coords={n: (n, g, {"units": _unit(n)}) for n, g in zip(names, grids)},
+        coords={n: (n, g) for n, g in zip(names, grids)},
     )
-    ds.attrs.update({"model": model, "k1": contact.normal_stiffness, "k2": contact.k2,
-                     "tip_model": contact.tip_model, "base_probe": base.name})
-    return ds
+    return labelled(ds, base, contact, model, k1=contact.normal_stiffness, k2=contact.k2, base_probe=base.name)
 
 
-def _unit(name: str) -> str:
-    return {"tilt": "rad", "spring_constant": "N/m", "mass": "kg", "free_resonance": "Hz", "tip_mass": "kg",
-            "air_damping": "1/s"}.get(name, "m")
+def parse_axis(text: str, option: str = "design axis") -> tuple[str, np.ndarray]:
+    """``tip_height_um=5:50:20`` (lab-unit field, START:STOP:N) -> ("tip_height", SI values).
 
+    The text is parsed by the one range parser of :mod:`nullspot.cli_kit`; errors name ``option``.
+    """
+    from ..cli_kit import parse_range, split_assignment
 
-def parse_axis(text: str) -> tuple[str, np.ndarray]:
-    """``tip_height_um=5:50:20`` (lab-unit field, START:STOP:N) -> ("tip_height", SI values)."""
-    try:
-        key, rng = text.split("=", 1)
-        a, b, n = rng.split(":")
-        start, stop, num = float(a), float(b), int(n)
-    except ValueError:
-        raise ParameterError(f"design axis must look like tip_height_um=5:50:20, got {text!r}") from None
-    key = key.strip()
+    key, rng = split_assignment(text, option, metavar="FIELD=START:STOP:N", example="tip_height_um=5:50:20")
     if key not in LAB_FIELDS or key == "name":
         valid = ", ".join(k for k in LAB_FIELDS if k != "name")
         raise ParameterError(f"{key!r} is not a probe parameter; use one of {valid}")
-    if num < 1 or not (math.isfinite(start) and math.isfinite(stop)):
-        raise ParameterError(f"design axis {key} needs finite bounds and N ≥ 1, got {rng!r}")
     attr, scale = LAB_FIELDS[key]
-    return attr, np.linspace(start, stop, num) * scale
+    return attr, parse_range(rng, f"{option} {key}", "lin", min_points=1, example="5:50:20") * scale

@@ -10,8 +10,8 @@ from ..drive import Drive
 from ..errors import ParameterError
 from ..nulls import QUASISTATIC_HZ, operating_points
 from ..probe import Probe
-from ..response import provenance_attrs, solve
-from ..solver import BeamModel
+from ..response import solve
+from .provenance import labelled
 
 
 def frequency_position_map(
@@ -57,15 +57,13 @@ def frequency_position_map(
         coords={"frequency": ("frequency", f, {"units": "Hz"}), "x": ("x", x, {"units": "m"}),
                 "x_zoom": ("x_zoom", xz, {"units": "m"})},
     )
-    ds.attrs.update(provenance_attrs(probe, contact, drive, BeamModel(probe, contact, model)))
 
     def marker(p):
         return p.x_over_l if p.kind == "interior" else float("nan")
 
-    ds.attrs.update({"f_cr_hz": f_cr, "contact_x_over_l": ops.contact_x_over_l,
-                     "s_ns_x_over_l": marker(ops.s_ns), "d_ns_x_over_l": marker(ops.d_ns),
-                     "d_esbs_x_over_l": marker(ops.d_esbs), "s_esbs_x_over_l": marker(ops.s_esbs)})
-    return ds
+    return labelled(ds, probe, contact, model, drive, **{
+        "f_cr_hz": f_cr, "contact_x_over_l": ops.contact_x_over_l, "s_ns_x_over_l": marker(ops.s_ns),
+        "d_ns_x_over_l": marker(ops.d_ns), "d_esbs_x_over_l": marker(ops.d_esbs), "s_esbs_x_over_l": marker(ops.s_esbs)})
 
 
 def normalized_profiles(
@@ -95,13 +93,14 @@ def normalized_profiles(
         dns.append(ops.d_ns.x_over_l if ops.d_ns.kind == "interior" else np.nan)
         desbs.append(ops.d_esbs.x_over_l if ops.d_esbs.kind == "interior" else np.nan)
         fcr.append(ops.resonance.frequency)
-    return xr.Dataset(
-        {"on_resonance": (("k_star", "x"), np.array(on), {"long_name": "|z|/max at f_CR, piezo drive"}),
+    ds = xr.Dataset(
+        {"on_resonance": (("k_star", "x"), np.array(on), {"units": "1", "long_name": "|z|/max at f_CR, piezo drive"}),
          "off_resonance": (("k_star", "x"), np.array(off),
-                           {"long_name": f"|z|/max at {quasistatic_hz:g} Hz, body electrostatic drive"}),
+                           {"units": "1", "long_name": f"|z|/max at {quasistatic_hz:g} Hz, body electrostatic drive"}),
          "d_ns_x_over_l": ("k_star", np.array(dns)), "d_esbs_x_over_l": ("k_star", np.array(desbs)),
          "f_cr_hz": ("k_star", np.array(fcr), {"units": "Hz"})},
         coords={"k_star": ("k_star", np.asarray(stiffnesses, float), {"units": "N/m"}),
                 "x": ("x", x, {"units": "m"}), "x_over_l": ("x", x / probe.length)},
-        attrs={"model": model, "contact_x_over_l": probe.contact_position / probe.length},
     )
+    return labelled(ds, probe, template, model, None, contact_x_over_l=probe.contact_position / probe.length,
+                    quasistatic_hz=quasistatic_hz)

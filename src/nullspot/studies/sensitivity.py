@@ -5,25 +5,25 @@
   u0, pm/nN for f0, pm/V² for the body electrostatic load. OBD converts slope to an apparent
   displacement with the static optical-lever calibration C(x) = z(x_c)/z′(x) of a lever pressed at
   the tip (a force curve on a hard sample), C = 2x_c/(3) at x = x_c.
-- :func:`dho_two_frequency`: the damped-harmonic-oscillator parameters from amplitude and phase at
-  two frequencies (dual AC resonance tracking, Gannepalli et al. 2011), solved exactly.
+- :func:`dho_two_frequency`: re-export of :func:`nullspot.dho.damped_oscillator_from_two_frequencies`
+  (DHO parameters from amplitude and phase at two frequencies, DART), kept for callers.
 - :func:`laser_position_error`: near an ESBS, the apparent piezoresponse error versus laser
   position (pm/V per µm and %/µm) and the effect of a finite Gaussian spot.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import xarray as xr
 
 from ..contact import Contact
+from ..dho import damped_oscillator_from_two_frequencies as dho_two_frequency  # noqa: F401 (re-export)
 from ..drive import CHANNELS, Drive
 from ..errors import ParameterError
 from ..nulls import QUASISTATIC_HZ
 from ..probe import Probe
 from ..response import solve
+from .provenance import labelled
 
 _UNIT_DRIVES = {"d1": (Drive(sample_normal=1e-12), "pm/pm"), "d2": (Drive(sample_lateral=1e-12), "pm/pm"),
                 "f0": (Drive(tip_force=1e-9), "pm/nN"), "electrostatic": (Drive(ac_voltage=1.0, potential_difference=1.0), "pm/V^2"),
@@ -52,37 +52,15 @@ def channel_sensitivities(probe: Probe, contact: Contact, frequencies: np.ndarra
         ds = solve(probe, contact, drive, f, x, model, orders=(0, 1))
         disp.append(ds.z.values / 1e-12)  # pm per unit (pm, nN, V²)
         obd.append(ds.dz_dx.values * cal[None, :] / 1e-12)
-    return xr.Dataset(
-        {"displacement": (("channel", "frequency", "x"), np.array(disp)),
-         "obd_apparent": (("channel", "frequency", "x"), np.array(obd))},
+    per_channel = {"units": "pm per unit drive (coordinate unit)"}
+    ds = xr.Dataset(
+        {"displacement": (("channel", "frequency", "x"), np.array(disp), per_channel),
+         "obd_apparent": (("channel", "frequency", "x"), np.array(obd), per_channel)},
         coords={"channel": list(CHANNELS), "frequency": ("frequency", f, {"units": "Hz"}),
                 "x": ("x", x, {"units": "m"}), "unit": ("channel", [_UNIT_DRIVES[c][1] for c in CHANNELS])},
-        attrs={"model": model, "obd_calibration": "C(x) = z(x_c)/z'(x), static point load at the contact"},
     )
-
-
-def dho_two_frequency(f1: float, a1: float, phase1_deg: float, f2: float, a2: float, phase2_deg: float) -> dict:
-    """DHO f0, Q, drive amplitude and phase from the response at two frequencies.
-
-    Model (e^{iωt}): H(f) = A_d e^{iφ_d} f0² / (f0² − f² + i f0 f/Q). The ratio H1/H2 depends only on
-    (f0², f0/Q), which enter linearly: one complex equation, two real unknowns, solved exactly.
-    """
-    if not (f1 > 0 and f2 > 0 and f1 != f2 and a1 > 0 and a2 > 0):
-        raise ParameterError("DHO fit needs two distinct positive frequencies and positive amplitudes")
-    h1 = a1 * np.exp(1j * math.radians(phase1_deg))
-    h2 = a2 * np.exp(1j * math.radians(phase2_deg))
-    r = h1 / h2
-    # (r − 1) u + i v (r f1 − f2) = r f1² − f2²  with u = f0², v = f0/Q
-    b = r * f1 - f2  # i v b = v (−Im b + i Re b)
-    m = np.array([[(r - 1).real, -b.imag], [(r - 1).imag, b.real]])
-    rhs = np.array([(r * f1**2 - f2**2).real, (r * f1**2 - f2**2).imag])
-    u, v = np.linalg.solve(m, rhs)
-    if u <= 0 or v <= 0:
-        raise ParameterError("the two responses are not consistent with a damped harmonic oscillator")
-    f0 = math.sqrt(u)
-    q = f0 / v
-    drive = h1 * (u - f1**2 + 1j * v * f1) / u
-    return {"f0_hz": f0, "q_factor": q, "drive_amplitude": abs(drive), "drive_phase_deg": math.degrees(np.angle(drive))}
+    return labelled(ds, probe, contact, model,
+                    obd_calibration="C(x) = z(x_c)/z'(x), static point load at the contact")
 
 
 def laser_position_error(
@@ -121,11 +99,11 @@ def laser_position_error(
     w /= w.sum(axis=1, keepdims=True)
     spot_err = w @ err
     spot_piezo = w @ piezo
-    return xr.Dataset(
+    ds = xr.Dataset(
         {"piezo_pm_per_v": ("x", piezo), "es_error_pm_per_v": ("x", err),
          "es_error_gradient_pm_per_v_per_um": ("x", grad), "es_error_gradient_pct_per_um": ("x", rel),
          "spot_es_error_pm_per_v": ("x", spot_err), "spot_piezo_pm_per_v": ("x", spot_piezo)},
         coords={"x": ("x", x, {"units": "m"}), "x_over_l": ("x", xl)},
-        attrs={"model": model, "d33_pm_per_v": d33_pm_per_v, "spot_diameter_um": spot_diameter_um,
-               "frequency_hz": frequency},
     )
+    return labelled(ds, probe, contact, model, Drive.body_electrostatic(ac_voltage, potential_difference),
+                    d33_pm_per_v=d33_pm_per_v, spot_diameter_um=spot_diameter_um, frequency_hz=frequency)

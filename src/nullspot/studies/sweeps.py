@@ -26,8 +26,8 @@ from ..nulls import DISPLACEMENT_WINDOW, QUASISTATIC_HZ, SLOPE_WINDOW, operating
 from ..parallel import run_tasks
 from ..probe import Probe
 from ..resonance import eigenfrequencies
-from ..response import provenance_attrs
 from ..solver import BeamModel
+from .provenance import labelled
 
 POINTS = ("d_ns", "s_ns", "d_esbs", "s_esbs")
 FIELDS = ("x_over_l", "from_end_um", "depth", "kind")
@@ -208,25 +208,17 @@ def stiffness_sweep(
 
 def _to_dataset(spec: SweepSpec, data: dict[str, np.ndarray], transitions: list[dict], base: set) -> xr.Dataset:
     k = data["k1"].astype(float)
-    units = {"f_cr_hz": "Hz", "f_undamped_hz": "Hz", "q_factor": "1", "rebound": "1", "f2_undamped_hz": "Hz",
-             "x_over_l": "1", "from_end_um": "um", "depth": "1"}
     dv: dict[str, Any] = {}
     for name, v in data.items():
-        if name == "k1":
-            continue
-        unit = units.get(name, units.get(name.split("_", 2)[-1], ""))
-        if name.endswith("_kind"):
-            dv[name] = ("k1", np.asarray(v, dtype=str), {})
-        else:
-            dv[name] = ("k1", v.astype(float), {"units": unit} if unit else {})
+        if name != "k1":
+            dv[name] = ("k1", np.asarray(v, dtype=str) if name.endswith("_kind") else v.astype(float))
     dv["k2"] = ("k1", spec.k2_ratio * k, {"units": "N/m"})
-    dv["refined"] = ("k1", np.array([kk not in base for kk in k]), {"long_name": "added by refinement"})
+    dv["refined"] = ("k1", np.array([kk not in base for kk in k]), {"units": "1", "long_name": "added by refinement"})
     ds = xr.Dataset(dv, coords={"k1": ("k1", k, {"units": "N/m", "long_name": "normal contact stiffness"})})
     f1 = data["f_undamped_hz"].astype(float)
-    ds.attrs.update(provenance_attrs(spec.probe, spec.contact, None, spec.beam(k[:1])))
-    ds.attrs.update({"k2_ratio": spec.k2_ratio, "quasistatic_hz": spec.quasistatic_hz,
-                     "transitions": json.dumps(transitions),
-                     "first_mode_monotonic": int(bool(np.all(np.diff(f1) >= -1e-9 * f1[1:])))})
+    labelled(ds, spec.probe, spec.contact, spec.model, None, k2_ratio=spec.k2_ratio,
+             quasistatic_hz=spec.quasistatic_hz, transitions=json.dumps(transitions),
+             first_mode_monotonic=int(bool(np.all(np.diff(f1) >= -1e-9 * f1[1:]))))
     if "f2_undamped_hz" in data:
         f2 = data["f2_undamped_hz"].astype(float)
         ratio = f2 / f1

@@ -130,3 +130,31 @@ def calibrate_contact(probe: Probe, f_cr_hz: float, q_cr: float | None = None, k
         out.update({"k1_n_per_m": k1, "k2_n_per_m": k2_ratio * k1, "c1_n_s_per_m": c1, "q_air_limit": q_air,
                     "residual": [float(v) for v in sol.fun]})
     return out
+
+
+def estimate_contact(probe: Probe, f_cr_hz: float, q_cr: float, template: Contact, model: str = "m4",
+                     n_grid: int = 40, bounds: tuple[float, float] = (1.0, 1e7),
+                     f_each_hz: np.ndarray | None = None) -> tuple[float, float, np.ndarray] | None:
+    """Fast (k1, c1, k1 at each of ``f_each_hz``) start values from a measured contact resonance and
+    Q (None: unreachable).
+
+    k1 from the undamped first eigenfrequency on a batched log grid of k1 (monotonic, interpolated in
+    ln k1), c1 from 1/Q being linear in a small contact damping: 1/Q(c1) ≈ 1/Q_air + c1·∂(1/Q)/∂c1.
+    :func:`calibrate_contact` is the exact (slower) calibration; this seeds fits that refine anyway.
+    """
+    ks = np.geomspace(bounds[0], bounds[1], n_grid)
+    ratio = template.k2 / template.normal_stiffness if template.normal_stiffness > 0 else 0.0
+    bm = BeamModel(probe.replace(air_damping=0.0), template, model, normal_stiffness=ks, lateral_stiffness=ratio * ks)
+    f = eigenfrequencies(bm, 1)[:, 0]
+    if not (f[0] < f_cr_hz < f[-1]) or not np.all(np.diff(f) > 0):
+        return None
+    k1 = float(np.exp(np.interp(f_cr_hz, f, np.log(ks))))
+    each = np.exp(np.interp(np.asarray(f_cr_hz if f_each_hz is None else f_each_hz, float), f, np.log(ks)))
+    c_t = 1e-6 * max(k1, 1.0) / 300.0
+    rs = resonances(BeamModel(probe, template.replace(normal_stiffness=k1, normal_damping=0.0), model,
+                              normal_stiffness=np.array([k1, k1]), lateral_stiffness=np.array([ratio * k1] * 2),
+                              normal_damping=np.array([0.0, c_t])))
+    inv_air, inv_t = 1.0 / rs[0].q_factor, 1.0 / rs[1].q_factor
+    slope = (inv_t - inv_air) / c_t
+    c1 = (1.0 / q_cr - inv_air) / slope if slope > 0 else c_t
+    return k1, float(max(c1, 1e-9)), each

@@ -166,38 +166,47 @@ def register(app: typer.Typer) -> None:
 
     @app.command("fit-sweep")
     def fit_sweep_cmd(
-        paths: list[Path] = typer.Argument(..., help="Tune files or a folder."),
+        paths: list[Path] = typer.Argument(..., help="A sweep folder (or its tune files)."),
         log: Optional[Path] = typer.Option(None, "--log", help="Laser-sweep log CSV (default: found in the folder)."),
         probe: ProbeOpt = None,
         probe_file: ProbeFileOpt = None,
         detection: str = typer.Option("displacement", "--detection", help="displacement | slope."),
-        origin_from_end_um: float = typer.Option(35.0, "--origin-from-end-um",
-                                                 help="First guess: distance of stage position 0 from the free end, µm."),
-        free: str = typer.Option("", "--free", help="Extra fit parameters, comma-separated: kcone,tilt,setback."),
         spot_um: float = typer.Option(4.0, "--spot-um", help="Laser spot 1/e² diameter, µm."),
+        png: kit.PngOpt = None,
         as_json: JsonOpt = False,
     ) -> None:
-        """Fit k*, c1, stage origin (and optionally k_cone, tilt, setback) to a spectrogram; predict NS/ESBS."""
-        from ..experiment import spectrogram_from_files
-        from ..experiment.io import find_log
-        from .fit import fit_sweep
+        """Fit the beam model (k*, c1, stage origin, f_free unless --probe-file) to a sweep's tunes and
+        predict D-NS, S-NS, D-ESBS, S-ESBS with 95 % intervals; a fit that fails exits non-zero."""
+        import numpy as np
 
+        from .fit import FitFailed, fit_sweep, load_sweep, plot_fit
+
+        if detection not in ("displacement", "slope"):
+            raise ParameterError(f"--detection must be displacement or slope, got {detection!r}")
+        kit.positive(spot_um, "--spot-um", unit="µm")
+        png = kit.output_path(png, "--png", suffixes=(".png",))
         pr = kit.select_probe(probe, probe_file)
-        if log is None and len(paths) == 1 and paths[0].is_dir():
-            log = find_log(paths[0])
-        spec, _ = spectrogram_from_files([str(p) for p in paths], log=log)
-        names = tuple(n.strip() for n in free.split(",") if n.strip())
-        res = fit_sweep(spec, pr, detection=detection, origin_from_end_um=origin_from_end_um, free=names,
-                        spot_diameter_um=spot_um).to_dict()
+        spec = load_sweep(paths, log)
+        fit = fit_sweep(spec, pr, calibrated=probe_file is not None, detection=detection, spot_diameter_um=spot_um)
+        res = fit.to_dict()
+        if png is not None:
+            plot_fit(fit, spec, png)
+            res["png"] = str(png)
         if as_json:
             kit.echo_json(res)
-            return
-        for n, v in res["parameters"].items():
-            typer.echo(f"{n:8s} {v['value']:.6g} ± {v['stderr']:.2g}")
-        typer.echo(f"k* = {res['k_star_n_per_m']:.4g} N/m, f_CR = {res['f_cr_hz'] / 1e3:.3f} kHz")
-        for key, lab in (("ns", "null spot"), ("esbs", "blind spot")):
-            ci = res[f"{key}_ci_um"]
-            typer.echo(f"{lab:10s} {res[f'{key}_um']:.3f} µm" + (f"  95% CI [{ci[0]:.3f}, {ci[1]:.3f}]" if ci else ""))
+        else:
+            typer.echo(f"k* = {res['k_star_n_per_m']:.4g} N/m, c1 = {res['c1_n_s_per_m']:.3g} N·s/m, "
+                       f"f_free = {res['f_free_hz'] / 1e3:.3f} kHz, stage origin {res['origin_from_end_um']:.2f} µm "
+                       "from the free end")
+            typer.echo(f"model f_CR = {res['f_cr_hz'] / 1e3:.3f} kHz, Q = {res['q']:.1f}; χ²ᵣ = {res['chi2_reduced']:.3g} "
+                       f"(noise σ {kit.fmt(float(np.median(res['noise_sigma'])), '.3g')} per component)")
+            for key in ("d_ns", "s_ns", "d_esbs", "s_esbs"):
+                v, ci = res[f"{key}_um"], res[f"{key}_ci_um"]
+                typer.echo(f"{key.upper().replace('_', '-'):7s} {kit.fmt(v, '.3f')} µm"
+                           + (f"  95% CI [{ci[0]:.3f}, {ci[1]:.3f}]" if ci else "")
+                           + f"  ({res['point_kinds'][key]})")
+        if not res["ok"]:
+            raise FitFailed("fit-sweep: the model does not describe the data: " + "; ".join(res["reasons"]))
 
 
 def _adaptive(inst, loads: list[float], span, tol_um: float, out: Path, as_json: bool, report=None) -> None:

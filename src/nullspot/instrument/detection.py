@@ -15,22 +15,28 @@ DETECTIONS = ("displacement", "slope")
 
 
 def detect(probe: Probe, contact: Contact, model: str, detection: str, spot_diameter_um: float,
-           frequencies: np.ndarray, x_centres: np.ndarray, drives: dict[str, Drive]) -> dict[str, np.ndarray]:
+           frequencies: np.ndarray, x_centres: np.ndarray, drives: dict[str, Drive],
+           normal_stiffness: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Detected apparent displacement (m) per drive, shape (frequency, centre).
 
     The spot is a Gaussian of 1/e² diameter ``spot_diameter_um`` (σ = d/4), truncated to the
     lever (light falling beyond the free end is not reflected) and renormalised.
+    ``normal_stiffness`` (one k1 per centre, k2/k1 as in ``contact``): the contact stiffness at
+    each centre's acquisition (a stiffness drifting along a sweep), one solve per centre.
     """
     f = np.atleast_1d(np.asarray(frequencies, float))
     xc = np.atleast_1d(np.asarray(x_centres, float))
+    if normal_stiffness is not None:
+        return _detect_per_centre(probe, contact, model, detection, spot_diameter_um, f, xc, drives,
+                                  np.asarray(normal_stiffness, float))
     sigma = spot_diameter_um * 1e-6 / 4.0
     offs = np.linspace(-2.5, 2.5, 21) * sigma
     pts = xc[:, None] + offs[None, :]
     on = (pts >= 0) & (pts <= probe.length)
     w = np.where(on, np.exp(-0.5 * (offs[None, :] / sigma) ** 2), 0.0)
     w /= w.sum(axis=1, keepdims=True)
-    bm = BeamModel(probe, contact, model, 1.0)
     amps = np.array([d.amplitudes() for d in drives.values()])
+    bm = BeamModel(probe, contact, model, 1.0)
     flat = np.clip(pts, 0.0, probe.length).ravel() / probe.length
     fld = bm.fields(2 * np.pi * f, flat, amps, orders=(0, 1) if detection == "slope" else (0,))
     if detection == "slope":
@@ -40,6 +46,20 @@ def detect(probe: Probe, contact: Contact, model: str, detection: str, spot_diam
     sig = sig.reshape(f.size, len(drives), xc.size, offs.size)
     avg = np.einsum("fcxo,xo->fcx", sig, w)
     return {name: avg[:, i, :] for i, name in enumerate(drives)}
+
+
+def _detect_per_centre(probe, contact, model, detection, spot_diameter_um, f, xc, drives, k1):
+    """:func:`detect` with one contact stiffness per centre (k2/k1 kept): one solve per centre."""
+    if k1.shape != xc.shape:
+        raise ValueError(f"normal_stiffness needs one value per centre ({xc.size}), got shape {k1.shape}")
+    ratio = contact.k2 / contact.normal_stiffness if contact.normal_stiffness > 0 else 0.0
+    out = {name: np.empty((f.size, xc.size), complex) for name in drives}
+    for i, k in enumerate(k1):
+        c = contact.replace(normal_stiffness=float(k), lateral_stiffness=float(ratio * k), lateral_ratio=None)
+        d = detect(probe, c, model, detection, spot_diameter_um, f, xc[i:i + 1], drives)
+        for name in drives:
+            out[name][:, i] = d[name][:, 0]
+    return out
 
 
 def first_zero(x: np.ndarray, y: np.ndarray) -> float | None:

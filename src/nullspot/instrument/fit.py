@@ -1,11 +1,29 @@
-"""Fit the beam model to a measured spectrogram (positions × frequencies, amplitude and phase).
+"""Fit the beam model to a measured spectrogram (positions × frequencies, complex response).
 
-Model: S(p, f) = a·Z_piezo(x(p), f) + b·Z_es(x(p), f), the spot-averaged detected responses to the
-piezo and body-electrostatic drives, with x(p) = L − origin + p (stage position p in µm). The
-complex a (instrument gain and phase) and b are linear and are eliminated at every step (variable
-projection); the nonlinear parameters — log k*, log c1, the stage origin, and optionally log k_cone,
-tilt and tip setback — are fitted by least squares. Uncertainties: σ² (JᵀJ)⁻¹ with σ² from the
-residual. The fitted probe then predicts the null spot and blind spot with delta-method intervals.
+Model (paper Eqs. S1–S18 through :func:`nullspot.instrument.detection.detect`)::
+
+    S(p, f) = a · [Z_piezo(x(p), f) + r · Z_es(x(p), f)] + s0,      x(p) = L − origin + p
+
+with Z the spot-averaged detected responses to the piezo drive and to the body-electrostatic drive,
+p the stage position (µm), a the complex instrument gain, r the electrostatic/piezo drive ratio
+(``drive_ratio``) and s0 a complex detector offset (electrical cross-talk, the same at every
+position). a, a·r and s0 enter linearly and are eliminated at every step (variable projection).
+The nonlinear parameters are ln k* (isotropic contact springs through the tip cone, k2 = k2_ratio·k1),
+ln c1 (contact dashpot), the stage origin (distance of stage position 0 from the free end, µm) and,
+unless the probe is calibrated, ln f_free (the lever's free resonance, i.e. its mass).
+
+Start values come from the data: the per-position DHO fits (:func:`nullspot.experiment.branches.fit_branches`)
+give the measured peak f_CR and Q → k*, c1 via :func:`nullspot.instrument.calibrate.calibrate_contact`;
+the crossing of the antiresonance branch with the resonance (the measured D-NS, paper Fig. 2a) is
+matched to the model's D-NS → stage origin. The refinement is a weighted least-squares fit at the
+tunes' full frequency resolution in a window of ±``window_line_widths`` line widths (f_CR/Q) around
+the resonance. Weights: the noise σ of every tune, estimated model-free from second differences of
+the response outside that window. Covariance (Jᵀ J)⁻¹ (Birge-scaled by χ²ᵣ when χ²ᵣ > 1); the
+operating points D-NS, S-NS, D-ESBS, S-ESBS of :func:`nullspot.nulls.operating_points` of the
+fitted probe, in the stage coordinate, carry delta-method 95 % intervals.
+
+The fit judges itself (``ok``/``reasons``): a parameter at its bound, a model resonance more than
+one line width from the measured peak at any position, or χ²ᵣ above ``chi2_max`` is a failed fit.
 """
 
 from __future__ import annotations
@@ -16,189 +34,540 @@ from typing import Any
 
 import numpy as np
 import xarray as xr
-from scipy.optimize import least_squares
 
 from ..contact import Contact
 from ..drive import Drive
 from ..errors import NullspotError, ParameterError
 from ..probe import Probe
-from ..resonance import resonances
-from ..solver import BeamModel
-from .detection import DETECTIONS, detect, refined_min, refined_zero
+from .detection import DETECTIONS, detect
 
-OPTIONAL = ("kcone", "tilt", "setback")
+__all__ = ["CHI2_MAX", "FitError", "SweepFit", "fit_sweep", "noise_sigma", "plot_fit"]
+
+#: χ²ᵣ above this fails the fit: the residual rms is then > √2 × the measured noise, i.e. the model
+#: misses structure well above what noise (χ²ᵣ = 1 ± √(2/dof), dof ≳ 200) can explain.
+CHI2_MAX = 2.0
+Z95 = 1.959963984540054
+POINTS = ("d_ns", "s_ns", "d_esbs", "s_esbs")
 
 
 class FitError(NullspotError, ValueError):
-    """The spectrogram cannot be fitted."""
+    """The spectrogram cannot be fitted (bad input, or no start value from the data)."""
+
+
+class FitFailed(NullspotError, RuntimeError):
+    """A fit that ran but does not describe the data (``ok`` false): the CLI's non-zero exit."""
+
+
+def load_sweep(paths, log=None) -> xr.Dataset:
+    """The spectrogram of a sweep folder (or tune files) for :func:`fit_sweep`, checked for what a
+    fit needs: ≥ 3 positions, one frequency window for every tune, a log that matches the files.
+    Amplitudes in metres through the log's (or notes') InvOLS when every tune has one."""
+    from pathlib import Path
+
+    from ..experiment import spectrogram
+    from ..experiment.io import find_log, load_tunes
+
+    paths = [Path(p) for p in paths]
+    for p in paths:
+        if not p.exists():
+            raise FitError(f"{p} does not exist")
+    if log is not None and not Path(log).is_file():
+        raise FitError(f"--log {log}: no such file")
+    if log is None and len(paths) == 1 and paths[0].is_dir():
+        log = find_log(paths[0])
+    sf = load_tunes([str(p) for p in paths], log=None if log is None else str(log), strict=True)
+    n = len(sf.tunes)
+    if n < 3:
+        raise FitError(f"fit-sweep needs tunes at ≥ 3 positions, found {n} in {', '.join(map(str, paths))}")
+    f_ref = sf.tunes[0]["frequency"].values
+    for t, p in zip(sf.tunes[1:], sf.paths[1:]):
+        fk = t["frequency"].values
+        if fk.size != f_ref.size or not np.allclose(fk, f_ref, rtol=1e-6, atol=0):
+            raise FitError(f"tune {p.name} spans {fk[0] / 1e3:.3f}–{fk[-1] / 1e3:.3f} kHz in {fk.size} points, "
+                           f"{sf.paths[0].name} {f_ref[0] / 1e3:.3f}–{f_ref[-1] / 1e3:.3f} kHz in {f_ref.size}: "
+                           "a sweep fit needs one frequency window for every tune")
+    pos = np.asarray(sf.positions_um, float)
+    if np.unique(pos).size != pos.size:
+        raise FitError("two tunes share a laser position: check the log against the files")
+    inv = np.asarray(sf.invols_m_per_v, float)
+    metres = bool(np.all(np.isfinite(inv) & (inv > 0)))
+    return spectrogram(sf.tunes, pos, invols_m_per_v=inv if metres else None, to_metres=metres)
+
+
+def noise_sigma(frequency: np.ndarray, response: np.ndarray, exclude: tuple[float, float] | None = None) -> np.ndarray:
+    """Per-tune noise σ (per real component) from second differences of the complex response.
+
+    For white noise of variance σ² per component, n[i−1] − 2n[i] + n[i+1] has E|·|² = 12 σ²; a smooth
+    signal contributes only its curvature, negligible off resonance. ``exclude`` (Hz) drops the band
+    around the resonance. Robust: median of |d|² scaled by 1/ln 2 (|d|² is exponential for complex
+    Gaussian noise).
+    """
+    f = np.asarray(frequency, float)
+    h = np.atleast_2d(np.asarray(response, complex))
+    d = h[:, :-2] - 2 * h[:, 1:-1] + h[:, 2:]
+    keep = np.ones(f.size - 2, bool)
+    if exclude is not None:
+        keep &= (f[1:-1] < exclude[0]) | (f[1:-1] > exclude[1])
+    if keep.sum() < 10:
+        keep[:] = True
+    m = np.median(np.abs(d[:, keep]) ** 2, axis=1) / math.log(2)
+    return np.sqrt(m / 12.0)
 
 
 @dataclass
 class SweepFit:
+    """Result of :func:`fit_sweep`; :meth:`to_dict` is fit-sweep's JSON contract (issue #10)."""
+
+    ok: bool
+    reasons: list[str]
     names: list[str]
     values: dict[str, float]
     errors: dict[str, float]
+    bounds: dict[str, tuple[float, float]]
     covariance: np.ndarray
-    es_to_piezo: complex
+    gain: complex
+    drive_ratio: complex
+    offset: complex
     chi2_reduced: float
-    prediction: dict[str, Any] = field(default_factory=dict)
+    dof: int
+    noise_sigma: np.ndarray  # per position, data units
+    f_cr_hz: float
+    q: float
+    measured: dict[str, np.ndarray]  # per position: resonance_hz, q, valid
+    window_hz: tuple[float, float]
+    conjugate: bool
+    probe: Probe
+    contact: Contact
+    model: str
+    detection: str
+    spot_diameter_um: float
+    points: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def k_per_position(self) -> np.ndarray:
+        """Fitted contact stiffness k* (N/m) at each tune (a drifting contact)."""
+        return np.exp(np.array([self.values[f"ln_k_{i}"] for i in range(self.measured["position_um"].size)]))
+
+    @property
+    def k_star(self) -> float:
+        """Geometric mean of :attr:`k_per_position`: the contact of the predicted operating points."""
+        return float(np.exp(np.mean(np.log(self.k_per_position))))
+
+    @property
+    def origin_from_end_um(self) -> float:
+        return self.values["origin_um"]
+
+    def response(self, positions_um, frequencies) -> np.ndarray:
+        """Fitted model (position, frequency) in the data's units and phase convention."""
+        pos = np.asarray(positions_um, float)
+        mp = self.measured["position_um"]
+        k = np.exp(np.interp(pos, mp, np.log(self.k_per_position)))
+        zp, ze = _basis(self.probe, self.contact, self.model, self.detection, self.spot_diameter_um,
+                        self.origin_from_end_um, pos, np.asarray(frequencies, float), k)
+        m = self.gain * (zp + self.drive_ratio * ze) + self.offset
+        return np.conj(m) if self.conjugate else m
 
     def to_dict(self) -> dict[str, Any]:
-        def f(v):
+        def num(v):
             return None if v is None or not math.isfinite(v) else float(v)
 
-        return {"parameters": {n: {"value": f(self.values[n]), "stderr": f(self.errors[n])} for n in self.names},
-                "es_to_piezo_ratio": {"real": self.es_to_piezo.real, "imag": self.es_to_piezo.imag},
-                "chi2_reduced": f(self.chi2_reduced), **self.prediction}
+        d: dict[str, Any] = {
+            "ok": bool(self.ok),
+            "k_star_n_per_m": self.k_star,
+            "c1_n_s_per_m": math.exp(self.values["ln_c1"]),
+            "f_free_hz": self.probe.free_resonance_hz,
+            "origin_from_end_um": self.origin_from_end_um,
+            "drive_ratio": [float(self.drive_ratio.real), float(self.drive_ratio.imag)],
+            "f_cr_hz": num(self.f_cr_hz),
+            "q": num(self.q),
+            "chi2_reduced": num(self.chi2_reduced),
+        }
+        for name in POINTS:
+            p = self.points.get(name, {})
+            d[f"{name}_um"] = num(p.get("value"))
+            d[f"{name}_ci_um"] = p.get("ci")
+        d["reasons"] = list(self.reasons)
+        d["noise_sigma"] = [float(s) for s in self.noise_sigma]
+        d["k_star_per_position_n_per_m"] = [float(v) for v in self.k_per_position]
+        d["stderr"] = {n: num(self.errors[n]) for n in self.names}
+        d["dof"] = int(self.dof)
+        d["window_hz"] = [float(self.window_hz[0]), float(self.window_hz[1])]
+        d["measured_resonance_hz"] = [num(v) for v in self.measured["resonance_hz"]]
+        d["measured_q"] = [num(v) for v in self.measured["q"]]
+        d["point_kinds"] = {n: self.points.get(n, {}).get("kind") for n in POINTS}
+        d["detection"] = self.detection
+        return d
 
 
-class _Model:
-    def __init__(self, probe, template, model, detection, spot_um, names):
+_DRIVES = {"p": Drive(sample_normal=1e-12), "e": Drive.body_electrostatic(1.0, 1.0)}
+
+
+def _basis(probe, contact, model, detection, spot_um, origin_um, pos_um, f, k_per_position=None):
+    """(Z_piezo, Z_es), each (position, frequency); ``k_per_position``: k* at each tune."""
+    x = probe.length - origin_um * 1e-6 + pos_um * 1e-6
+    d = detect(probe, contact, model, detection, spot_um, f, x, _DRIVES, normal_stiffness=k_per_position)
+    return d["p"].T, d["e"].T
+
+
+class _Problem:
+    """Parameter vector θ = (ln k_0 … ln k_{P−1}, ln c1, origin, [ln f_free]) ↔ probe/contact;
+    variable-projection residual and its Kaufman Jacobian −P⊥ (∂A/∂θ) c."""
+
+    def __init__(self, probe, template, model, detection, spot_um, names, pos, f, h, sigma):
         self.probe, self.template, self.model = probe, template, model
         self.detection, self.spot_um, self.names = detection, spot_um, names
+        self.pos, self.f, self.h = pos, f, h
+        self.n_pos = pos.size
+        self.wrow = np.repeat(1.0 / sigma, f.size)
+        self.y = h.ravel() * self.wrow
+        self._cache: tuple | None = None
 
-    def unpack(self, theta):
+    def build(self, theta):
         d = dict(zip(self.names, theta))
         probe = self.probe
-        if "tilt" in d:
-            probe = probe.replace(tilt=math.radians(d["tilt"]))
-        if "setback" in d:
-            probe = probe.replace(tip_setback=d["setback"] * 1e-6)
-        c = self.template.replace(normal_stiffness=math.exp(d["log_k"]), normal_damping=math.exp(d["log_c1"]))
-        if "kcone" in d:
-            c = c.replace(cone_lateral_stiffness=math.exp(d["kcone"]))
-        return probe, c, d["origin"]
+        if "ln_f_free" in d:
+            probe = probe.replace(mass=None, free_resonance=math.exp(d["ln_f_free"]))
+        k = np.exp(np.asarray(theta[:self.n_pos], float))
+        contact = self.template.replace(normal_stiffness=float(np.exp(np.mean(np.log(k)))),
+                                        normal_damping=math.exp(d["ln_c1"]))
+        return probe, contact, d["origin_um"], k
 
-    def basis(self, theta, pos_um, f):
-        probe, c, origin = self.unpack(theta)
-        x = probe.length - origin * 1e-6 + np.asarray(pos_um) * 1e-6
-        if np.any(x < 0) or np.any(x > probe.length):
-            raise FitError("the stage origin puts measured positions off the lever")
-        d = detect(probe, c, self.model, self.detection, self.spot_um, f, x,
-                   {"p": Drive(sample_normal=1e-12), "e": Drive.body_electrostatic(1.0, 1.0)})
-        return d["p"].T, d["e"].T  # (position, frequency)
+    def columns(self, theta):
+        """Weighted design matrix (rows position-major) of the linear coefficients (a, a·r, s0)."""
+        probe, contact, origin, k = self.build(theta)
+        zp, ze = _basis(probe, contact, self.model, self.detection, self.spot_um, origin, self.pos, self.f, k)
+        a = np.stack([zp.ravel(), ze.ravel(), np.ones(zp.size, complex)], axis=1)
+        return a * self.wrow[:, None]
+
+    def solve(self, theta):
+        key = np.asarray(theta, float).tobytes()
+        if self._cache is not None and self._cache[0] == key:
+            return self._cache[1]
+        a = self.columns(theta)
+        scale = np.linalg.norm(a, axis=0)
+        scale[scale == 0] = 1.0
+        q, r = np.linalg.qr(a / scale)
+        coef = np.linalg.solve(r, q.conj().T @ self.y) / scale
+        out = (a, q, coef, self.y - a @ coef)
+        self._cache = (key, out)
+        return out
+
+    def project(self, theta):
+        _, _, coef, res = self.solve(theta)
+        return coef, res
+
+    def residual(self, theta):
+        try:
+            res = self.solve(theta)[3]
+        except (NullspotError, np.linalg.LinAlgError, FloatingPointError, OverflowError, ValueError):
+            return np.full(2 * self.h.size, 1e6)
+        return np.concatenate([res.real, res.imag])
+
+    def jacobian(self, theta):
+        theta = np.asarray(theta, float)
+        a, q, coef, _ = self.solve(theta)
+        m0 = a @ coef
+        cols = []
+        h = 1e-6
+        # every ln k_p moves its own rows only: one evaluation for all of them
+        t = theta.copy()
+        t[:self.n_pos] += h
+        dk = (self.columns(t) @ coef - m0) / h
+        rows = np.repeat(np.arange(self.n_pos), self.f.size)
+        for p in range(self.n_pos):
+            cols.append(np.where(rows == p, dk, 0.0))
+        for j in range(self.n_pos, theta.size):
+            t = theta.copy()
+            hj = h * max(1.0, abs(theta[j]))
+            t[j] += hj
+            cols.append((self.columns(t) @ coef - m0) / hj)
+        d = np.stack(cols, axis=1)
+        jc = -(d - q @ (q.conj().T @ d))
+        return np.concatenate([jc.real, jc.imag])
 
 
-def fit_sweep(spec: xr.Dataset, probe: Probe, *, contact: Contact | None = None, model: str = "m4",
-              detection: str = "displacement", spot_diameter_um: float = 4.0, origin_from_end_um: float = 35.0,
-              k_star: float | None = None, c1: float = 1.5e-4, free: tuple[str, ...] = (), max_frequencies: int = 160,
+def _stage(x_over_l: float, probe: Probe, origin_um: float) -> float:
+    return float(x_over_l * probe.length * 1e6 - probe.length * 1e6 + origin_um)
+
+
+def _points(pr: _Problem, theta, quasistatic_hz):
+    from ..nulls import operating_points
+
+    probe, contact, origin, _ = pr.build(theta)
+    ops = operating_points(probe, contact, pr.model, quasistatic_hz=quasistatic_hz)
+    out = {}
+    for n in POINTS:
+        pt = getattr(ops, n)
+        out[n] = (_stage(pt.x_over_l, probe, origin) if pt.kind != "none" else math.nan, pt.kind)
+    return out, ops
+
+
+def _start_origin(branches, null, pos, default):
+    """Stage origin that puts the model's null (a :class:`nullspot.nulls.NullPoint`) on the measured
+    crossing of the antiresonance and resonance branches (the measured null, paper Fig. 2a)."""
+    fa = branches["antiresonance_hz"].values
+    fr = branches["model_hz"].values
+    ok = np.isfinite(fa) & np.isfinite(fr)
+    if null.kind == "none" or ok.sum() < 2:
+        return default
+    g = fa[ok] - fr[ok]
+    p = pos[ok]
+    s = np.flatnonzero(np.sign(g[:-1]) * np.sign(g[1:]) <= 0)
+    if s.size:
+        i = s[0]
+        p_ns = p[i] - g[i] * (p[i + 1] - p[i]) / (g[i + 1] - g[i])
+    else:  # extrapolate the (linear) branch difference
+        slope, icpt = np.polyfit(p, g, 1)
+        p_ns = -icpt / slope if slope != 0 else default
+    return float(p_ns + null.from_end_um)
+
+
+def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model: str = "m4",
+              detection: str = "displacement", spot_diameter_um: float = 4.0, k2_ratio: float = 1.0,
+              tip_model: str = "cone-full", cone_lateral_stiffness: float | None = None,
+              window_line_widths: float = 6.0, chi2_max: float = CHI2_MAX,
               quasistatic_hz: float = 30e3) -> SweepFit:
-    """Fit ``spec`` (a :func:`nullspot.experiment.spectrogram`) and predict NS/ESBS with intervals."""
+    """Fit ``spec`` (a :func:`nullspot.experiment.spectrogram`) and predict the four operating points.
+
+    ``calibrated``: the probe's mass/free resonance are known (a calibrated probe file) and stay
+    fixed; otherwise ln f_free is fitted. Input that cannot be fitted → :class:`FitError`; a fit
+    that does not describe the data returns ``ok=False`` with its ``reasons``.
+    """
+    from scipy.optimize import least_squares
+
+    from ..experiment.branches import fit_branches
+    from ..experiment.errors import AnalysisError
+    from ..resonance import resonances
+    from ..solver import BeamModel
+    from ..nulls import operating_points
+    from .calibrate import estimate_contact
+
     if detection not in DETECTIONS:
-        raise ParameterError(f"detection must be one of {', '.join(DETECTIONS)}")
-    bad = [n for n in free if n not in OPTIONAL]
-    if bad:
-        raise ParameterError(f"unknown free parameter(s) {bad}; optional ones: {', '.join(OPTIONAL)}")
-    if "response" not in spec or spec.sizes.get("position", 0) < 3:
-        raise FitError("the spectrogram needs a complex 'response' at ≥ 3 positions")
+        raise ParameterError(f"detection must be one of {', '.join(DETECTIONS)}, got {detection!r}")
+    n_pos = spec.sizes.get("position", 0)
+    if "response" not in spec or n_pos < 3:
+        raise FitError(f"fit-sweep needs tunes at ≥ 3 positions, got {n_pos}")
     pos = spec["position"].values.astype(float)
+    if np.unique(pos).size != pos.size:
+        raise FitError("positions repeat: each tune needs its own laser position")
     f_all = spec["frequency"].values.astype(float)
-    step = max(1, f_all.size // max_frequencies)
-    f = f_all[::step]
-    s = spec["response"].values[:, ::step]
-    template = contact or Contact.isotropic(1e4, tip_model="cone-full")
-    if k_star is None:  # start from the measured peak frequency
-        from .calibrate import calibrate_contact
-
-        peak = float(f_all[np.argmax(np.abs(spec["response"].values).sum(axis=0))])
-        try:
-            k_star = calibrate_contact(probe, peak, None, template.lateral_ratio or 0.0, model, template.tip_model)["k1_n_per_m"]
-        except NullspotError:
-            k_star = 1e4
-    names = ["log_k", "log_c1", "origin"] + [n for n in OPTIONAL if n in free]
-    start = {"log_k": math.log(k_star), "log_c1": math.log(c1), "origin": origin_from_end_um,
-             "kcone": math.log(template.cone_lateral_stiffness), "tilt": math.degrees(probe.tilt),
-             "setback": probe.tip_setback * 1e6}
-    # bounds: every measured position must fall on the lever (origin ≥ the largest position)
-    L_um = probe.length * 1e6
-    lo_b = {"log_k": math.log(1.0), "log_c1": math.log(1e-9), "origin": pos.max() + 1e-3,
-            "kcone": math.log(10.0), "tilt": -45.0, "setback": 0.0}
-    hi_b = {"log_k": math.log(1e9), "log_c1": math.log(1e-1), "origin": L_um + pos.min() - 1e-3,
-            "kcone": math.log(1e7), "tilt": 45.0, "setback": 0.5 * L_um}
-    start["origin"] = min(max(start["origin"], lo_b["origin"] + 0.5), hi_b["origin"])
-    theta0 = np.array([start[n] for n in names])
-    bounds = ([lo_b[n] for n in names], [hi_b[n] for n in names])
-    m = _Model(probe, template, model, detection, spot_diameter_um, names)
-    scale = np.median(np.abs(s))
-
-    def project(theta):
-        bp, be = m.basis(theta, pos, f)
-        a = np.stack([bp.ravel(), be.ravel()], axis=1)
-        coef, *_ = np.linalg.lstsq(a, s.ravel(), rcond=None)
-        return coef, s.ravel() - a @ coef
-
-    def resid(theta):
-        try:
-            _, r = project(theta)
-        except (NullspotError, np.linalg.LinAlgError):
-            return np.full(2 * s.size, 1e3)
-        r = r / scale
-        return np.concatenate([r.real, r.imag])
-
-    steps = np.array([0.05 if n.startswith("log") or n == "kcone" else 0.2 for n in names])
-    sol = least_squares(resid, theta0, x_scale=steps, diff_step=1e-4, xtol=1e-10, ftol=1e-10, max_nfev=200,
-                        bounds=bounds)
-    if not sol.success and sol.status <= 0:
-        raise FitError(f"the fit did not converge: {sol.message}")
-    dof = max(sol.fun.size - len(names) - 4, 1)
-    chi2 = float(np.sum(sol.fun**2) / dof)
+    h_all = spec["response"].values.astype(complex)
+    if not np.all(np.isfinite(h_all)):
+        raise FitError("the spectrogram has non-finite samples")
     try:
-        cov = np.linalg.inv(sol.jac.T @ sol.jac) * chi2
+        br = fit_branches(spec)
+    except AnalysisError as exc:
+        raise FitError(str(exc)) from None
+    valid = br["resonance_valid"].values.astype(bool)
+    if not valid.any():
+        raise FitError("no tune shows a resonance above the noise: nothing to fit")
+    f_meas = br["resonance_hz"].values
+    q_meas = br["q_factor"].values
+    f0 = float(np.median(f_meas[valid]))
+    q0 = float(np.median(q_meas[valid]))
+    conj = "rises" in br.attrs.get("phase_convention", "")
+    width = f0 / q0
+    df = float(np.median(np.diff(f_all)))
+    if df > width / 5:
+        raise FitError(f"the tunes' frequency step {df:.4g} Hz is coarser than 1/5 of the line width "
+                       f"{width:.4g} Hz: the resonance cannot be resolved")
+    band = (f0 - window_line_widths * width, f0 + window_line_widths * width)
+    sel = (f_all >= band[0]) & (f_all <= band[1])
+    if sel.sum() < 20:
+        raise FitError(f"only {int(sel.sum())} frequencies within ±{window_line_widths:g} line widths of the "
+                       f"resonance at {f0 / 1e3:.3f} kHz: widen the tune window")
+    f = f_all[sel]
+    h = h_all[:, sel]
+    if conj:
+        h = np.conj(h)
+    sigma = noise_sigma(f_all, h_all, band)
+    if not np.all(sigma > 0):
+        raise FitError("the noise of some tune is zero: the data look synthetic without noise")
+
+    # start values from the data
+    cone = {} if cone_lateral_stiffness is None else {"cone_lateral_stiffness": cone_lateral_stiffness}
+    template = Contact(normal_stiffness=1e3, lateral_ratio=k2_ratio, tip_model=tip_model, **cone)
+    L_um = probe.length * 1e6
+    # the spot centre may sit up to a spot radius beyond the free end (its near half still reflects)
+    o_lo, o_hi = float(pos.max()) - 0.5 * spot_diameter_um, L_um + float(pos.min()) - 1e-3
+    if o_lo >= o_hi:
+        raise FitError(f"the positions span {pos.max() - pos.min():.1f} µm, more than the lever length {L_um:.0f} µm")
+    f_pos = br["model_hz"].values.astype(float)
+    f_pos = np.where(np.isfinite(f_pos), f_pos, f0)
+    n_pos = pos.size
+    names = [f"ln_k_{i}" for i in range(n_pos)] + ["ln_c1", "origin_um"] + ([] if calibrated else ["ln_f_free"])
+    ff0 = probe.free_resonance_hz
+    lo = {"ln_c1": math.log(1e-9), "origin_um": o_lo, "ln_f_free": math.log(ff0 / 3)}
+    hi = {"ln_c1": math.log(1e-1), "origin_um": o_hi, "ln_f_free": math.log(ff0 * 3)}
+    for i in range(n_pos):
+        lo[f"ln_k_{i}"], hi[f"ln_k_{i}"] = math.log(1.0), math.log(1e7)
+    # candidates along the family that puts the model resonance on the measured peak: f_free is
+    # free (±20 % around the probe's value, the Multi75E-G tolerance), k*, c1 follow from (f_CR, Q)
+    # and the stage origin from the measured D-NS (antiresonance crossing); the best one starts
+    # the refinement
+    grid = [ff0] if calibrated else list(ff0 * np.geomspace(0.8, 1.25, 8))
+    sub = np.unique(np.linspace(0, n_pos - 1, min(n_pos, 8)).round().astype(int))
+    sub_names = [f"ln_k_{i}" for i in range(sub.size)] + names[n_pos:]
+    pr_sub = _Problem(probe, template, model, detection, spot_diameter_um, sub_names, pos[sub], f, h[sub], sigma[sub])
+    best = (math.inf, None)
+    for ff in grid:
+        pr_ff = probe if calibrated else probe.replace(mass=None, free_resonance=ff)
+        est = estimate_contact(pr_ff, f0, q0, template, model, f_each_hz=f_pos)
+        if est is None:
+            continue
+        k1, c1, k_each = est
+        ops = operating_points(pr_ff, template.replace(normal_stiffness=k1, normal_damping=c1), model,
+                               quasistatic_hz=quasistatic_hz)
+        origin0 = _start_origin(br, ops.d_ns if detection == "displacement" else ops.s_ns, pos, 35.0 + float(pos.min()))
+        vals = {"ln_c1": math.log(c1), "ln_f_free": math.log(ff)}
+        for do in (-6.0, -2.0, 0.0, 2.0, 6.0):
+            vals["origin_um"] = min(max(origin0 + do, o_lo + 0.5), o_hi - 0.5)
+            t = np.r_[np.log(k_each[sub]), [vals[n] for n in names[n_pos:]]]
+            cost = float(np.sum(pr_sub.residual(t) ** 2))
+            if cost < best[0]:
+                best = (cost, np.r_[np.log(k_each), [vals[n] for n in names[n_pos:]]])
+    if best[1] is None:
+        raise FitError(f"the measured resonance {f0 / 1e3:.3f} kHz (Q {q0:.0f}) cannot be reached with this probe "
+                       f"(free resonance {ff0 / 1e3:.3g} kHz{'' if calibrated else ' ±20 %'}) for any contact "
+                       "stiffness: check the probe file")
+    theta0 = np.clip(best[1], [lo[n] + 1e-9 for n in names], [hi[n] - 1e-9 for n in names])
+    pr = _Problem(probe, template, model, detection, spot_diameter_um, names, pos, f, h, sigma)
+    bounds = (np.array([lo[n] for n in names]), np.array([hi[n] for n in names]))
+    x_scale = np.array([0.01 if n.startswith("ln_k") else 0.05 if n.startswith("ln") else 1.0 for n in names])
+    sol = least_squares(pr.residual, theta0, jac=pr.jacobian, bounds=bounds, x_scale=x_scale,
+                        xtol=1e-10, ftol=1e-12, gtol=1e-10, max_nfev=60)
+    theta = sol.x
+    n_lin = 3
+    dof = max(sol.fun.size - len(names) - 2 * n_lin, 1)
+    chi2 = float(np.sum(sol.fun**2) / dof)
+    jac = pr.jacobian(theta)
+    try:
+        cov = np.linalg.inv(jac.T @ jac) * max(chi2, 1.0)
     except np.linalg.LinAlgError:
-        raise FitError("the fit is degenerate (parameters not identifiable from this sweep)") from None
-    coef, _ = project(sol.x)
-    values = dict(zip(names, sol.x.tolist()))
-    errors = dict(zip(names, np.sqrt(np.maximum(np.diag(cov), 0)).tolist()))
-    fit = SweepFit(names, values, errors, cov, complex(coef[1] / coef[0]), chi2)
-    fit.prediction = _predict(m, sol.x, cov, complex(coef[1] / coef[0]), (pos.min(), pos.max()), quasistatic_hz)
+        raise FitError("the fit is degenerate: its parameters are not identifiable from this sweep") from None
+    coef, _ = pr.project(theta)
+    gain, ratio, offset = complex(coef[0]), complex(coef[1] / coef[0]), complex(coef[2])
+    probe_fit, contact_fit, origin, k_fit = pr.build(theta)
+    res = resonances(BeamModel(probe_fit, contact_fit, model))[0]
+    # the model's resonance at each tune (its own k*): batched over the per-tune stiffness
+    bm_pos = BeamModel(probe_fit, contact_fit, model, normal_stiffness=k_fit,
+                       lateral_stiffness=k_fit * contact_fit.k2 / contact_fit.normal_stiffness)
+    f_model = np.array([r.frequency for r in resonances(bm_pos)])
+
+    reasons: list[str] = []
+    labels = {"ln_c1": "c1", "origin_um": "stage origin", "ln_f_free": "f_free"}
+    labels.update({f"ln_k_{i}": f"k* at {pos[i]:g} µm" for i in range(n_pos)})
+    for j, n in enumerate(names):
+        span = bounds[1][j] - bounds[0][j]
+        if min(theta[j] - bounds[0][j], bounds[1][j] - theta[j]) < 1e-4 * span:
+            reasons.append(f"{labels[n]} sits on its bound")
+    for k in np.flatnonzero(valid):
+        w = f_meas[k] / q_meas[k]
+        if abs(f_model[k] - f_meas[k]) > w:
+            reasons.append(f"model resonance {f_model[k] / 1e3:.3f} kHz is {abs(f_model[k] - f_meas[k]) / 1e3:.2f} "
+                           f"kHz from the measured {f_meas[k] / 1e3:.3f} kHz at {pos[k]:g} µm, more than one line "
+                           f"width ({w / 1e3:.2f} kHz)")
+    if not chi2 <= chi2_max:
+        reasons.append(f"χ²ᵣ = {chi2:.3g} above the threshold {chi2_max:g}: the model does not describe the "
+                       "data within the measured noise")
+    if not sol.success:
+        reasons.append(f"the least-squares refinement did not converge ({sol.message})")
+    errors = dict(zip(names, np.sqrt(np.maximum(np.diag(cov), 0.0)).tolist()))
+
+    fit = SweepFit(ok=not reasons, reasons=reasons, names=names, values=dict(zip(names, theta.tolist())),
+                   errors=errors, bounds={n: (lo[n], hi[n]) for n in names}, covariance=cov, gain=gain,
+                   drive_ratio=ratio, offset=offset, chi2_reduced=chi2, dof=int(dof), noise_sigma=sigma,
+                   f_cr_hz=res.frequency, q=res.q_factor,
+                   measured={"resonance_hz": f_meas, "q": q_meas, "valid": valid, "position_um": pos,
+                             "model_resonance_hz": f_model},
+                   window_hz=(float(f[0]), float(f[-1])), conjugate=conj, probe=probe_fit, contact=contact_fit,
+                   model=model, detection=detection, spot_diameter_um=spot_diameter_um)
+    fit.points = _predict(pr, theta, cov, quasistatic_hz)
     return fit
 
 
-def _nulls(m: _Model, theta, ratio: complex, span, quasistatic_hz):
-    probe, c, origin = m.unpack(theta)
-    res = resonances(BeamModel(probe, c, m.model))[0]
-    lo, hi = span[0] - 10.0, span[1] + 10.0
-    x0 = probe.length - origin * 1e-6
-    xs = np.linspace(max(x0 + lo * 1e-6, 0.0), min(x0 + hi * 1e-6, probe.length), 801)
-    p = (xs - x0) * 1e6
-    drives = {"p": Drive(sample_normal=1e-12), "e": Drive.body_electrostatic(1.0, 1.0)}
-    on = detect(probe, c, m.model, m.detection, m.spot_um, [res.frequency], xs, drives)
-    tune = np.abs(on["p"][0] + ratio * on["e"][0])
-    q = detect(probe, c, m.model, m.detection, m.spot_um, [quasistatic_hz], xs, drives)
-    ref = np.exp(-1j * np.angle(np.mean(q["p"][0])))
+def _predict(pr: _Problem, theta, cov, quasistatic_hz) -> dict[str, dict]:
+    """Operating points in the stage coordinate with delta-method 95 % intervals (central differences).
 
-    def at(p_um, f):
-        return detect(probe, c, m.model, m.detection, m.spot_um, [f], [x0 + p_um * 1e-6], drives)
+    The points depend on the per-tune stiffnesses only through their mean ln k*: one direction for all."""
+    p0, _ = _points(pr, theta, quasistatic_hz)
+    n = pr.n_pos
+    dirs = [np.r_[np.full(n, 1.0), np.zeros(theta.size - n)]]
+    dirs += [np.eye(theta.size)[j] for j in range(n, theta.size)]
+    grads = {name: np.zeros(theta.size) for name in POINTS}
+    for k, u in enumerate(dirs):
+        var = float(u @ cov @ u) / (n * n if k == 0 else 1.0)
+        hstep = max(1e-6, 0.2 * math.sqrt(max(var, 0.0)))
+        a, _ = _points(pr, theta + hstep * u, quasistatic_hz)
+        b, _ = _points(pr, theta - hstep * u, quasistatic_hz)
+        for name in POINTS:
+            g = (a[name][0] - b[name][0]) / (2 * hstep)
+            if k == 0:
+                grads[name][:n] = g  # d/d(shift of every ln k_p) = Σ_p ∂/∂ln k_p; the mean-ln-k* derivative
+                grads[name][:n] /= n
+            else:
+                grads[name][n + k - 1] = g
+    out = {}
+    for name in POINTS:
+        v, kind = p0[name]
+        g = grads[name]
+        se = float(math.sqrt(max(g @ cov @ g, 0.0))) if np.all(np.isfinite(g)) and math.isfinite(v) else math.nan
+        out[name] = {"value": v, "se": se, "kind": kind,
+                     "ci": None if not math.isfinite(se) else [v - Z95 * se, v + Z95 * se]}
+    return out
 
-    def tune_at(p_um):
-        d = at(p_um, res.frequency)
-        return float(abs(d["p"][0, 0] + ratio * d["e"][0, 0]))
 
-    ns = refined_min(tune_at, p, tune)
-    esbs = refined_zero(lambda p_um: float((at(p_um, quasistatic_hz)["e"][0, 0] * ref).real), p,
-                        (q["e"][0] * ref).real)
-    return ns, esbs, res.frequency, c.normal_stiffness
+def plot_fit(fit: SweepFit, spectrogram: xr.Dataset, path) -> None:
+    """Model over data: amplitude and phase at every position (offset per position) around the
+    resonance, and the spectrogram with the model resonance and the predicted operating points."""
+    import matplotlib
 
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
 
-def _predict(m: _Model, theta, cov, ratio, span, quasistatic_hz) -> dict[str, Any]:
-    ns0, es0, f0, k0 = _nulls(m, theta, ratio, span, quasistatic_hz)
-    grads_ns, grads_es = [], []
-    for j in range(len(theta)):
-        h = max(1e-3, 0.1 * math.sqrt(max(cov[j, j], 0)))
-        tp, tm = theta.copy(), theta.copy()
-        tp[j] += h
-        tm[j] -= h
-        a, b = _nulls(m, tp, ratio, span, quasistatic_hz), _nulls(m, tm, ratio, span, quasistatic_hz)
-        grads_ns.append((a[0] - b[0]) / (2 * h))
-        grads_es.append((a[1] - b[1]) / (2 * h) if a[1] is not None and b[1] is not None and es0 is not None else math.nan)
-    g_ns, g_es = np.array(grads_ns), np.array(grads_es)
-    se_ns = float(math.sqrt(max(g_ns @ cov @ g_ns, 0)))
-    se_es = float(math.sqrt(max(g_es @ cov @ g_es, 0))) if np.all(np.isfinite(g_es)) else math.nan
-    z = 1.959963984540054
+    from ..report.atomic import write_atomic
 
-    def ci(v, se):
-        return None if v is None or not math.isfinite(se) else [v - z * se, v + z * se]
+    pos = spectrogram["position"].values.astype(float)
+    f = spectrogram["frequency"].values.astype(float)
+    win = (f >= fit.window_hz[0]) & (f <= fit.window_hz[1])
+    fw = f[win]
+    data = spectrogram["response"].values[:, win]
+    fine = np.linspace(fw[0], fw[-1], 400)
+    model = fit.response(pos, fine)
+    fig, ax = plt.subplots(1, 3, figsize=(15, 6), constrained_layout=True)
+    cmap = plt.get_cmap("viridis")
+    top = np.nanmax(np.abs(data))
+    for k, p in enumerate(pos):
+        col = cmap(k / max(pos.size - 1, 1))
+        off = k * top * 0.15
+        ax[0].plot(fw / 1e3, np.abs(data[k]) + off, ".", ms=2, color=col)
+        ax[0].plot(fine / 1e3, np.abs(model[k]) + off, "-", lw=0.8, color=col)
+        ph_d = np.degrees(np.unwrap(np.angle(data[k])))
+        ph_m = np.degrees(np.unwrap(np.angle(model[k])))
+        ph_m += 360.0 * np.round((ph_d[0] - ph_m[0]) / 360.0)
+        ax[1].plot(fw / 1e3, ph_d + 40 * k, ".", ms=2, color=col)
+        ax[1].plot(fine / 1e3, ph_m + 40 * k, "-", lw=0.8, color=col)
+    units = spectrogram["amplitude"].attrs.get("units", "")
+    ax[0].set(xlabel="frequency (kHz)", ylabel=f"amplitude ({units}), offset per position",
+              title="amplitude: data (dots), model (lines)")
+    ax[1].set(xlabel="frequency (kHz)", ylabel="phase (deg), +40° per position", title="phase")
+    amp = np.abs(spectrogram["response"].values)
+    ax[2].pcolormesh(f / 1e3, pos, np.log10(np.maximum(amp, 1e-300)), shading="nearest", cmap="magma")
+    ax[2].axvline(fit.f_cr_hz / 1e3, color="c", lw=1, label=f"model f_CR {fit.f_cr_hz / 1e3:.2f} kHz")
+    mk = {"d_ns": ("w", "-"), "d_esbs": ("lime", "--"), "s_ns": ("w", ":"), "s_esbs": ("lime", ":")}
+    for n, (c, ls) in mk.items():
+        pt = fit.points.get(n, {})
+        v = pt.get("value")
+        if v is not None and math.isfinite(v) and pos.min() - 20 <= v <= pos.max() + 20:
+            ax[2].axhline(v, color=c, ls=ls, lw=1, label=f"{n.upper().replace('_', '-')} {v:.2f} µm ({pt.get('kind')})")
+            if pt.get("ci"):
+                ax[2].axhspan(*pt["ci"], color=c, alpha=0.15)
+    ax[2].set(xlabel="frequency (kHz)", ylabel="stage position (µm)",
+              title=f"log10 |H|; χ²ᵣ = {fit.chi2_reduced:.2f}" + ("" if fit.ok else " — FIT FAILED"))
+    ax[2].legend(fontsize=7, loc="lower right")
+    import io
 
-    return {"k_star_n_per_m": k0, "f_cr_hz": f0,
-            "ns_um": ns0, "ns_ci_um": ci(ns0, se_ns),
-            "esbs_um": es0, "esbs_ci_um": ci(es0, se_es), "detection": m.detection}
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    write_atomic(path, buf.getvalue())

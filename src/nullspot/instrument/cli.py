@@ -39,7 +39,7 @@ def register(app: typer.Typer) -> None:
     @app.command("acquire")
     def acquire_cmd(
         instrument: str = typer.Option("virtual", "--instrument",
-                                       help="virtual | replay:DIR | asylum[:SETTINGS.toml] | any registered driver "
+                                       help="virtual | virtual:real | replay:DIR | asylum[:SETTINGS.toml] | any registered driver "
                                             "(see `nullspot instruments`)."),
         igor_progid: Optional[str] = typer.Option(None, "--igor-progid",
                                                   help="COM ProgID of Igor Pro for --instrument asylum "
@@ -73,18 +73,22 @@ def register(app: typer.Typer) -> None:
         from .registry import open_instrument, parse_spec
         from .workflow import acquire
 
-        name, _ = parse_spec(instrument)
+        name, target = parse_spec(instrument)
         if igor_progid is not None and name != "asylum":
             raise ParameterError(f"--igor-progid applies to --instrument asylum, not {instrument!r}")
         options: dict = {}
         if name == "virtual":
-            from .virtual import VirtualConfig
+            from .virtual import VirtualConfig, realistic_config
 
-            options["config"] = VirtualConfig(detection=detection, seed=seed, tip_radius_m=tip_radius_nm * 1e-9,
-                                              reduced_modulus_pa=reduced_modulus_gpa * 1e9,
-                                              friction_force_n=friction_nn * 1e-9, noise_pm_per_rthz=noise_fm * 1e-3,
-                                              spot_diameter_um=spot_um, stiffness_drift_per_hour=drift,
-                                              fail_at_step=fail_at_step)
+            preset_kw = {"detection": detection, "seed": seed, "friction_force_n": friction_nn * 1e-9,
+                         "spot_diameter_um": spot_um, "fail_at_step": fail_at_step}
+            if target == "real":
+                options["config"] = realistic_config(**preset_kw)
+            else:
+                options["config"] = VirtualConfig(tip_radius_m=tip_radius_nm * 1e-9,
+                                                  reduced_modulus_pa=reduced_modulus_gpa * 1e9,
+                                                  noise_pm_per_rthz=noise_fm * 1e-3, stiffness_drift_per_hour=drift,
+                                                  **preset_kw)
         elif name == "asylum" and igor_progid is not None:
             options["progid"] = igor_progid
         with ExitStack() as stack:

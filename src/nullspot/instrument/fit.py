@@ -405,11 +405,11 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
     # free (±20 % around the probe's value, the Multi75E-G tolerance), k*, c1 follow from (f_CR, Q)
     # and the stage origin from the measured D-NS (antiresonance crossing); the best one starts
     # the refinement
-    grid = [ff0] if calibrated else list(ff0 * np.geomspace(0.8, 1.25, 8))
+    grid = [ff0] if calibrated else list(ff0 * np.geomspace(0.8, 1.25, 12))
     sub = np.unique(np.linspace(0, n_pos - 1, min(n_pos, 8)).round().astype(int))
     sub_names = [f"ln_k_{i}" for i in range(sub.size)] + names[n_pos:]
     pr_sub = _Problem(probe, template, model, detection, spot_diameter_um, sub_names, pos[sub], f, h[sub], sigma[sub])
-    best = (math.inf, None)
+    starts: list[tuple[float, np.ndarray]] = []
     for ff in grid:
         pr_ff = probe if calibrated else probe.replace(mass=None, free_resonance=ff)
         est = estimate_contact(pr_ff, f0, q0, template, model, f_each_hz=f_pos)
@@ -420,17 +420,32 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
                                quasistatic_hz=quasistatic_hz)
         origin0 = _start_origin(br, ops.d_ns if detection == "displacement" else ops.s_ns, pos, 35.0 + float(pos.min()))
         vals = {"ln_c1": math.log(c1), "ln_f_free": math.log(ff)}
+        best_here = (math.inf, None)
         for do in (-6.0, -2.0, 0.0, 2.0, 6.0):
             vals["origin_um"] = min(max(origin0 + do, o_lo + 0.5), o_hi - 0.5)
             t = np.r_[np.log(k_each[sub]), [vals[n] for n in names[n_pos:]]]
             cost = float(np.sum(pr_sub.residual(t) ** 2))
-            if cost < best[0]:
-                best = (cost, np.r_[np.log(k_each), [vals[n] for n in names[n_pos:]]])
-    if best[1] is None:
+            if cost < best_here[0]:
+                best_here = (cost, t)
+        if best_here[1] is not None:
+            starts.append(best_here)
+    if not starts:
         raise FitError(f"the measured resonance {f0 / 1e3:.3f} kHz (Q {q0:.0f}) cannot be reached with this probe "
                        f"(free resonance {ff0 / 1e3:.3g} kHz{'' if calibrated else ' ±20 %'}) for any contact "
                        "stiffness: check the probe file")
-    theta0 = np.clip(best[1], [lo[n] + 1e-9 for n in names], [hi[n] - 1e-9 for n in names])
+    # the family is a long shallow valley: refine the three best starts on the subset, keep the best
+    sub_lo = np.array([lo[n] for n in names[:sub.size]] + [lo[n] for n in names[n_pos:]])
+    sub_hi = np.array([hi[n] for n in names[:sub.size]] + [hi[n] for n in names[n_pos:]])
+    sub_scale = np.array([0.01] * sub.size + [0.05 if n.startswith("ln") else 1.0 for n in names[n_pos:]])
+    best = (math.inf, None)
+    for _, t in sorted(starts, key=lambda c: c[0])[:3]:
+        r = least_squares(pr_sub.residual, np.clip(t, sub_lo + 1e-9, sub_hi - 1e-9), jac=pr_sub.jacobian,
+                          bounds=(sub_lo, sub_hi), x_scale=sub_scale, xtol=1e-8, ftol=1e-10, max_nfev=15)
+        if r.cost < best[0]:
+            best = (r.cost, r.x)
+    t = best[1]
+    theta0 = np.r_[np.interp(pos, pos[sub], t[:sub.size]), t[sub.size:]]
+    theta0 = np.clip(theta0, [lo[n] + 1e-9 for n in names], [hi[n] - 1e-9 for n in names])
     pr = _Problem(probe, template, model, detection, spot_diameter_um, names, pos, f, h, sigma)
     bounds = (np.array([lo[n] for n in names]), np.array([hi[n] for n in names]))
     x_scale = np.array([0.01 if n.startswith("ln_k") else 0.05 if n.startswith("ln") else 1.0 for n in names])

@@ -56,13 +56,17 @@ class VirtualEntrypoint(InstrumentEntrypoint):
     """The virtual PFM instrument on the beam solver (``options``: ``config`` = VirtualConfig)."""
 
     description = "virtual PFM instrument on the beam solver (Hertz load, PPLN, noise, drift, truth.json)"
-    usage = "virtual"
+    usage = "virtual | virtual:real (preset calibrated to real sweep files)"
 
     def open(self, target: str | None = None, *, config=None, **options: Any) -> Instrument:
         from .virtual import VirtualInstrument
 
+        if target == "real":  # the preset calibrated to the real sweep files
+            from .virtual import realistic_config
+
+            return VirtualInstrument(config if config is not None else realistic_config())
         if target:
-            raise ParameterError(f"--instrument virtual takes no target, got 'virtual:{target}'")
+            raise ParameterError(f"--instrument virtual takes no target or 'virtual:real', got 'virtual:{target}'")
         return VirtualInstrument(config)
 
 

@@ -60,6 +60,10 @@ class VirtualConfig:
     tune_bandwidth_hz: float = 1000.0
     image_bandwidth_hz: float = 100.0
     stiffness_drift_per_hour: float = 0.0
+    stiffness_drift_per_um: float = 0.0  # relative k* change per µm of stage travel (a sweep's drift, resume-safe)
+    invols_drift_per_um: float = 0.0  # relative InvOLS change per µm of stage travel (as a real sweep log)
+    tune_window_hz: tuple[float, float] | None = None  # a fixed tune window set by the operator
+    tune_points: int | None = None
     stage_origin_from_end_um: float | None = None  # default: 35 (displacement) or 115 (slope)
     seconds_per_tune_point: float = 2e-3
     seconds_per_image_line: float = 1.0
@@ -76,6 +80,14 @@ class VirtualConfig:
                 raise ParameterError(f"{name} must be a positive number, got {v!r}")
         if self.noise_pm_per_rthz < 0 or not math.isfinite(self.noise_pm_per_rthz):
             raise ParameterError("noise_pm_per_rthz must be ≥ 0")
+        for name in ("stiffness_drift_per_um", "invols_drift_per_um"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and abs(v) < 0.05):
+                raise ParameterError(f"{name} must be a relative change per µm in (−0.05, 0.05), got {v!r}")
+        if self.tune_window_hz is not None and not (0 < self.tune_window_hz[0] < self.tune_window_hz[1]):
+            raise ParameterError(f"tune_window_hz must be (low, high) with 0 < low < high, got {self.tune_window_hz!r}")
+        if self.tune_points is not None and not (isinstance(self.tune_points, int) and self.tune_points >= 16):
+            raise ParameterError(f"tune_points must be an integer ≥ 16, got {self.tune_points!r}")
 
     @property
     def origin_from_end_um(self) -> float:
@@ -84,8 +96,35 @@ class VirtualConfig:
         return 35.0 if self.detection == "displacement" else 115.0
 
 
+#: The realistic preset, calibrated to the real sweep ../shared/data/laser_sweep_1000nN/ (see
+#: docs/virtual_instrument.md for where each number comes from).
+REALISTIC = {
+    "probe_free_resonance_hz": 67.24e3,  # fit-sweep on the shared sample (f_free free; see the doc's caveat)
+    "tip_radius_m": 20.2e-9,  # k* = 1.40e3 N/m at 1000 nN (calibrate at f_CR 358.35 kHz, Q 271.7) with E* = 150 GPa
+    "contact_damping": 3.88e-5,  # c1 of the same calibration (Q = 271.7)
+    "stiffness_drift_per_um": 3.3e-3,  # fit-sweep's per-tune k*: 1321 → 1437 N/m over 25 µm (linear fit of ln k*)
+    "invols_drift_per_um": -6.13e-3,  # log invols_m_per_V 5.655e-7 → 4.645e-7 over 29 µm (linear fit)
+    "invols_m_per_v": 5.617e-7,  # the same linear fit at position 0
+    "noise_pm_per_rthz": 0.30,  # σ = 6.2–7.3 pm per component in the 1 kHz tune bandwidth (second differences)
+    "tune_window_hz": (254.12e3, 449.19e3),  # the tunes' window
+    "tune_points": 992,  # the notes' SweepPoints
+}
+
+
+def realistic_config(**changes: Any) -> VirtualConfig:
+    """The virtual Multi75E-G on PPLN calibrated to the real instrument files (:data:`REALISTIC`)."""
+    r = dict(REALISTIC)
+    probe = preset("multi75e-g").replace(free_resonance=r.pop("probe_free_resonance_hz"))
+    r["tune_window_hz"] = tuple(r["tune_window_hz"])
+    return VirtualConfig(**{"probe": probe, **r, **changes})
+
+
 class VirtualInstrument:
-    """Implements :class:`nullspot.instrument.Instrument` with the two-segment beam model."""
+    """Implements :class:`nullspot.instrument.Instrument` with the two-segment beam model.
+
+    Noise is drawn from a stream keyed by (seed, kind, load, position, window, repeat), not from one
+    stream restarted at the seed, so a resumed run writes the files of the uninterrupted one.
+    """
 
     stage_resolution_um: float = DEFAULT_STAGE_RESOLUTION_UM
 
@@ -95,7 +134,24 @@ class VirtualInstrument:
         self.position_um: float | None = None
         self.clock_s = 0.0
         self.steps = 0
-        self.rng = np.random.default_rng(self.config.seed)
+        self._repeats: dict[tuple, int] = {}
+
+    @property
+    def tune_window_hz(self) -> tuple[float, float] | None:
+        """The fixed tune window (Hz) of the realistic preset; None: the workflow locates the resonance."""
+        return self.config.tune_window_hz
+
+    @property
+    def tune_points(self) -> int | None:
+        return self.config.tune_points
+
+    def _rng(self, kind: int, *window: float) -> np.random.Generator:
+        """The noise stream of one acquisition: keyed by what is acquired, where and how often."""
+        key = (kind, int(round((self.load_nn or 0.0) * 1e3)), int(round((self.position_um or 0.0) * 1e3)) + 2**40,
+               *(int(round(w)) for w in window))
+        n = self._repeats.get(key, 0)
+        self._repeats[key] = n + 1
+        return np.random.default_rng([self.config.seed, *key, n])
 
     # -- physics knobs -------------------------------------------------------------------------
     def stiffness(self, load_nn: float) -> float:
@@ -108,7 +164,10 @@ class VirtualInstrument:
 
     def contact(self, load_nn: float, drift: bool = True) -> Contact:
         c = self.config
-        k = self.stiffness(load_nn) * (1 + c.stiffness_drift_per_hour * self.clock_s / 3600 if drift else 1.0)
+        k = self.stiffness(load_nn)
+        if drift:
+            k *= 1 + c.stiffness_drift_per_hour * self.clock_s / 3600
+            k *= 1 + c.stiffness_drift_per_um * (self.position_um or 0.0)
         return Contact(normal_stiffness=k, lateral_ratio=c.k2_ratio, normal_damping=c.contact_damping,
                        tip_model=c.tip_model, cone_lateral_stiffness=c.cone_lateral_stiffness)
 
@@ -155,9 +214,14 @@ class VirtualInstrument:
         if self.load_nn is None or self.position_um is None:
             raise InstrumentError("set_load and move_laser before acquiring")
 
-    def _noise(self, n: int, bandwidth: float) -> np.ndarray:
+    def _noise(self, n: int, bandwidth: float, rng: np.random.Generator) -> np.ndarray:
         s = self.config.noise_pm_per_rthz * 1e-12 * math.sqrt(bandwidth) / math.sqrt(2)
-        return s * (self.rng.standard_normal(n) + 1j * self.rng.standard_normal(n))
+        return s * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+
+    def invols(self) -> float:
+        """InvOLS (m/V) at the current laser position (drifting along the sweep)."""
+        c = self.config
+        return c.invols_m_per_v * (1 + c.invols_drift_per_um * (self.position_um or 0.0))
 
     def acquire_tune(self, f_start_hz: float, f_stop_hz: float, points: int, drive_v: float | None = None) -> TuneData:
         self._require()
@@ -167,10 +231,12 @@ class VirtualInstrument:
         c = self.config
         f = np.linspace(f_start_hz, f_stop_hz, int(points))
         d = self.detected(self.contact(self.load_nn), f, [self.x_of(self.position_um)])
-        z = d["piezo"][:, 0] + d["es"][:, 0] + self._noise(f.size, c.tune_bandwidth_hz)
-        v = z / c.invols_m_per_v
+        rng = self._rng(0, f_start_hz, f_stop_hz, points)
+        z = d["piezo"][:, 0] + d["es"][:, 0] + self._noise(f.size, c.tune_bandwidth_hz, rng)
+        inv = self.invols()
+        v = z / inv
         self.clock_s += points * c.seconds_per_tune_point
-        meta = {"InvOLS": c.invols_m_per_v, "DriveAmplitude": c.ac_voltage, "DCBias": c.bias_offset_v,
+        meta = {"InvOLS": inv, "DriveAmplitude": c.ac_voltage, "DCBias": c.bias_offset_v,
                 "DeflectionSetpointNewtons": self.load_nn * 1e-9, "LaserPositionUm": self.position_um,
                 "Detection": c.detection, "Instrument": "nullspot virtual"}
         return TuneData(f, np.abs(v), np.degrees(np.angle(v)), meta)
@@ -191,11 +257,12 @@ class VirtualInstrument:
         layers = {}
         for scan, sgn in (("Trace", 1.0), ("Retrace", -1.0)):
             sig = dom[None, :] * piezo + es + sgn * fr
-            sig = np.broadcast_to(sig, (lines, points)) + self._noise(lines * points, c.image_bandwidth_hz).reshape(lines, points)
+            rng = self._rng(1 if sgn > 0 else 2, scan_size_m * 1e9, lines, points)
+            sig = np.broadcast_to(sig, (lines, points)) + self._noise(lines * points, c.image_bandwidth_hz, rng).reshape(lines, points)
             layers[f"Amplitude{scan}"] = np.abs(sig)
             layers[f"Phase{scan}"] = np.degrees(np.angle(sig))
         self.clock_s += lines * 2 * c.seconds_per_image_line
-        meta = {"InvOLS": c.invols_m_per_v, "DriveAmplitude": c.ac_voltage, "DriveFrequency": c.image_frequency_hz,
+        meta = {"InvOLS": self.invols(), "DriveAmplitude": c.ac_voltage, "DriveFrequency": c.image_frequency_hz,
                 "DeflectionSetpointNewtons": self.load_nn * 1e-9, "LaserPositionUm": self.position_um,
                 "ScanAngle": 90.0, "Detection": c.detection, "Instrument": "nullspot virtual"}
         return ImageData(layers, float(scan_size_m), meta)

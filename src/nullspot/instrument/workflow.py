@@ -108,13 +108,17 @@ def acquire(
             rows = _rows(log_path)
             inst.set_load(load)
             state = folder / "window.json"
-            if state.exists():
+            fixed = getattr(inst, "tune_window_hz", None)  # an operator-set window (realistic virtual preset)
+            if fixed is not None:
+                f_center = 0.5 * (fixed[0] + fixed[1])
+            elif state.exists():
                 f_center = json.loads(state.read_text())["f_center_hz"]
             else:
                 inst.move_laser(pos[0])
                 f_center = locate_resonance(inst, *locate_window_hz)
                 _atomic(state, lambda p: p.write_text(json.dumps({"f_center_hz": f_center})))
-            f_lo, f_hi = max(f_center - tune_half_width_hz, 1.0), f_center + tune_half_width_hz
+            f_lo, f_hi = (fixed if fixed is not None else
+                          (max(f_center - tune_half_width_hz, 1.0), f_center + tune_half_width_hz))
             for i, p in enumerate(pos):
                 if i < len(rows):
                     done_total += 1
@@ -122,7 +126,7 @@ def acquire(
                         bar.update(1)
                     continue
                 inst.move_laser(p)
-                tune = inst.acquire_tune(f_lo, f_hi, tune_points, None)
+                tune = inst.acquire_tune(f_lo, f_hi, getattr(inst, "tune_points", None) or tune_points, None)
                 image = inst.acquire_image(scan_size_m, image_lines, image_points)
                 xtag = f"X{int(round(p * 1000)):03d}"
                 stem = f"LaserSweep_{xtag}_DC{_tag(bias_v)}V_L{int(round(load))}nN_{i:04d}"

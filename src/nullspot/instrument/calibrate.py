@@ -7,6 +7,8 @@
   g²/4), so Q_n = ω_n/g exactly and g = ω_1/Q_1; the second mode's Q is a consistency check.
 - A measured contact resonance f_CR (and Q) with a chosen k2/k1: k1 from f_CR (monotonic in k1),
   then the contact dashpot c1 from Q.
+- Uncertainties (:func:`calibration_uncertainty`): linear propagation of independent standard
+  errors of the measured frequencies and Qs through the calibration (forward differences).
 """
 
 from __future__ import annotations
@@ -26,6 +28,12 @@ class CalibrationError(NullspotError, ValueError):
     """The measurements cannot be matched by the model."""
 
 
+#: A measured f2/f1 this far below the uniform-beam (tip-mass-free) ratio is accepted with zero tip
+#: mass: real levers (trapezoidal section, thickness taper, coating) differ from the uniform
+#: Euler–Bernoulli beam in their mode ratio by a few percent; further below is a mode misidentification.
+MODE_RATIO_TOLERANCE = 0.05
+
+
 def _free_modes(probe: Probe) -> np.ndarray:
     bm = BeamModel(probe.replace(air_damping=0.0), Contact(normal_stiffness=0.0, normal_damping=0.0), "m3")
     return eigenfrequencies(bm, 2)[0]
@@ -41,11 +49,20 @@ def calibrate_free(probe: Probe, f1_hz: float, f2_hz: float | None = None, q1: f
     if f2_hz is None:
         m, mt = base.lever_mass, 0.0
     else:
-        ratio_free = _free_modes(base)[1] / _free_modes(base)[0]
-        if not f2_hz / f1_hz >= ratio_free * (1 - 1e-9):
+        fm = _free_modes(base)
+        ratio_free = fm[1] / fm[0]
+        ratio = f2_hz / f1_hz
+        out["mode_ratio_mismatch"] = ratio / ratio_free - 1.0
+        if ratio < ratio_free * (1 - MODE_RATIO_TOLERANCE):
             raise CalibrationError(
-                f"f2/f1 = {f2_hz / f1_hz:.4f} is below the tip-mass-free ratio {ratio_free:.4f}: a tip mass can only "
-                "raise it (it lowers f1 most); check the mode identification or the geometry")
+                f"f2/f1 = {ratio:.4f} is more than {MODE_RATIO_TOLERANCE:.0%} below the tip-mass-free ratio "
+                f"{ratio_free:.4f}: a tip mass can only raise it (it lowers f1 most); check the mode "
+                "identification or the geometry")
+    if f2_hz is not None and f2_hz / f1_hz <= ratio_free:
+        # within the tolerance below the uniform-beam ratio: a real lever's taper, not a tip mass
+        m, mt = base.lever_mass, 0.0
+        out["residual_f"] = [0.0, float(ratio_free / ratio - 1.0)]
+    elif f2_hz is not None:
 
         def resid(p):
             pr = probe.replace(mass=math.exp(p[0]), free_resonance=None, tip_mass=math.exp(p[1]))
@@ -158,3 +175,23 @@ def estimate_contact(probe: Probe, f_cr_hz: float, q_cr: float, template: Contac
     slope = (inv_t - inv_air) / c_t
     c1 = (1.0 / q_cr - inv_air) / slope if slope > 0 else c_t
     return k1, float(max(c1, 1e-9)), each
+
+
+def calibration_uncertainty(run, inputs: dict[str, float], errors: dict[str, float], outputs: tuple[str, ...],
+                            base: dict | None = None) -> dict[str, float]:
+    """Standard errors of ``outputs`` of ``run(**inputs) -> dict`` from independent input standard
+    errors ``errors`` (same keys as ``inputs``; missing or zero → exact): σ_y² = Σ_i (∂y/∂x_i σ_i)²,
+    with ∂y/∂x_i by a forward difference of σ_i/10 (the calibration is smooth on that scale)."""
+    y0 = base if base is not None else run(**inputs)
+    var = {k: 0.0 for k in outputs}
+    for name, se in errors.items():
+        if not se or inputs.get(name) is None:
+            continue
+        if not (math.isfinite(se) and se > 0):
+            raise ParameterError(f"the uncertainty of {name} must be a positive number, got {se!r}")
+        h = 0.1 * se
+        y1 = run(**{**inputs, name: inputs[name] + h})
+        for k in outputs:
+            if k in y0 and k in y1:
+                var[k] += ((y1[k] - y0[k]) / h * se) ** 2
+    return {k: math.sqrt(v) for k, v in var.items()}

@@ -132,33 +132,60 @@ def register(app: typer.Typer) -> None:
     @app.command("calibrate")
     def calibrate_cmd(
         f1_khz: float = typer.Option(..., "--f1-khz", help="Measured first free resonance, kHz."),
-        f2_khz: Optional[float] = typer.Option(None, "--f2-khz", help="Second free resonance, kHz (→ tip mass)."),
+        f2_khz: Optional[float] = typer.Option(None, "--f2-khz", help="Second free resonance, kHz (→ tip mass; "
+                                               "up to 5 % below the uniform-beam ratio is taken as taper, tip mass 0)."),
         q1: Optional[float] = typer.Option(None, "--q1", help="Q of the first free mode (→ air damping)."),
         q2: Optional[float] = typer.Option(None, "--q2", help="Q of the second free mode (consistency check)."),
         fcr_khz: Optional[float] = typer.Option(None, "--fcr-khz", help="Measured contact resonance, kHz (→ k1)."),
         qcr: Optional[float] = typer.Option(None, "--qcr", help="Q of the contact resonance (→ c1)."),
+        f1_se_khz: float = typer.Option(0.0, "--f1-se-khz", help="Standard error of --f1-khz, kHz."),
+        f2_se_khz: float = typer.Option(0.0, "--f2-se-khz", help="Standard error of --f2-khz, kHz."),
+        q1_se: float = typer.Option(0.0, "--q1-se", help="Standard error of --q1."),
+        fcr_se_khz: float = typer.Option(0.0, "--fcr-se-khz", help="Standard error of --fcr-khz, kHz."),
+        qcr_se: float = typer.Option(0.0, "--qcr-se", help="Standard error of --qcr."),
         k2_ratio: float = typer.Option(1.0, "--k2-ratio", help="k2/k1 assumed for the contact."),
         probe: ProbeOpt = None,
         probe_file: ProbeFileOpt = None,
         out: Optional[Path] = typer.Option(None, "--out", help="Write the calibrated probe as TOML."),
         as_json: JsonOpt = False,
     ) -> None:
-        """Lever mass, tip mass, air damping, k1 and c1 from measured resonances."""
+        """Lever mass, tip mass, air damping, k1 and c1 from measured resonances (with standard errors
+        propagated from the given frequency/Q uncertainties)."""
         import numpy as np
 
         from ..probe import dump_probe
-        from .calibrate import calibrate_contact, calibrate_free
+        from .calibrate import calibrate_contact, calibrate_free, calibration_uncertainty
 
+        kit.positive(f1_khz, "--f1-khz", unit="kHz")
+        for value, option in ((f2_khz, "--f2-khz"), (q1, "--q1"), (q2, "--q2"), (fcr_khz, "--fcr-khz"), (qcr, "--qcr")):
+            if value is not None:
+                kit.positive(value, option)
+        for value, option in ((f1_se_khz, "--f1-se-khz"), (f2_se_khz, "--f2-se-khz"), (q1_se, "--q1-se"),
+                              (fcr_se_khz, "--fcr-se-khz"), (qcr_se, "--qcr-se")):
+            kit.check_number(value, option, low=0.0)
         pr = kit.select_probe(probe, probe_file)
-        free = calibrate_free(pr, f1_khz * 1e3, None if f2_khz is None else f2_khz * 1e3, q1, q2)
-        cal = free.pop("probe")
-        result: dict = {"mass_ng": free["mass_kg"] * 1e12, "tip_mass_ng": free["tip_mass_kg"] * 1e12,
-                        "air_damping_per_s": free["air_damping_per_s"]}
-        if "q2_predicted" in free:
-            result["q2_predicted"] = free["q2_predicted"]
-        if fcr_khz is not None:
-            c = calibrate_contact(cal, fcr_khz * 1e3, qcr, k2_ratio)
-            result.update({k: v for k, v in c.items() if k != "residual"})
+
+        def run(f1, f2, q_1, fcr, q_cr):
+            free = calibrate_free(pr, f1 * 1e3, None if f2 is None else f2 * 1e3, q_1, q2)
+            cal = free.pop("probe")
+            r = {"mass_ng": free["mass_kg"] * 1e12, "tip_mass_ng": free["tip_mass_kg"] * 1e12,
+                 "air_damping_per_s": free["air_damping_per_s"], "_probe": cal}
+            for k in ("q2_predicted", "mode_ratio_mismatch"):
+                if k in free:
+                    r[k] = free[k]
+            if fcr is not None:
+                c = calibrate_contact(cal, fcr * 1e3, q_cr, k2_ratio)
+                r.update({k: v for k, v in c.items() if k != "residual"})
+            return r
+
+        inputs = {"f1": f1_khz, "f2": f2_khz, "q_1": q1, "fcr": fcr_khz, "q_cr": qcr}
+        result = run(**inputs)
+        cal = result.pop("_probe")
+        errors = {"f1": f1_se_khz, "f2": f2_se_khz, "q_1": q1_se, "fcr": fcr_se_khz, "q_cr": qcr_se}
+        if any(errors.values()):
+            outputs = ("mass_ng", "tip_mass_ng", "air_damping_per_s", "k1_n_per_m", "c1_n_s_per_m")
+            se = calibration_uncertainty(run, inputs, errors, outputs, base=result)
+            result.update({f"{k}_se": v for k, v in se.items() if k in result})
         if out is not None:
             out.write_text(dump_probe(cal.replace(name=f"{cal.name}-calibrated")))
             result["probe_file"] = str(out)

@@ -47,6 +47,9 @@ __all__ = ["CHI2_MAX", "FitError", "SweepFit", "fit_sweep", "noise_sigma", "plot
 #: misses structure well above what noise (χ²ᵣ = 1 ± √(2/dof), dof ≳ 200) can explain.
 CHI2_MAX = 2.0
 Z95 = 1.959963984540054
+#: per-tune peaks whose scatter about their weighted mean exceeds this reduced χ² (they differ by
+#: more than ~2 standard errors) mark a contact drifting along the sweep: one k* per tune is fitted
+DRIFT_CHI2 = 4.0
 POINTS = ("d_ns", "s_ns", "d_esbs", "s_esbs")
 
 
@@ -146,7 +149,10 @@ class SweepFit:
     @property
     def k_per_position(self) -> np.ndarray:
         """Fitted contact stiffness k* (N/m) at each tune (a drifting contact)."""
-        return np.exp(np.array([self.values[f"ln_k_{i}"] for i in range(self.measured["position_um"].size)]))
+        n = self.measured["position_um"].size
+        if "ln_k_1" not in self.values:
+            return np.full(n, math.exp(self.values["ln_k_0"]))
+        return np.exp(np.array([self.values[f"ln_k_{i}"] for i in range(n)]))
 
     @property
     def k_star(self) -> float:
@@ -218,6 +224,7 @@ class _Problem:
         self.detection, self.spot_um, self.names = detection, spot_um, names
         self.pos, self.f, self.h = pos, f, h
         self.n_pos = pos.size
+        self.n_k = sum(1 for n in names if n.startswith("ln_k_"))  # 1 (one contact) or one per tune (drift)
         self.wrow = np.repeat(1.0 / sigma, f.size)
         self.y = h.ravel() * self.wrow
         self._cache: tuple | None = None
@@ -227,10 +234,10 @@ class _Problem:
         probe = self.probe
         if "ln_f_free" in d:
             probe = probe.replace(mass=None, free_resonance=math.exp(d["ln_f_free"]))
-        k = np.exp(np.asarray(theta[:self.n_pos], float))
+        k = np.exp(np.asarray(theta[:self.n_k], float))
         contact = self.template.replace(normal_stiffness=float(np.exp(np.mean(np.log(k)))),
                                         normal_damping=math.exp(d["ln_c1"]))
-        return probe, contact, d["origin_um"], k
+        return probe, contact, d["origin_um"], (None if self.n_k == 1 else k)
 
     def columns(self, theta):
         """Weighted design matrix (rows position-major) of the linear coefficients (a, a·r, s0)."""
@@ -269,14 +276,16 @@ class _Problem:
         m0 = a @ coef
         cols = []
         h = 1e-6
-        # every ln k_p moves its own rows only: one evaluation for all of them
-        t = theta.copy()
-        t[:self.n_pos] += h
-        dk = (self.columns(t) @ coef - m0) / h
-        rows = np.repeat(np.arange(self.n_pos), self.f.size)
-        for p in range(self.n_pos):
-            cols.append(np.where(rows == p, dk, 0.0))
-        for j in range(self.n_pos, theta.size):
+        first = 0
+        if self.n_k > 1:  # every ln k_p moves its own rows only: one evaluation for all of them
+            t = theta.copy()
+            t[:self.n_k] += h
+            dk = (self.columns(t) @ coef - m0) / h
+            rows = np.repeat(np.arange(self.n_pos), self.f.size)
+            for p in range(self.n_pos):
+                cols.append(np.where(rows == p, dk, 0.0))
+            first = self.n_k
+        for j in range(first, theta.size):
             t = theta.copy()
             hj = h * max(1.0, abs(theta[j]))
             t[j] += hj
@@ -325,7 +334,7 @@ def _start_origin(branches, null, pos, default):
 def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model: str = "m4",
               detection: str = "displacement", spot_diameter_um: float = 4.0, k2_ratio: float = 1.0,
               tip_model: str = "cone-full", cone_lateral_stiffness: float | None = None,
-              window_line_widths: float = 6.0, chi2_max: float = CHI2_MAX,
+              window_line_widths: float = 5.0, chi2_max: float = CHI2_MAX,
               quasistatic_hz: float = 30e3) -> SweepFit:
     """Fit ``spec`` (a :func:`nullspot.experiment.spectrogram`) and predict the four operating points.
 
@@ -395,19 +404,26 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
     f_pos = br["model_hz"].values.astype(float)
     f_pos = np.where(np.isfinite(f_pos), f_pos, f0)
     n_pos = pos.size
-    names = [f"ln_k_{i}" for i in range(n_pos)] + ["ln_c1", "origin_um"] + ([] if calibrated else ["ln_f_free"])
+    # a contact drifting along the sweep (per-tune peaks differing by more than their errors) gets one
+    # k* per tune; otherwise one k* for the sweep
+    fv, sv = f_meas[valid], br["resonance_hz_se"].values[valid]
+    spread = float(np.sum((fv - np.average(fv, weights=sv**-2)) ** 2 / sv**2) / max(fv.size - 1, 1)) if fv.size > 1 else 0.0
+    drift = spread > DRIFT_CHI2
+    n_k = n_pos if drift else 1
+    names = [f"ln_k_{i}" for i in range(n_k)] + ["ln_c1", "origin_um"] + ([] if calibrated else ["ln_f_free"])
     ff0 = probe.free_resonance_hz
     lo = {"ln_c1": math.log(1e-9), "origin_um": o_lo, "ln_f_free": math.log(ff0 / 3)}
     hi = {"ln_c1": math.log(1e-1), "origin_um": o_hi, "ln_f_free": math.log(ff0 * 3)}
-    for i in range(n_pos):
+    for i in range(n_k):
         lo[f"ln_k_{i}"], hi[f"ln_k_{i}"] = math.log(1.0), math.log(1e7)
     # candidates along the family that puts the model resonance on the measured peak: f_free is
     # free (±20 % around the probe's value, the Multi75E-G tolerance), k*, c1 follow from (f_CR, Q)
     # and the stage origin from the measured D-NS (antiresonance crossing); the best one starts
     # the refinement
-    grid = [ff0] if calibrated else list(ff0 * np.geomspace(0.8, 1.25, 12))
+    grid = [ff0] if calibrated else list(ff0 * np.geomspace(0.8, 1.25, 9))
     sub = np.unique(np.linspace(0, n_pos - 1, min(n_pos, 8)).round().astype(int))
-    sub_names = [f"ln_k_{i}" for i in range(sub.size)] + names[n_pos:]
+    n_ks = sub.size if drift else 1
+    sub_names = [f"ln_k_{i}" for i in range(n_ks)] + names[n_k:]
     pr_sub = _Problem(probe, template, model, detection, spot_diameter_um, sub_names, pos[sub], f, h[sub], sigma[sub])
     starts: list[tuple[float, np.ndarray]] = []
     for ff in grid:
@@ -423,7 +439,7 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
         best_here = (math.inf, None)
         for do in (-6.0, -2.0, 0.0, 2.0, 6.0):
             vals["origin_um"] = min(max(origin0 + do, o_lo + 0.5), o_hi - 0.5)
-            t = np.r_[np.log(k_each[sub]), [vals[n] for n in names[n_pos:]]]
+            t = np.r_[np.log(k_each[sub]) if drift else [math.log(k1)], [vals[n] for n in names[n_k:]]]
             cost = float(np.sum(pr_sub.residual(t) ** 2))
             if cost < best_here[0]:
                 best_here = (cost, t)
@@ -434,22 +450,20 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
                        f"(free resonance {ff0 / 1e3:.3g} kHz{'' if calibrated else ' ±20 %'}) for any contact "
                        "stiffness: check the probe file")
     # the family is a long shallow valley: refine the three best starts on the subset, keep the best
-    sub_lo = np.array([lo[n] for n in names[:sub.size]] + [lo[n] for n in names[n_pos:]])
-    sub_hi = np.array([hi[n] for n in names[:sub.size]] + [hi[n] for n in names[n_pos:]])
-    sub_scale = np.array([0.01] * sub.size + [0.05 if n.startswith("ln") else 1.0 for n in names[n_pos:]])
+    sub_lo = np.array([lo["ln_k_0"]] * n_ks + [lo[n] for n in names[n_k:]])
+    sub_hi = np.array([hi["ln_k_0"]] * n_ks + [hi[n] for n in names[n_k:]])
     best = (math.inf, None)
     for _, t in sorted(starts, key=lambda c: c[0])[:3]:
         r = least_squares(pr_sub.residual, np.clip(t, sub_lo + 1e-9, sub_hi - 1e-9), jac=pr_sub.jacobian,
-                          bounds=(sub_lo, sub_hi), x_scale=sub_scale, xtol=1e-8, ftol=1e-10, max_nfev=15)
+                          bounds=(sub_lo, sub_hi), x_scale="jac", xtol=1e-10, ftol=1e-12, max_nfev=30)
         if r.cost < best[0]:
             best = (r.cost, r.x)
     t = best[1]
-    theta0 = np.r_[np.interp(pos, pos[sub], t[:sub.size]), t[sub.size:]]
+    theta0 = np.r_[np.interp(pos, pos[sub], t[:n_ks]), t[n_ks:]] if drift else t
     theta0 = np.clip(theta0, [lo[n] + 1e-9 for n in names], [hi[n] - 1e-9 for n in names])
     pr = _Problem(probe, template, model, detection, spot_diameter_um, names, pos, f, h, sigma)
     bounds = (np.array([lo[n] for n in names]), np.array([hi[n] for n in names]))
-    x_scale = np.array([0.01 if n.startswith("ln_k") else 0.05 if n.startswith("ln") else 1.0 for n in names])
-    sol = least_squares(pr.residual, theta0, jac=pr.jacobian, bounds=bounds, x_scale=x_scale,
+    sol = least_squares(pr.residual, theta0, jac=pr.jacobian, bounds=bounds, x_scale="jac",
                         xtol=1e-10, ftol=1e-12, gtol=1e-10, max_nfev=60)
     theta = sol.x
     n_lin = 3
@@ -463,6 +477,8 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
     coef, _ = pr.project(theta)
     gain, ratio, offset = complex(coef[0]), complex(coef[1] / coef[0]), complex(coef[2])
     probe_fit, contact_fit, origin, k_fit = pr.build(theta)
+    if k_fit is None:
+        k_fit = np.full(n_pos, contact_fit.normal_stiffness)
     res = resonances(BeamModel(probe_fit, contact_fit, model))[0]
     # the model's resonance at each tune (its own k*): batched over the per-tune stiffness
     bm_pos = BeamModel(probe_fit, contact_fit, model, normal_stiffness=k_fit,
@@ -471,7 +487,7 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
 
     reasons: list[str] = []
     labels = {"ln_c1": "c1", "origin_um": "stage origin", "ln_f_free": "f_free"}
-    labels.update({f"ln_k_{i}": f"k* at {pos[i]:g} µm" for i in range(n_pos)})
+    labels.update({f"ln_k_{i}": f"k* at {pos[i]:g} µm" if drift else "k*" for i in range(n_k)})
     for j, n in enumerate(names):
         span = bounds[1][j] - bounds[0][j]
         if min(theta[j] - bounds[0][j], bounds[1][j] - theta[j]) < 1e-4 * span:
@@ -506,7 +522,7 @@ def _predict(pr: _Problem, theta, cov, quasistatic_hz) -> dict[str, dict]:
 
     The points depend on the per-tune stiffnesses only through their mean ln k*: one direction for all."""
     p0, _ = _points(pr, theta, quasistatic_hz)
-    n = pr.n_pos
+    n = pr.n_k
     dirs = [np.r_[np.full(n, 1.0), np.zeros(theta.size - n)]]
     dirs += [np.eye(theta.size)[j] for j in range(n, theta.size)]
     grads = {name: np.zeros(theta.size) for name in POINTS}

@@ -219,7 +219,8 @@ class _Problem:
     """Parameter vector θ = (ln k_0 … ln k_{P−1}, ln c1, origin, [ln f_free]) ↔ probe/contact;
     variable-projection residual and its Kaufman Jacobian −P⊥ (∂A/∂θ) c."""
 
-    def __init__(self, probe, template, model, detection, spot_um, names, pos, f, h, sigma):
+    def __init__(self, probe, template, model, detection, spot_um, names, pos, f, h, sigma, valley=None):
+        self.valley = valley  # (ln f_free, ln k*, origin) along the family that keeps the measured f_CR, D-NS
         self.probe, self.template, self.model = probe, template, model
         self.detection, self.spot_um, self.names = detection, spot_um, names
         self.pos, self.f, self.h = pos, f, h
@@ -229,7 +230,33 @@ class _Problem:
         self.y = h.ravel() * self.wrow
         self._cache: tuple | None = None
 
+    def _offsets(self, ln_ff):
+        if self.valley is None:
+            return 0.0, 0.0
+        ck, co = self.valley  # smooth (polynomial) curves: the Jacobian must not see kinks
+        return float(np.polyval(ck, ln_ff)), float(np.polyval(co, ln_ff))
+
+    def physical(self, theta):
+        """θ → (ln k…, ln c1, origin, [ln f_free]): internally ln k and the origin are offsets from the
+        valley (the f_free family that keeps the measured resonance and null), which the fit then
+        crosses instead of crawling along."""
+        t = np.array(theta, float)
+        if self.valley is not None:
+            dk, do = self._offsets(t[-1])
+            t[:self.n_k] += dk
+            t[self.names.index("origin_um")] += do
+        return t
+
+    def internal(self, theta_phys):
+        t = np.array(theta_phys, float)
+        if self.valley is not None:
+            dk, do = self._offsets(t[-1])
+            t[:self.n_k] -= dk
+            t[self.names.index("origin_um")] -= do
+        return t
+
     def build(self, theta):
+        theta = self.physical(theta)
         d = dict(zip(self.names, theta))
         probe = self.probe
         if "ln_f_free" in d:
@@ -265,8 +292,11 @@ class _Problem:
 
     def residual(self, theta):
         try:
-            res = self.solve(theta)[3]
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                res = self.solve(theta)[3]
         except (NullspotError, np.linalg.LinAlgError, FloatingPointError, OverflowError, ValueError):
+            return np.full(2 * self.h.size, 1e6)
+        if not np.all(np.isfinite(res)):  # e.g. the spot left the lever: a wall, not a NaN
             return np.full(2 * self.h.size, 1e6)
         return np.concatenate([res.real, res.imag])
 
@@ -293,6 +323,15 @@ class _Problem:
         d = np.stack(cols, axis=1)
         jc = -(d - q @ (q.conj().T @ d))
         return np.concatenate([jc.real, jc.imag])
+
+
+def _lab(name: str, v: float) -> str:
+    """A bound in lab units for messages."""
+    if name == "origin_um":
+        return f"{v:.1f} µm"
+    if name == "ln_f_free":
+        return f"{math.exp(v) / 1e3:.1f} kHz"
+    return f"{math.exp(v):.3g}"
 
 
 def _stage(x_over_l: float, probe: Probe, origin_um: float) -> float:
@@ -426,6 +465,7 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
     sub_names = [f"ln_k_{i}" for i in range(n_ks)] + names[n_k:]
     pr_sub = _Problem(probe, template, model, detection, spot_diameter_um, sub_names, pos[sub], f, h[sub], sigma[sub])
     starts: list[tuple[float, np.ndarray]] = []
+    nodes: list[tuple[float, float, float]] = []
     for ff in grid:
         pr_ff = probe if calibrated else probe.replace(mass=None, free_resonance=ff)
         est = estimate_contact(pr_ff, f0, q0, template, model, f_each_hz=f_pos)
@@ -445,27 +485,40 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
                 best_here = (cost, t)
         if best_here[1] is not None:
             starts.append(best_here)
+            nodes.append((math.log(ff), math.log(k1), origin0))
     if not starts:
         raise FitError(f"the measured resonance {f0 / 1e3:.3f} kHz (Q {q0:.0f}) cannot be reached with this probe "
                        f"(free resonance {ff0 / 1e3:.3g} kHz{'' if calibrated else ' ±20 %'}) for any contact "
                        "stiffness: check the probe file")
-    # the family is a long shallow valley: refine the three best starts on the subset, keep the best
-    sub_lo = np.array([lo["ln_k_0"]] * n_ks + [lo[n] for n in names[n_k:]])
-    sub_hi = np.array([hi["ln_k_0"]] * n_ks + [hi[n] for n in names[n_k:]])
-    best = (math.inf, None)
-    for _, t in sorted(starts, key=lambda c: c[0])[:3]:
-        r = least_squares(pr_sub.residual, np.clip(t, sub_lo + 1e-9, sub_hi - 1e-9), jac=pr_sub.jacobian,
-                          bounds=(sub_lo, sub_hi), x_scale="jac", xtol=1e-10, ftol=1e-12, max_nfev=30)
+    valley = None
+    if not calibrated and len(nodes) >= 2:
+        x, lk, org = (np.array(v, float) for v in zip(*sorted(nodes)))
+        deg = min(2, x.size - 1)
+        valley = (np.polyfit(x, lk, deg), np.polyfit(x, org, deg))
+    pr_sub.valley = valley
+    starts = [(c, pr_sub.internal(t)) for c, t in starts]
+    # the family is a long shallow valley: refine the two best starts on the subset, keep the best
+    whole = sub.size == n_pos  # the subset is the sweep: its best refinement is the fit
+    best = (math.inf, None, None)
+    for _, t in sorted(starts, key=lambda c: c[0])[:2]:
+        # Levenberg–Marquardt follows the long curved valley of (k*, f_free, origin) far better than
+        # a trust region with bounds; the bounds are checked on the result ("sits on its bound")
+        r = least_squares(pr_sub.residual, t, jac=pr_sub.jacobian,
+                          method="lm", x_scale="jac", xtol=1e-10 if whole else 1e-6,
+                          ftol=1e-12 if whole else 1e-8, max_nfev=150 if whole else 20)
         if r.cost < best[0]:
-            best = (r.cost, r.x)
+            best = (r.cost, r.x, r)
     t = best[1]
     theta0 = np.r_[np.interp(pos, pos[sub], t[:n_ks]), t[n_ks:]] if drift else t
-    theta0 = np.clip(theta0, [lo[n] + 1e-9 for n in names], [hi[n] - 1e-9 for n in names])
-    pr = _Problem(probe, template, model, detection, spot_diameter_um, names, pos, f, h, sigma)
+    pr = _Problem(probe, template, model, detection, spot_diameter_um, names, pos, f, h, sigma, valley)
     bounds = (np.array([lo[n] for n in names]), np.array([hi[n] for n in names]))
-    sol = least_squares(pr.residual, theta0, jac=pr.jacobian, bounds=bounds, x_scale="jac",
-                        xtol=1e-10, ftol=1e-12, gtol=1e-10, max_nfev=60)
+    if whole:
+        sol = best[2]
+    else:
+        sol = least_squares(pr.residual, theta0, jac=pr.jacobian, method="lm", x_scale="jac",
+                            xtol=1e-10, ftol=1e-12, gtol=1e-10, max_nfev=150)
     theta = sol.x
+    theta_phys = pr.physical(theta)
     n_lin = 3
     dof = max(sol.fun.size - len(names) - 2 * n_lin, 1)
     chi2 = float(np.sum(sol.fun**2) / dof)
@@ -474,6 +527,12 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
         cov = np.linalg.inv(jac.T @ jac) * max(chi2, 1.0)
     except np.linalg.LinAlgError:
         raise FitError("the fit is degenerate: its parameters are not identifiable from this sweep") from None
+    # covariance of the physical parameters: the valley offsets are a smooth map of ln f_free
+    tmat = np.eye(theta.size)
+    if valley is not None:
+        hstep = 1e-6
+        tmat[:, -1] = (pr.physical(theta + hstep * np.eye(theta.size)[-1]) - theta_phys) / hstep
+    cov_phys = tmat @ cov @ tmat.T
     coef, _ = pr.project(theta)
     gain, ratio, offset = complex(coef[0]), complex(coef[1] / coef[0]), complex(coef[2])
     probe_fit, contact_fit, origin, k_fit = pr.build(theta)
@@ -490,8 +549,9 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
     labels.update({f"ln_k_{i}": f"k* at {pos[i]:g} µm" if drift else "k*" for i in range(n_k)})
     for j, n in enumerate(names):
         span = bounds[1][j] - bounds[0][j]
-        if min(theta[j] - bounds[0][j], bounds[1][j] - theta[j]) < 1e-4 * span:
-            reasons.append(f"{labels[n]} sits on its bound")
+        if min(theta_phys[j] - bounds[0][j], bounds[1][j] - theta_phys[j]) < 1e-4 * span:
+            reasons.append(f"{labels[n]} sits on (or beyond) its bound "
+                           f"[{_lab(n, bounds[0][j])}, {_lab(n, bounds[1][j])}]")
     for k in np.flatnonzero(valid):
         w = f_meas[k] / q_meas[k]
         if abs(f_model[k] - f_meas[k]) > w:
@@ -503,10 +563,10 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
                        "data within the measured noise")
     if not sol.success:
         reasons.append(f"the least-squares refinement did not converge ({sol.message})")
-    errors = dict(zip(names, np.sqrt(np.maximum(np.diag(cov), 0.0)).tolist()))
+    errors = dict(zip(names, np.sqrt(np.maximum(np.diag(cov_phys), 0.0)).tolist()))
 
-    fit = SweepFit(ok=not reasons, reasons=reasons, names=names, values=dict(zip(names, theta.tolist())),
-                   errors=errors, bounds={n: (lo[n], hi[n]) for n in names}, covariance=cov, gain=gain,
+    fit = SweepFit(ok=not reasons, reasons=reasons, names=names, values=dict(zip(names, theta_phys.tolist())),
+                   errors=errors, bounds={n: (lo[n], hi[n]) for n in names}, covariance=cov_phys, gain=gain,
                    drive_ratio=ratio, offset=offset, chi2_reduced=chi2, dof=int(dof), noise_sigma=sigma,
                    f_cr_hz=res.frequency, q=res.q_factor,
                    measured={"resonance_hz": f_meas, "q": q_meas, "valid": valid, "position_um": pos,

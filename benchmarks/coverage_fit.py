@@ -25,23 +25,10 @@ POSITIONS_UM = np.arange(0.0, 29.0, 4.0)  # 8 tunes: a cheap sweep across the D-
 
 def simulated_spectrogram(seed: int, load_nn: float = 1000.0, positions_um=POSITIONS_UM, **changes):
     """(spectrogram, virtual instrument) of one seeded realistic sweep without drift."""
-    import xarray as xr
-
-    from nullspot.experiment import spectrogram
     from nullspot.instrument.virtual import VirtualInstrument, realistic_config
 
-    kw = {"stiffness_drift_per_um": 0.0, "seed": seed, **changes}
-    vi = VirtualInstrument(realistic_config(**kw))
-    vi.set_load(load_nn)
-    f_lo, f_hi = vi.config.tune_window_hz
-    tunes, inv = [], []
-    for p in positions_um:
-        vi.move_laser(float(p))
-        t = vi.acquire_tune(f_lo, f_hi, vi.config.tune_points)
-        tunes.append(xr.Dataset({"amplitude": ("frequency", t.amplitude_v, {"units": "V"}),
-                                 "phase": ("frequency", t.phase_deg)}, coords={"frequency": t.frequency_hz}))
-        inv.append(t.metadata["InvOLS"])
-    return spectrogram(tunes, positions_um, invols_m_per_v=np.asarray(inv), to_metres=True), vi
+    vi = VirtualInstrument(realistic_config(**{"stiffness_drift_per_um": 0.0, "seed": seed, **changes}))
+    return vi.sweep_spectrogram(load_nn, positions_um), vi
 
 
 def truth_points(vi, load_nn: float) -> dict[str, float]:

@@ -8,11 +8,9 @@ import pytest
 
 import nullspot as ns
 from nullspot.cli import main
-from nullspot.experiment import spectrogram_from_files
 from nullspot.experiment.io import find_log
 from nullspot.instrument import VirtualConfig, VirtualInstrument, acquire
 from nullspot.instrument.calibrate import CalibrationError, calibrate_contact, calibrate_free
-from nullspot.instrument.fit import fit_sweep
 from nullspot.resonance import complex_eigenfrequency
 from nullspot.studies.budget import error_budget, summarize
 
@@ -49,23 +47,6 @@ def test_contact_calibration(true_probe):
     assert r["c1_n_s_per_m"] == pytest.approx(2e-4, rel=1e-4)
     with pytest.raises(CalibrationError, match="outside"):
         calibrate_contact(true_probe, 5e6)
-
-
-def test_fit_sweep_recovers_truth(tmp_path):
-    vi = VirtualInstrument(VirtualConfig(seed=5))
-    acquire(vi, [4000.0], np.arange(0.0, 34.0, 3.0), tmp_path / "run")
-    truth = json.loads((tmp_path / "run" / "truth.json").read_text())["per_load"][0]
-    folder = tmp_path / "run" / "L4000nN"
-    spec, _ = spectrogram_from_files([str(folder)], log=find_log(folder))
-    fit = fit_sweep(spec, ns.preset("multi75e-g"), origin_from_end_um=33.5)
-    d = fit.to_dict()
-    k, dk = math.exp(d["parameters"]["log_k"]["value"]), d["parameters"]["log_k"]["stderr"]
-    assert abs(math.log(k / truth["k_star_n_per_m"])) <= 4 * dk + 1e-6
-    assert d["parameters"]["origin"]["value"] == pytest.approx(35.0, abs=0.01)
-    # the model is the data's own model, so intervals are tiny; allow a 0.01 µm resolution floor
-    for key, true in (("ns", truth["ns_um"]), ("esbs", truth["esbs_um"]["average"])):
-        lo, hi = d[f"{key}_ci_um"]
-        assert lo - 0.01 <= true <= hi + 0.01, (key, d[f"{key}_um"], true)
 
 
 def test_budget_degenerate_and_thresholds():

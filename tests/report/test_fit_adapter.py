@@ -3,8 +3,6 @@ with its reasons, never shown as a result; a fit that succeeds is shown beside t
 
 from __future__ import annotations
 
-import math
-
 import pytest
 
 from nullspot.instrument import fit as fit_module
@@ -54,15 +52,3 @@ def test_fit_that_says_not_ok_is_listed(monkeypatch, load500):
     assert d["ok"] is False and any("χ²ᵣ = 40" in w["message"] for w in warns if w["kind"] == "fit failed")
     row = _fit_row("500 nN", d)
     assert row["ok"] is False and row["reasons"] == ["χ²ᵣ = 40 above the threshold 3"]
-
-
-def test_fit_before_the_contract_is_judged_by_its_line_width(monkeypatch, load500):
-    """fit-sweep without an ``ok`` key: its resonance must lie within f_CR/Q of the measured one."""
-    a = load500["loads"][0]
-    width = a.f_cr_hz / a.q
-    _, good, _ = _fit(monkeypatch, load500, {"f_cr_hz": a.f_cr_hz + 0.5 * width, "ns_um": 27.1,
-                                             "ns_ci_um": [27.0, 27.2]})
-    assert good["ok"] is True and good["d_ns_um"] == 27.1 and good["d_ns_ci_um"] == [27.0, 27.2]
-    _, bad, warns = _fit(monkeypatch, load500, {"f_cr_hz": a.f_cr_hz + 3 * width, "ns_um": 27.1})
-    assert bad["ok"] is False and any("line width" in w["message"] for w in warns if w["kind"] == "fit failed")
-    assert math.isfinite(width) and width > 0

@@ -269,7 +269,8 @@ class _Problem:
     def columns(self, theta):
         """Weighted design matrix (rows position-major) of the linear coefficients (a, a·r, s0)."""
         probe, contact, origin, k = self.build(theta)
-        zp, ze = _basis(probe, contact, self.model, self.detection, self.spot_um, origin, self.pos, self.f, k)
+        with np.errstate(invalid="ignore", divide="ignore"):  # a spot off the lever → NaN → the residual's wall
+            zp, ze = _basis(probe, contact, self.model, self.detection, self.spot_um, origin, self.pos, self.f, k)
         a = np.stack([zp.ravel(), ze.ravel(), np.ones(zp.size, complex)], axis=1)
         return a * self.wrow[:, None]
 

@@ -56,6 +56,7 @@ class VirtualConfig:
     detection: str = "displacement"
     spot_diameter_um: float = 4.0
     invols_m_per_v: float = 5e-7
+    detector_gain: float = 1.0  # volts written = gain · z / InvOLS (the detector's output gain beyond InvOLS)
     noise_pm_per_rthz: float = 0.005  # interferometer noise floor, 5 fm/√Hz
     tune_bandwidth_hz: float = 1000.0
     image_bandwidth_hz: float = 100.0
@@ -74,7 +75,7 @@ class VirtualConfig:
         if self.detection not in DETECTIONS:
             raise ParameterError(f"detection must be one of {', '.join(DETECTIONS)}, got {self.detection!r}")
         for name in ("tip_radius_m", "reduced_modulus_pa", "domain_period_m", "ac_voltage", "spot_diameter_um",
-                     "invols_m_per_v", "image_frequency_hz", "tune_bandwidth_hz", "image_bandwidth_hz"):
+                     "invols_m_per_v", "detector_gain", "image_frequency_hz", "tune_bandwidth_hz", "image_bandwidth_hz"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ParameterError(f"{name} must be a positive number, got {v!r}")
@@ -105,7 +106,8 @@ REALISTIC = {
     "stiffness_drift_per_um": 3.3e-3,  # fit-sweep's per-tune k*: 1321 → 1437 N/m over 25 µm (linear fit of ln k*)
     "invols_drift_per_um": -6.13e-3,  # log invols_m_per_V 5.655e-7 → 4.645e-7 over 29 µm (linear fit)
     "invols_m_per_v": 5.617e-7,  # the same linear fit at position 0
-    "noise_pm_per_rthz": 0.30,  # σ = 6.2–7.3 pm per component in the 1 kHz tune bandwidth (second differences)
+    "detector_gain": 13.2,  # peak 23.0 mV at position 0 against the model's 1.74 mV at gain 1 (d33 12 pm/V, 1 V)
+    "noise_pm_per_rthz": 0.0227,  # σ = 1.3e-5 V per component (second differences) → 6.8 pm / gain 13.2, 1 kHz bandwidth
     "tune_window_hz": (254.12e3, 449.19e3),  # the tunes' window
     "tune_points": 992,  # the notes' SweepPoints
 }
@@ -234,7 +236,7 @@ class VirtualInstrument:
         rng = self._rng(0, f_start_hz, f_stop_hz, points)
         z = d["piezo"][:, 0] + d["es"][:, 0] + self._noise(f.size, c.tune_bandwidth_hz, rng)
         inv = self.invols()
-        v = z / inv
+        v = c.detector_gain * z / inv
         self.clock_s += points * c.seconds_per_tune_point
         meta = {"InvOLS": inv, "DriveAmplitude": c.ac_voltage, "DCBias": c.bias_offset_v,
                 "DeflectionSetpointNewtons": self.load_nn * 1e-9, "LaserPositionUm": self.position_um,
@@ -314,6 +316,27 @@ class VirtualInstrument:
                 "model_point_ns_kind": point_ns.kind,
                 "model_point_esbs_um": self.position_of(point_esbs.x_over_l * c.probe.length) if point_esbs.kind != "none" else None,
                 "model_point_esbs_kind": point_esbs.kind}
+
+    def sweep_spectrogram(self, load_nn: float, positions_um, window_hz: tuple[float, float] | None = None,
+                          points: int | None = None):
+        """Tunes at ``positions_um`` (one load) stacked straight into a spectrogram in metres (through each
+        tune's InvOLS), without writing files: the input of fit-sweep for simulation studies."""
+        import xarray as xr
+
+        from ..experiment import spectrogram
+
+        c = self.config
+        f_lo, f_hi = window_hz or c.tune_window_hz or (250e3, 450e3)
+        n = points or c.tune_points or 992
+        self.set_load(load_nn)
+        tunes, inv = [], []
+        for p in positions_um:
+            self.move_laser(float(p))
+            t = self.acquire_tune(f_lo, f_hi, n)
+            tunes.append(xr.Dataset({"amplitude": ("frequency", t.amplitude_v / c.detector_gain, {"units": "V"}),
+                                     "phase": ("frequency", t.phase_deg)}, coords={"frequency": t.frequency_hz}))
+            inv.append(t.metadata["InvOLS"])
+        return spectrogram(tunes, np.asarray(positions_um, float), invols_m_per_v=np.asarray(inv), to_metres=True)
 
     def with_config(self, **changes: Any) -> "VirtualInstrument":
         return VirtualInstrument(replace(self.config, **changes))

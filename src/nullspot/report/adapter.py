@@ -23,10 +23,6 @@ from typing import Any, Callable
 __all__ = ["Outcome", "SweepAnalysis", "analyse", "fit_model", "layout", "tune_curves", "tune_invols",
            "figure_png"]
 
-#: stage-coordinate keys of fit-sweep's JSON (issue #10 contract) and the names before it
-_FIT_LEGACY = {"ns_um": "d_ns_um", "ns_ci_um": "d_ns_ci_um", "esbs_um": "d_esbs_um",
-               "esbs_ci_um": "d_esbs_ci_um"}
-
 
 @dataclass
 class Outcome:
@@ -285,19 +281,6 @@ def branch_table(sweep) -> list[dict]:
 # fit-sweep
 
 
-def _line_width_check(d: dict, measured_hz: float, q: float) -> list[str]:
-    """Legacy fit-sweep judged nothing itself: apply issue #10's criterion (model f_CR within
-    one line width f_CR/Q of the measured resonance)."""
-    f = d.get("f_cr_hz")
-    if f is None or not math.isfinite(measured_hz) or not math.isfinite(q) or q <= 0:
-        return []
-    width = measured_hz / q
-    if abs(f - measured_hz) > width:
-        return [f"model contact resonance {f / 1e3:.3f} kHz is {abs(f - measured_hz) / 1e3:.2f} kHz from the "
-                f"measured {measured_hz / 1e3:.3f} kHz, more than one line width ({width / 1e3:.2f} kHz)"]
-    return []
-
-
 def fit_model(a: SweepAnalysis, probe, *, detection: str, spot_um: float) -> dict:
     """fit-sweep on a load's spectrogram. Returns fit-sweep's JSON keys (``ok``, ``reasons``,
     ``f_cr_hz``, ``q``, ``chi2_reduced``, ``k_star_n_per_m``, ``d_ns_um``/``d_esbs_um`` with
@@ -309,12 +292,6 @@ def fit_model(a: SweepAnalysis, probe, *, detection: str, spot_um: float) -> dic
     if o.value is None:
         return {"ok": False, "reasons": [o.error], "_object": None}
     d = json_clean(o.value.to_dict())
-    if "ok" not in d:  # fit-sweep before the issue-#10 contract
-        for old, new in _FIT_LEGACY.items():
-            if old in d and new not in d:
-                d[new] = d.pop(old)
-        d["reasons"] = _line_width_check(d, a.f_cr_hz, a.q)
-        d["ok"] = not d["reasons"]
     d.setdefault("reasons", [])
     d["_object"] = o.value
     return d

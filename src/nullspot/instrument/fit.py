@@ -13,14 +13,20 @@ ln c1 (contact dashpot), the stage origin (distance of stage position 0 from the
 unless the probe is calibrated, ln f_free (the lever's free resonance, i.e. its mass).
 
 Start values come from the data: the per-position DHO fits (:func:`nullspot.experiment.branches.fit_branches`)
-give the measured peak f_CR and Q → k*, c1 via :func:`nullspot.instrument.calibrate.calibrate_contact`;
-the crossing of the antiresonance branch with the resonance (the measured D-NS, paper Fig. 2a) is
-matched to the model's D-NS → stage origin. The refinement is a weighted least-squares fit at the
-tunes' full frequency resolution in a window of ±``window_line_widths`` line widths (f_CR/Q) around
-the resonance. Weights: the noise σ of every tune, estimated model-free from second differences of
-the response outside that window. Covariance (Jᵀ J)⁻¹ (Birge-scaled by χ²ᵣ when χ²ᵣ > 1); the
-operating points D-NS, S-NS, D-ESBS, S-ESBS of :func:`nullspot.nulls.operating_points` of the
-fitted probe, in the stage coordinate, carry delta-method 95 % intervals.
+give the measured peak f_CR and Q → k*, c1 (:func:`nullspot.instrument.calibrate.estimate_contact`, the
+fast form of ``calibrate``) for a set of free resonances f_free (±20 % around the probe's, the
+Multi75E-G tolerance; only the probe's own with a calibrated probe file); the crossing of the
+antiresonance branch with the resonance (the measured D-NS, paper Fig. 2a) matched to the model's
+D-NS gives the stage origin. These starts trace a long shallow valley (k*, f_free, origin) that
+keeps f_CR and the null in place; the refinement works in offsets from that valley (a smooth
+polynomial in ln f_free) with Levenberg–Marquardt on the variable-projection residual, at the
+tunes' full frequency resolution in ±``window_line_widths`` line widths (f_CR/Q) around the
+resonance. A contact drifting along the sweep (per-tune peaks differing by more than their errors,
+:data:`DRIFT_CHI2`) gets one k* per tune. Weights: the noise σ of every tune, estimated model-free
+from second differences outside that window (:func:`noise_sigma`). Covariance (Jᵀ J)⁻¹ (Birge-scaled
+by χ²ᵣ when χ²ᵣ > 1); the operating points D-NS, S-NS, D-ESBS, S-ESBS of
+:func:`nullspot.nulls.operating_points` of the fitted probe (mean k*), in the stage coordinate,
+carry delta-method 95 % intervals.
 
 The fit judges itself (``ok``/``reasons``): a parameter at its bound, a model resonance more than
 one line width from the measured peak at any position, or χ²ᵣ above ``chi2_max`` is a failed fit.

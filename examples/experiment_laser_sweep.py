@@ -1,39 +1,39 @@
-"""Laser sweep → D-NS, and PFM domain images → D-ESBS, on synthetic instrument files.
+"""
+Experiment analysis: the D-NS of a real laser sweep
+===================================================
 
-The files are written by the package's own writers from the solver (Multi75E-G, k* = 10 kN/m,
-elastic tip), then read back and analysed exactly as real Asylum files would be. Run with an
-output folder (default: a temporary one); with the real sample in ../shared it also runs on that.
-
-    python examples/experiment_laser_sweep.py [OUT_DIR]
+:func:`nullspot.experiment.analyze_sweep` reads Asylum Igor-text tunes and the sweep log, builds
+the spectrogram, fits the resonance of each tune (a damped harmonic oscillator with a complex
+background) and locates the D-NS as the zero of the signed resonant response, with a 95 %
+interval. This runs on the shared sample sweep (a Multi75E-G on PPLN at 1000 nN, three positions)
+found at ``../shared/data/laser_sweep_1000nN`` relative to the working directory; without it the
+page says so and prints nothing to check.
 """
 
-import sys
-import tempfile
 from pathlib import Path
 
-from nullspot.experiment import analyze_contrast, analyze_sweep
-from nullspot.experiment.figures import plot_contrast, plot_sweep
-from nullspot.experiment.synthetic import synthetic_images, synthetic_sweep
+import matplotlib.pyplot as plt
 
-out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(tempfile.mkdtemp())
-sw = synthetic_sweep(out / "sweep", noise=0.03)
-res = analyze_sweep([out / "sweep"])
-d = res.dns
-print(f"D-NS {d.position_um:.2f} µm, 95% CI [{d.ci_um[0]:.2f}, {d.ci_um[1]:.2f}] "
-      f"(solver: {sw.d_ns_um:.2f} µm)")
+from nullspot.experiment import analyze_sweep
 
-im = synthetic_images(out / "images")
-con, _ = analyze_contrast([out / "images"])
-for k, zc in con.crossings.items():
-    print(f"D-ESBS {k:8s} {zc.position:.2f} µm [{zc.ci[0]:.2f}, {zc.ci[1]:.2f}] "
-          f"(solver: {im.d_esbs_um[k]:.2f} µm)")
-print(f"gradient {con.gradient_pm_per_um['average']:+.3f} pm/µm = "
-      f"{con.gradient_pct_per_um['average']:+.2f} %/µm; 4 µm spot: {con.spot_variation_pct['average']:.1f} %")
-plot_sweep(res, out / "sweep.png", contrast=con)
-plot_contrast(con, out / "contrast.png")
-print(f"figures in {out}")
+candidates = [Path("../shared/data/laser_sweep_1000nN"), Path("../../shared/data/laser_sweep_1000nN")]
+folder = next((p for p in candidates if p.is_dir()), None)
+if folder is None:
+    print("the sample sweep ../shared/data/laser_sweep_1000nN is not here: nothing to analyse")
+else:
+    result = analyze_sweep([folder])
+    branches = result.branches
+    print(branches.data_vars)
 
-real = Path(__file__).resolve().parents[2] / "shared" / "data" / "laser_sweep_1000nN"
-if real.is_dir():
-    r = analyze_sweep([real])
-    print(f"real sample: D-NS {r.dns.position_um:.2f} µm [{r.dns.ci_um[0]:.2f}, {r.dns.ci_um[1]:.2f}]")
+# %%
+# The signed resonant response changes sign at the D-NS.
+if folder is not None:
+    dns = result.dns
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    for tune_position, row in zip(result.spectrogram.position.values, result.spectrogram.amplitude.values):
+        ax.plot(result.spectrogram.frequency / 1e3, row, label=f"{tune_position:.0f} µm")
+    ax.set(xlabel="frequency (kHz)", ylabel="amplitude (V)", title="Multi75E-G on PPLN, 1000 nN")
+    ax.legend(title="laser position")
+    fig.tight_layout()
+    print(f"95 % interval [{dns.ci_um[0]:.2f}, {dns.ci_um[1]:.2f}] µm; inside the measured span: {dns.inside_span}")
+    print(f"D-NS, laser stage position (µm): {dns.position_um:.3f}")

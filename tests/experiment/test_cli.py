@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,7 +12,6 @@ from typer.testing import CliRunner
 from nullspot.errors import NullspotError
 from nullspot.experiment.cli import register
 
-ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
@@ -99,10 +95,3 @@ def test_real_folder_cli(app, real_dir, tmp_path):
     assert d["positions_um"] == [0.0, 10.0, 25.0] and d["n_positions"] == 3 and d["skipped"] == []
     assert 10 < d["d_ns_um"] < 25 and d["d_ns_inside_span"]
 
-
-@pytest.mark.parametrize("script", sorted((ROOT / "examples").glob("experiment_*.py")))
-def test_examples_run(script, tmp_path):
-    pytest.importorskip("matplotlib")
-    r = subprocess.run([sys.executable, str(script), str(tmp_path)], capture_output=True, text=True,
-                       timeout=120)
-    assert r.returncode == 0, r.stderr

@@ -69,6 +69,7 @@ class Layout:
 
     @classmethod
     def for_model(cls, model: str, probe: Probe) -> "Layout":
+        """Contact position and segment layout of ``model`` (m1–m4) for ``probe``."""
         if model not in MODELS:
             raise ParameterError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
         d = probe.tip_setback / probe.length

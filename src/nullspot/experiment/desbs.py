@@ -41,6 +41,7 @@ class DESBSResult:
     notes: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
+        """JSON-ready dict: D-ESBS per trace/retrace/average (µm, interval, inside span), gradients, spot variation."""
         d_um: dict = {}
         for k, zc in self.crossings.items():
             d_um[k] = zc.position

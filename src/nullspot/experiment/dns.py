@@ -64,6 +64,7 @@ class DNSResult:
     notes: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
+        """JSON-ready dict of the D-NS: position (µm), 95 % interval, inside-span flag and method."""
         return {
             "d_ns_um": self.position_um,
             "d_ns_ci_um": None if self.ci_um is None else [float(v) for v in self.ci_um],

@@ -76,6 +76,7 @@ def sweep_mean(branches, name: str = "resonance_hz") -> tuple[float, float]:
 
 @dataclass
 class LoadSeries:
+    """D-NS, D-ESBS and f_CR per load of a run folder (Figs. 3d, 4d, S4), from :func:`analyze_load`."""
     loads_nn: np.ndarray
     sweeps: list[SweepResult | None]
     contrasts: list[DESBSResult | None]
@@ -86,6 +87,7 @@ class LoadSeries:
     skipped: list[dict] = field(default_factory=list)
 
     def to_dict(self) -> dict:
+        """The ``nullspot analyze-load --json`` object: one row per load and the saturation onset."""
         n = finite_or_none
         rows = []
         for k, L in enumerate(self.loads_nn):

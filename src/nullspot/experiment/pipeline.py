@@ -23,6 +23,7 @@ __all__ = ["SweepResult", "analyze_contrast", "analyze_sweep", "to_netcdf"]
 
 @dataclass
 class SweepResult:
+    """One laser sweep analysed: spectrogram, per-position branch fits and the D-NS (:func:`analyze_sweep`)."""
     spectrogram: xr.Dataset
     branches: xr.Dataset
     dns: DNSResult
@@ -30,6 +31,7 @@ class SweepResult:
     load_nn: float = math.nan
 
     def to_dict(self) -> dict:
+        """The ``nullspot analyze-sweep --json`` object: per-position branches and the D-NS."""
         b = self.branches
         d = {
             "positions_um": [float(v) for v in b["position"].values],

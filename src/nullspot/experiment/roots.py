@@ -156,6 +156,7 @@ class ZeroCrossing:
     note: str
 
     def to_dict(self) -> dict:
+        """JSON-ready dict of the crossing: position, interval, span and flags."""
         d = asdict(self)
         d["ci"] = None if self.ci is None else [float(self.ci[0]), float(self.ci[1])]
         d["span"] = [float(self.span[0]), float(self.span[1])]

@@ -179,10 +179,12 @@ class ProbeGeometry:
         return geo
 
     def replace(self, **changes: Any) -> "ProbeGeometry":
+        """A copy with some fields changed."""
         return replace(self, **changes)
 
     @property
     def contact_position(self) -> float:
+        """x_c = L − Δx (m): where the tip apex sits along the lever."""
         return self.length - self.tip_setback
 
     @property
@@ -191,6 +193,7 @@ class ProbeGeometry:
         return (-math.sin(self.tilt), 0.0, math.cos(self.tilt))
 
     def as_dict(self) -> dict:
+        """The fields as a dict, angles also in degrees."""
         d = asdict(self)
         d["tilt_deg"] = math.degrees(self.tilt)
         d["tip_half_angle_deg"] = math.degrees(self.tip_half_angle)
@@ -199,6 +202,7 @@ class ProbeGeometry:
 
     # -- volumes (for the mass) -----------------------------------------------------------
     def lever_volume(self) -> float:
+        """Volume of the rectangular lever L · w · t (m³), without the tip."""
         return self.length * self.width * self.thickness
 
     def tip_volume(self) -> float:

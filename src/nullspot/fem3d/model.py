@@ -87,6 +87,7 @@ class FEMModel:
         return ContactSolution(self, springs)
 
     def info(self) -> dict:
+        """Mesh level, degrees of freedom, field-model summary and tip geometry of the model."""
         g = self.geometry
         return {
             "mesh": self.mesh_level if isinstance(self.mesh_level, str) else float(self.mesh_level),
@@ -193,6 +194,7 @@ class ContactSolution:
         return f, fc
 
     def reduced(self, freqs_hz, drive: Drive, cone_field: bool = True) -> np.ndarray:
+        """Reduced (Ritz) coordinates (n_freq, m) of the response at ``freqs_hz`` to ``drive``, cone field on or off."""
         f, fc = self._load(drive, cone_field)
         return reduced_response(self.ritz, self.model.probe.air_damping, 2 * np.pi * np.atleast_1d(freqs_hz), f, fc)
 
@@ -231,6 +233,7 @@ class ContactSolution:
         return ds
 
     def attrs(self, drive: Drive | None = None, cone_field: bool = True) -> dict:
+        """Provenance attributes (model, field model, geometry, k*, drive) for a Dataset of this solution."""
         import dataclasses
 
         info = self.model.info()

@@ -125,6 +125,7 @@ class FEMOperatingPoints:
         return math.nan
 
     def to_dict(self) -> dict:
+        """The ``nullspot fem3d --json`` object: f_CR, Q, rebound, the four operating points and separations."""
         r = self.resonance
         q = r.q_factor if math.isfinite(r.q_factor) else None
         sep = self.separation_um

@@ -31,6 +31,7 @@ NEEDS_EXTRA = {"fig5": "fem3d"}
 
 
 def names() -> list[str]:
+    """Names of every figure ``nullspot figures`` can build, in order."""
     return list(FIGURES)
 
 

@@ -106,6 +106,7 @@ class IgorCommands:
     fp64: int = 4
 
     def pv(self, name: str, value: float) -> str:
+        """The Igor command that sets master variable ``name`` to ``value``."""
         return self.set_variable.format(name=name, value=_num(value))
 
 
@@ -296,10 +297,12 @@ class AsylumInstrument:
     # -- protocol attributes ----------------------------------------------------------------------
     @property
     def stage_resolution_um(self) -> float:
+        """Smallest laser-stage step (µm) from the settings."""
         return self.config.stage_resolution_um
 
     @property
     def dc_bias_v(self) -> float:
+        """The DC tip bias (V) applied once at start."""
         return self.config.bias_v
 
     @property
@@ -642,6 +645,7 @@ class AsylumEntrypoint(InstrumentEntrypoint):
     usage = "asylum[:SETTINGS.toml] [--igor-progid IgorPro.Application]"
 
     def available(self) -> tuple[bool, str]:
+        """(usable here, why not): needs Windows and pywin32 (the ``asylum`` extra)."""
         if sys.platform != "win32":
             return False, NEEDS
         try:
@@ -651,6 +655,7 @@ class AsylumEntrypoint(InstrumentEntrypoint):
         return True, ""
 
     def open(self, target: str | None = None, *, progid: str | None = None, **options: Any) -> AsylumInstrument:
+        """An :class:`AsylumInstrument` from a settings TOML ``target`` (optional) and an Igor ``progid``."""
         config, commands = load_settings(target) if target else (AsylumConfig(), IgorCommands())
         if progid is not None:
             config = replace(config, progid=progid)

@@ -59,6 +59,7 @@ class VirtualEntrypoint(InstrumentEntrypoint):
     usage = "virtual"
 
     def open(self, target: str | None = None, *, config=None, **options: Any) -> Instrument:
+        """A :class:`~nullspot.instrument.VirtualInstrument` (``config`` optional); takes no target."""
         from .virtual import VirtualInstrument
 
         if target:
@@ -79,6 +80,7 @@ class InstrumentInfo:
     usage: str
 
     def to_dict(self) -> dict[str, Any]:
+        """The ``nullspot instruments --json`` entry of this driver."""
         return dict(self.__dict__)
 
 

@@ -132,6 +132,7 @@ class ReplayInstrument:
     # -- what was recorded ------------------------------------------------------------------------
     @property
     def loads_nn(self) -> list[float]:
+        """Loads (nN) recorded in the folder."""
         return [s.load_nn for s in self.sweeps]
 
     @property
@@ -141,14 +142,17 @@ class ReplayInstrument:
 
     @property
     def stage_resolution_um(self) -> float:
+        """The recorded position spacing (µm)."""
         return recorded_spacing(self.positions_um, self.tolerance_um)
 
     @property
     def dc_bias_v(self) -> float:
+        """The DC bias (V) of the current (or first) recorded sweep."""
         return (self._sweep or self.sweeps[0]).dc_bias_v
 
     # -- protocol ---------------------------------------------------------------------------------
     def set_load(self, load_nn: float) -> None:
+        """Select the sweep recorded at ``load_nn`` (within 1 nN or 0.1 %); refused otherwise."""
         for s in self.sweeps:
             if abs(s.load_nn - load_nn) <= max(1.0, 1e-3 * s.load_nn):
                 self._sweep = s
@@ -166,9 +170,11 @@ class ReplayInstrument:
                              f"{self.tolerance_um:g} µm); recorded: {_fmt_list(positions, 'µm')}")
 
     def check_position(self, position_um: float) -> None:
+        """Refuse (without moving) a position that was not recorded."""
         self._find(position_um, self.positions_um)
 
     def move_laser(self, position_um: float) -> None:
+        """Go to a recorded position; refused for any other."""
         self._find(position_um, self.positions_um)
         self._position_um = float(position_um)
 
@@ -178,6 +184,7 @@ class ReplayInstrument:
         return self._sweep, self._find(self._position_um, self._sweep.positions_um)
 
     def acquire_tune(self, f_start_hz: float, f_stop_hz: float, points: int, drive_v: float | None = None) -> TuneData:
+        """The recorded tune at the current load and position, its file unchanged."""
         from ..experiment.io import read_tune
 
         s, i = self._current()
@@ -194,6 +201,7 @@ class ReplayInstrument:
         return TuneData(f, ds["amplitude"].values, phase, meta, source_file=path)
 
     def acquire_image(self, scan_size_m: float, lines: int, points: int) -> ImageData:
+        """The recorded image at the current load and position; refused if none was recorded."""
         from ..experiment.io import read_ibw
 
         s, i = self._current()
@@ -215,6 +223,7 @@ class ReplayEntrypoint(InstrumentEntrypoint):
     usage = "replay:DIR"
 
     def open(self, target: str | None = None, **options: Any) -> ReplayInstrument:
+        """A :class:`ReplayInstrument` on the recorded folder ``target`` (required)."""
         if not target:
             raise ParameterError("--instrument replay needs the recorded folder: --instrument replay:DIR")
         return ReplayInstrument(target, **options)

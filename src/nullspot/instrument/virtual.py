@@ -79,6 +79,7 @@ class VirtualConfig:
 
     @property
     def origin_from_end_um(self) -> float:
+        """Distance (µm) of the laser stage's origin from the free end: the given one, else 35 µm (displacement) / 115 µm (slope)."""
         if self.stage_origin_from_end_um is not None:
             return self.stage_origin_from_end_um
         return 35.0 if self.detection == "displacement" else 115.0
@@ -107,6 +108,7 @@ class VirtualInstrument:
         return (6 * c.reduced_modulus_pa**2 * c.tip_radius_m * load_nn * 1e-9) ** (1 / 3)
 
     def contact(self, load_nn: float, drift: bool = True) -> Contact:
+        """The :class:`~nullspot.Contact` at ``load_nn`` (Hertz k*), with the configured stiffness drift unless ``drift`` is False."""
         c = self.config
         k = self.stiffness(load_nn) * (1 + c.stiffness_drift_per_hour * self.clock_s / 3600 if drift else 1.0)
         return Contact(normal_stiffness=k, lateral_ratio=c.k2_ratio, normal_damping=c.contact_damping,
@@ -118,6 +120,7 @@ class VirtualInstrument:
         return p.length - self.config.origin_from_end_um * 1e-6 + np.asarray(position_um, float) * 1e-6
 
     def position_of(self, x_m: float) -> float:
+        """Laser stage position (µm) of the lever coordinate ``x_m`` (m from the clamp)."""
         return float((x_m - self.x_of(0.0)) * 1e6)
 
     def _drives(self) -> dict[str, Drive]:
@@ -139,11 +142,13 @@ class VirtualInstrument:
             raise InstrumentError(f"virtual instrument failure injected at step {self.steps}")
 
     def set_load(self, load_nn: float) -> None:
+        """Set the contact load (nN, > 0); the contact stiffness follows from Hertz."""
         if not (isinstance(load_nn, (int, float)) and math.isfinite(load_nn) and load_nn > 0):
             raise ParameterError(f"load must be a positive force in nN, got {load_nn!r}")
         self.load_nn = float(load_nn)
 
     def move_laser(self, position_um: float) -> None:
+        """Move the detection spot to ``position_um`` on the stage; refused off the lever."""
         x = float(self.x_of(position_um))
         if not (math.isfinite(x) and 0.0 <= x <= self.config.probe.length):
             lo = self.position_of(0.0)
@@ -160,6 +165,7 @@ class VirtualInstrument:
         return s * (self.rng.standard_normal(n) + 1j * self.rng.standard_normal(n))
 
     def acquire_tune(self, f_start_hz: float, f_stop_hz: float, points: int, drive_v: float | None = None) -> TuneData:
+        """A frequency sweep of the detected response at the current load and laser position (with noise)."""
         self._require()
         if not (0 < f_start_hz < f_stop_hz) or points < 3:
             raise ParameterError("a tune needs 0 < f_start < f_stop and at least 3 points")
@@ -176,6 +182,7 @@ class VirtualInstrument:
         return TuneData(f, np.abs(v), np.degrees(np.angle(v)), meta)
 
     def acquire_image(self, scan_size_m: float, lines: int, points: int) -> ImageData:
+        """A PFM image of the PPLN domains (trace and retrace layers) at the image frequency."""
         self._require()
         if scan_size_m <= 0 or lines < 2 or points < 8:
             raise ParameterError("an image needs a positive scan size, ≥ 2 lines and ≥ 8 points per line")
@@ -249,4 +256,5 @@ class VirtualInstrument:
                 "model_point_esbs_kind": point_esbs.kind}
 
     def with_config(self, **changes: Any) -> "VirtualInstrument":
+        """A new virtual instrument with some :class:`VirtualConfig` fields changed."""
         return VirtualInstrument(replace(self.config, **changes))

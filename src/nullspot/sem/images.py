@@ -42,6 +42,7 @@ class SEMImage:
 
     @property
     def shape(self) -> tuple[int, int]:
+        """(rows, columns) of the image in pixels."""
         return self.data.shape  # type: ignore[return-value]
 
     def require_scale(self) -> float:

@@ -17,6 +17,7 @@ class Measurement:
 
     @classmethod
     def from_px(cls, value_px: float, error_px: float, scale_um_per_px: float) -> "Measurement":
+        """A measurement in µm from a value and its error in pixels at ``scale_um_per_px``."""
         return cls(value_px * scale_um_per_px, error_px * scale_um_per_px, error_px)
 
     def __format__(self, spec: str) -> str:

@@ -34,6 +34,7 @@ class Silhouette:
     step: float
 
     def signed_distance(self) -> np.ndarray:
+        """Signed distance (µm, > 0 inside) to the silhouette's edge on its pixel grid."""
         from scipy.ndimage import distance_transform_edt
 
         m = np.asarray(self.mask, bool)
@@ -177,6 +178,7 @@ def write_stl(mesh: Any, path: str | Path) -> Path:
 
 
 def mesh_summary(mesh: Any) -> dict[str, Any]:
+    """Volume (µm³), watertightness, winding consistency, face count and bounds of a surface mesh."""
     lo, hi = mesh.bounds
     return dict(
         volume_um3=float(mesh.volume), watertight=bool(mesh.is_watertight),

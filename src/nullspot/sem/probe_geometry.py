@@ -37,10 +37,12 @@ class ProbeGeometry:
 
     @property
     def thickness(self) -> Measurement | None:
+        """Lever thickness from the side view, or None without one."""
         return None if self.side is None else self.side.thickness
 
     @property
     def tip_half_angle(self) -> Measurement | None:
+        """Tip cone half-angle from the side view, or None without one."""
         return None if self.side is None else self.side.tip_half_angle
 
     def to_probe(self, name: str | None = None) -> Probe:
@@ -52,6 +54,7 @@ class ProbeGeometry:
         )
 
     def as_dict(self) -> dict[str, Any]:
+        """Every measured quantity with its uncertainty, as flat ``NAME_um`` / ``NAME_err_um`` keys."""
         out: dict[str, Any] = {}
         for key in ("length", "width", "tip_setback", "tip_height"):
             out.update(getattr(self, key).as_dict(key))

@@ -53,6 +53,7 @@ class SideView:
     notes: tuple[str, ...] = ()
 
     def as_dict(self) -> dict[str, Any]:
+        """Tip height, half-angle, axis tilt, set-back and thickness with uncertainties, flat keys."""
         out: dict[str, Any] = {}
         out.update(self.tip_height.as_dict("tip_height"))
         out.update(self.tip_half_angle.as_dict("tip_half_angle"))

@@ -61,6 +61,7 @@ class LeverGeometry:
 
     @property
     def tip_base_half_um(self) -> float:
+        """Half-width of the tip's base, H · tan(half-angle) (µm)."""
         return self.tip_height_um * math.tan(math.radians(self.tip_half_angle_deg))
 
     @property

@@ -64,6 +64,7 @@ class TopView:
     apex_from: str = "footprint"
 
     def as_dict(self) -> dict[str, Any]:
+        """Length, width (and set-back when seen) with uncertainties, flat keys."""
         out: dict[str, Any] = {}
         out.update(self.length.as_dict("length"))
         out.update(self.width.as_dict("width"))

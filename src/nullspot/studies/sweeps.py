@@ -56,6 +56,7 @@ class SweepSpec:
     refine: bool = True
 
     def beam(self, k1: np.ndarray) -> BeamModel:
+        """The batched :class:`~nullspot.BeamModel` over ``k1`` (N/m) with k2 = ``k2_ratio`` · k1."""
         k1 = np.asarray(k1, float)
         return BeamModel(self.probe, self.contact, self.model, self.overhang_width_ratio,
                          normal_stiffness=k1, lateral_stiffness=self.k2_ratio * k1)

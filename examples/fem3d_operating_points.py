@@ -6,7 +6,7 @@ The 3-D model: operating points of an FE probe
 pyramidal tip above a grounded plane, Laplace's equation in the air, the electrostatic traction on
 body, overhang and cone, and frequency-domain elasticity with apex springs k*. It needs the
 ``fem3d`` extra (``pip install "nullspot[fem3d]"``); on the coarse mesh one k* takes seconds. Its
-D-NS is compared with the beam model m4 (see :doc:`/theory/fem3d`).
+D-NS is compared with the beam model m4 (see :doc:`/fem3d`).
 """
 
 import matplotlib.pyplot as plt

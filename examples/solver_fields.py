@@ -3,8 +3,8 @@ Solver and fields: the free lever's resonance
 =============================================
 
 :func:`nullspot.solve` returns the complex deflection z and its derivatives z′, z″, z‴ (Eq. S1) on
-dims ``(frequency, x)``. Here the lever is out of contact (k* = 0) and driven by a uniform
-electrostatic line load (Eq. S4); the peak of |z(L)| over frequency is the free resonance, which
+dims ``(frequency, x)``. Here the lever is out of contact (k* = 0) and driven by the
+body-electrostatic line load (Eq. S4); the peak of :math:`|z(L)|` over frequency is the free resonance, which
 the preset fixes at 75 kHz: the lever mass is derived from it with β₁L = 1.8751.
 """
 

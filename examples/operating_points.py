@@ -17,12 +17,19 @@ stiffnesses = np.logspace(3, 7, 9)
 rows = [ns.operating_points(probe, ns.Contact.isotropic(k, tip_model="cone-full"), "m4") for k in stiffnesses]
 for k, ops in zip(stiffnesses, rows):
     print(f"k* = {k:8.0e} N/m  f_CR {ops.resonance.frequency / 1e3:6.1f} kHz  "
-          f"D-NS {ops.d_ns.from_end_um:6.2f} µm  D-ESBS {ops.d_esbs.from_end_um:6.2f} µm from the end")
+          f"D-NS {ops.d_ns.from_end_um:6.2f} µm ({ops.d_ns.kind})  "
+          f"D-ESBS {ops.d_esbs.from_end_um:6.2f} µm ({ops.d_esbs.kind}) from the end")
+
+
+def interior(point):
+    """Distance from the free end, NaN unless the point is a true (interior) minimum."""
+    return point.from_end_um if point.kind == "interior" else np.nan
+
 
 # %%
 fig, ax = plt.subplots(figsize=(6, 3.5))
-ax.semilogx(stiffnesses, [o.d_ns.from_end_um for o in rows], "o-", label="D-NS")
-ax.semilogx(stiffnesses, [o.d_esbs.from_end_um for o in rows], "s-", label="D-ESBS")
+ax.semilogx(stiffnesses, [interior(o.d_ns) for o in rows], "o-", label="D-NS")
+ax.semilogx(stiffnesses, [interior(o.d_esbs) for o in rows], "s-", label="D-ESBS (interior only)")
 ax.axhline(probe.tip_setback * 1e6, color="k", lw=0.8, ls="--", label="tip (Δx)")
 ax.set(xlabel="k* (N/m)", ylabel="distance from the free end (µm)")
 ax.legend()

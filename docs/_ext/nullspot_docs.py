@@ -143,6 +143,36 @@ def _escape_docstring(app, what, name, obj, options, lines) -> None:
             in_literal = True
 
 
+def _documented_names() -> dict[str, str]:
+    """Defining path (module.qualname) -> the path it is documented under."""
+    out = {}
+    for p in public_api.public_names():
+        if p.kind != "data":
+            out.setdefault(f"{p.obj.__module__}.{p.obj.__qualname__}", p.name)
+        out.setdefault(p.name, p.name)
+    return out
+
+
+def _link_equation_index(app, docname, source) -> None:
+    """Turn the code names of docs/equations.md into links to their API entries (the file itself
+    stays plain Markdown, which tests/test_equation_index.py parses)."""
+    if docname != "equations":
+        return
+    names = _documented_names()
+
+    def link(m):
+        name = m.group(1)
+        parts = name.split(".")
+        for i in range(len(parts), 1, -1):
+            head = ".".join(parts[:i])
+            if head in names:
+                target = ".".join([names[head], *parts[i:]])
+                return f"{{py:obj}}`{name} <{target}>`"
+        return m.group(0)
+
+    source[0] = re.sub(r"(?<!`)`(nullspot(?:\.\w+)+)`(?!`)", link, source[0])
+
+
 def generate(app) -> None:
     src = Path(app.srcdir)
     api_pages(src / "api")
@@ -152,4 +182,5 @@ def generate(app) -> None:
 def setup(app):
     app.connect("builder-inited", generate)
     app.connect("autodoc-process-docstring", _escape_docstring)
+    app.connect("source-read", _link_equation_index)
     return {"parallel_read_safe": True, "parallel_write_safe": True}

@@ -70,3 +70,5 @@ html_theme_options = {
 }
 html_static_path = []
 suppress_warnings = ["config.cache"]
+# pages without a section: no empty left sidebar
+html_sidebars = {"index": [], "getting-started": [], "cli": []}

@@ -45,7 +45,7 @@ def api_pages(out: Path) -> None:
         index.append(f"   {section}")
         lines = [section, "=" * len(section), "", INTRO.get(section, ""), "",
                  f".. currentmodule:: {section}", ""]
-        lines += [".. autosummary::", ""] + [f"   {p.name.rsplit('.', 1)[1]}" for p in names] + [""]
+        lines += [".. autosummary::", ""] + [f"   {p.name.rsplit('.', 1)[1]}" for p in names if p.kind != "data"] + [""]
         for p in names:
             short = p.name.rsplit(".", 1)[1]
             if p.kind == "class":
@@ -56,8 +56,29 @@ def api_pages(out: Path) -> None:
                 value = " ".join(repr(p.obj).split())
                 value = value if len(value) <= 120 else value[:117] + "..."
                 lines += [f".. py:data:: {short}", f"   :value: {value}", ""]
+                lines += [f"   {line}" for line in _attribute_doc(section, short)] + [""]
         _write(out / f"{section}.rst", "\n".join(lines))
     _write(out / "index.rst", "\n".join(index) + "\n")
+
+
+def _attribute_doc(section: str, name: str) -> list[str]:
+    """The ``#:`` comment above a module constant, looked up where the package's lazy map defines it."""
+    import importlib
+
+    from sphinx.pycode import ModuleAnalyzer
+
+    module = importlib.import_module(section)
+    candidates = [section]
+    if name in getattr(module, "_LAZY", {}):
+        candidates.insert(0, f"{section}.{module._LAZY[name]}")
+    for candidate in candidates:
+        try:
+            docs = ModuleAnalyzer.for_module(candidate).find_attr_docs()
+        except Exception:  # noqa: BLE001 - a module without source: no comment to show
+            continue
+        if ("", name) in docs:
+            return [escape_plain_text(line) for line in docs[("", name)]]
+    return []
 
 
 def _default(param) -> str:
@@ -86,23 +107,30 @@ def cli_page(out: Path) -> None:
         help_text = (cmd.help or "").strip()
         if not help_text:
             raise ExtensionError(f"the command 'nullspot {name}' has no help text")
-        lines += [help_text.replace("*", r"\*"), "", ".. code-block:: text", "",
+        lines += [_cli_text(help_text), "", ".. code-block:: text", "",
                   "   " + " ".join(["nullspot", name] + cmd.collect_usage_pieces(_Ctx(cmd))), ""]
         rows = []
         for p in cmd.params:
             flags = ", ".join(f"``{o}``" for o in (list(p.opts) + list(getattr(p, "secondary_opts", []))))
             kind = "argument" if p.param_type_name == "argument" else p.type.name.upper()
-            text = " ".join((getattr(p, "help", None) or "").split()).replace("|", r"\|").replace("*", r"\*")
+            text = _cli_text(" ".join((getattr(p, "help", None) or "").split()))
             if p.param_type_name == "argument":
                 flags = f"``{p.name.upper()}``"
             rows.append((flags, kind, _default(p), text))
         if rows:
-            lines += [".. list-table::", "   :header-rows: 1", "   :widths: 25 10 15 50", "",
+            lines += [".. list-table::", "   :header-rows: 1", "   :widths: 22 9 12 57", "",
                       "   * - option", "     - type", "     - default", "     - meaning"]
             for r in rows:
                 lines += [f"   * - {r[0]}"] + [f"     - {c}" for c in r[1:]]
             lines.append("")
     _write(out / "cli.rst", "\n".join(lines))
+
+
+def _cli_text(text: str) -> str:
+    """Help text as reST: `code` and --options as literals (no smart dashes), maths escaped."""
+    text = re.sub(r"(?<![`\w])`([^`]+)`(?!`)", r"``\1``", text)
+    text = re.sub(r"(?<![`\w-])(--[\w][\w-]*)", r"``\1``", text)
+    return "\n".join(escape_plain_text(line) for line in text.splitlines())
 
 
 class _Ctx:

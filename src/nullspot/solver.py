@@ -37,6 +37,8 @@ from .drive import CHANNELS, electrostatic_line_load
 from .errors import ParameterError
 from .probe import Probe
 
+#: The beam models: m1 end contact (Bradler), m2 cubic overhang, m3 two segments with a rigid tip,
+#: m4 two segments with an elastic tip cone (Supplementary Note 1, Fig. S16).
 MODELS: tuple[str, ...] = ("m1", "m2", "m3", "m4")
 
 

@@ -40,55 +40,49 @@ def needs(module: str):
     return pytest.mark.skipif(importlib.util.find_spec(module) is None, reason=f"needs {module} (extra not installed)")
 
 
-def test_every_example_is_tested():
-    tested = {n[5:] for n in globals() if n.startswith("test_") and n != "test_every_example_is_tested"}
-    assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
-
-
-def test_solver_fields(tmp_path):
-    # the preset's lever mass is derived from f_free = 75 kHz; the field's peak lies on a 0.05 kHz
-    # grid and air damping (100 /s, Q ≈ 5000) shifts it by far less than that
-    value, _ = run_example("solver_fields", tmp_path)
-    assert value == pytest.approx(75.0, abs=0.05)
-
-
-def test_operating_points(tmp_path):
-    # stiff contact, elastic tip: the apex is pinned, the D-NS sits on the tip (Δx = 10.9 µm from the
-    # end); the remaining offset falls as 1/k* (0.01 µm at 1e6 N/m, so ≲ 0.01 µm at 1e7)
-    value, _ = run_example("operating_points", tmp_path)
-    assert value == pytest.approx(10.9, abs=0.01)
-
-
-def test_stiffness_sweep(tmp_path):
-    # contact at the free end, no tilt, k1 = 1e8 N/m ≫ k = 2.8 N/m: clamped–pinned beam
-    value, _ = run_example("stiffness_sweep", tmp_path)
-    assert value == pytest.approx(75.0 * (BETA_PINNED / BETA1_L) ** 2, rel=1e-4)
-
-
-def test_maps(tmp_path):
-    # clamped beam with an end spring k1: 1 + cos λ cosh λ + (k1 L³/EI λ³)(sin λ cosh λ − cos λ sinh λ) = 0,
-    # k1 L³/EI = 3 k1/k (k = 2.8 N/m), f = 75 kHz (λ/β₁L)²; tolerance: the map's 0.1 kHz grid
-    ratio = 3 * 100.0 / 2.8
+def _spring_supported_khz(k1: float = 100.0, lever_k: float = 2.8) -> float:
+    """First mode of a clamped beam with an end spring k1 (closed form):
+    1 + cos λ cosh λ + (k1 L³/EI λ³)(sin λ cosh λ − cos λ sinh λ) = 0, k1 L³/EI = 3 k1/k, f = 75 kHz (λ/β₁L)²."""
+    ratio = 3 * k1 / lever_k
 
     def eq(lam):
         return (1 + math.cos(lam) * math.cosh(lam)
                 + ratio / lam**3 * (math.sin(lam) * math.cosh(lam) - math.cos(lam) * math.sinh(lam)))
 
-    lam = brentq(eq, BETA1_L, BETA_PINNED)
-    value, _ = run_example("maps", tmp_path)
-    assert value == pytest.approx(75.0 * (lam / BETA1_L) ** 2, abs=0.11)
+    return 75.0 * (brentq(eq, BETA1_L, BETA_PINNED) / BETA1_L) ** 2
 
 
-def test_model_benchmark(tmp_path):
+#: example -> (independent value, absolute tolerance); the reason for each is beside it
+CLOSED_FORM = {
+    # the preset's lever mass is derived from f_free = 75 kHz; the field's peak lies on a 0.05 kHz
+    # grid and air damping (100 /s, Q ≈ 5000) shifts it by far less than that
+    "solver_fields": (75.0, 0.05),
+    # stiff contact, elastic tip: the apex is pinned, the D-NS sits on the tip (Δx = 10.9 µm from
+    # the end); the remaining offset falls as 1/k* (0.01 µm at 1e6 N/m, so ≲ 0.01 µm at 1e7)
+    "operating_points": (10.9, 0.01),
+    # contact at the free end, no tilt, k1 = 1e8 N/m ≫ k = 2.8 N/m: clamped–pinned beam (the
+    # finite-stiffness correction is ~k/k1 ≈ 3e-8)
+    "stiffness_sweep": (75.0 * (BETA_PINNED / BETA1_L) ** 2, 0.03),
+    # spring-supported lever (m1, no tilt, k1 = 100 N/m, no damping); tolerance: the map's 0.1 kHz grid
+    "maps": (_spring_supported_khz(), 0.11),
     # paper, Fig. S16b: m4 with k_cone = 2 kN/m saturates at 440 kHz (quoted to 3 digits)
-    value, _ = run_example("model_benchmark", tmp_path)
-    assert value == pytest.approx(440.0, abs=0.5)
-
-
-def test_geometry_design(tmp_path):
+    "model_benchmark": (440.0, 0.5),
     # a pinned apex carries the D-NS with the tip: d(D-NS)/d(Δx) = 1 up to the 1/k* offset
-    value, _ = run_example("geometry_design", tmp_path)
-    assert value == pytest.approx(1.0, abs=0.01)
+    "geometry_design": (1.0, 0.01),
+}
+
+
+def test_every_example_is_tested():
+    tested = set(CLOSED_FORM) | {n[5:] for n in globals() if n.startswith("test_") and n not in
+                                 ("test_every_example_is_tested", "test_closed_form")}
+    assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
+
+
+@pytest.mark.parametrize("name", sorted(CLOSED_FORM))
+def test_closed_form(name, tmp_path):
+    expected, tolerance = CLOSED_FORM[name]
+    value, _ = run_example(name, tmp_path)
+    assert value == pytest.approx(expected, abs=tolerance)
 
 
 def _raw_tune(path: Path) -> np.ndarray:

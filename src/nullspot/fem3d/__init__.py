@@ -25,7 +25,7 @@ _LAZY = {
     "ProbeGeometry": "geometry", "build_mesh": "geometry", "lever_thickness": "geometry", "MESH_LEVELS": "geometry",
     "Material": "mechanics", "ContactSprings": "mechanics",
     "solve_field": "electrostatics",
-    "FEMOperatingPoints": "observables", "find_null": "observables",
+    "OperatingPoints": "observables", "find_null": "observables",
     "FEMModel": "model", "ContactSolution": "model", "run": "model", "rebound_matched_cone": "model",
     "beam_agreement": "compare", "calibrate_cone_to_fem": "compare", "separation_vs_kstar": "compare",
     "f_cr_limits": "compare", "AGREEMENT_TOLERANCE": "compare",

@@ -26,7 +26,7 @@ from .errors import FEMSolveError, require_ngsolve
 from .geometry import Mesh3D, ProbeGeometry, build_mesh, field_order_for, mech_order_for
 from .mechanics import (ContactSprings, Material, MechanicalSystem, RitzBasis, assemble,
                         reduced_response, ritz_basis)
-from .observables import (DISPLACEMENT_WINDOW, QUASISTATIC_HZ, SLOPE_WINDOW, FEMOperatingPoints,
+from .observables import (DISPLACEMENT_WINDOW, QUASISTATIC_HZ, SLOPE_WINDOW, OperatingPoints,
                           find_null, rebound)
 
 #: Samples along the lever (the beam's Table S1 grid has 600 intervals; we take twice as many).
@@ -332,7 +332,7 @@ class ContactSolution:
         return complex(om * ws / (2 * np.pi))
 
     # -- operating points -----------------------------------------------------------------------
-    def operating_points(self, cone_field: bool = True, quasistatic_hz: float = QUASISTATIC_HZ) -> FEMOperatingPoints:
+    def operating_points(self, cone_field: bool = True, quasistatic_hz: float = QUASISTATIC_HZ) -> OperatingPoints:
         """f_CR, rebound, D-NS, S-NS (piezo, at f_CR) and D-ESBS, S-ESBS (electrostatic, quasistatic)."""
         t0 = time.perf_counter()
         res = self.resonance()
@@ -363,10 +363,12 @@ class ContactSolution:
                 "density_kg_m3": self.system.density, "density_source": self.system.density_source,
                 "seconds_mesh_and_field": self.model.seconds,
                 "seconds_contact": self.seconds + (time.perf_counter() - t0)}
-        return FEMOperatingPoints(
-            resonance=res, contact_x_over_l=self.model.geometry.contact_position / L, rebound=rebound(zr),
-            quasistatic_hz=float(quasistatic_hz), cone_field=bool(cone_field), field_model=self.model.field.model,
-            eigenfrequencies_hz=tuple(float(v) for v in self.ritz.eigenfrequencies_hz), info=info, **pts)
+        info = {"field_model": self.model.field.model, "cone_field": bool(cone_field),
+                "eigenfrequencies_hz": [float(v) for v in self.ritz.eigenfrequencies_hz], **info}
+        return OperatingPoints(
+            model="fem3d", tip_model="cone-3d", resonance=res,
+            contact_x_over_l=self.model.geometry.contact_position / L, rebound=rebound(zr),
+            quasistatic_hz=float(quasistatic_hz), info=info, **pts)
 
 
 def rebound_matched_cone(probe: Probe, rebound_value: float, k_star: float) -> dict:

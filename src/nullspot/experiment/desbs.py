@@ -16,6 +16,7 @@ import numpy as np
 
 from .contrast import read_contrast_table
 from .jsonable import finite_or_none
+from ..spot import spot_offsets, spot_weights
 from .roots import PolyFit, ZeroCrossing, fit_poly, zero_crossing
 
 if TYPE_CHECKING:
@@ -81,7 +82,6 @@ def d_esbs(
     kinds = [k for k in ("trace", "retrace", "average") if f"contrast_{k}" in table]
     crossings, fits, grad, grad_se, sig, pct, var, resid = {}, {}, {}, {}, {}, {}, {}, {}
     notes = []
-    sigma_spot = spot_um / 4.0  # 1/e² diameter → σ of the intensity profile
     for k in kinds:
         y = table[f"contrast_{k}"].values
         se = table[f"contrast_{k}_se"].values if f"contrast_{k}_se" in table else None
@@ -97,13 +97,13 @@ def d_esbs(
         gse = float(fit.derivative_std(x0))
         sfit = fit_poly(pos, table[f"signal_{k}"].values, None, degree="auto", max_degree=2)
         a = float(sfit(x0))
-        xs = np.linspace(x0 - 2.5 * sigma_spot, x0 + 2.5 * sigma_spot, 201)
-        w = np.exp(-0.5 * ((xs - x0) / sigma_spot) ** 2)
-        cs = fit(xs)
+        offs = spot_offsets(spot_um, 201)
+        w = spot_weights(offs, spot_um)
+        cs = fit(x0 + offs)
         grad[k], grad_se[k], sig[k] = g, gse, a
         pct[k] = 100 * g / a if a > 0 else None
         var[k] = (100 * abs(float(fit(x0 + spot_um / 2) - fit(x0 - spot_um / 2))) / a) if a > 0 else None
-        resid[k] = float(np.sum(w * cs) / np.sum(w))
+        resid[k] = float(np.sum(w * cs))
         if not zc.inside_span:
             notes.append(f"{k}: D-ESBS outside the measured span, extrapolated")
     return DESBSResult(crossings, fits, grad, grad_se, sig, pct, var, resid, spot_um, table, notes)

@@ -9,6 +9,7 @@ from ..contact import Contact
 from ..drive import Drive
 from ..probe import Probe
 from ..solver import BeamModel
+from ..spot import spot_offsets, spot_weights
 from ..studies.sensitivity import obd_calibration
 
 DETECTIONS = ("displacement", "slope")
@@ -23,12 +24,9 @@ def detect(probe: Probe, contact: Contact, model: str, detection: str, spot_diam
     """
     f = np.atleast_1d(np.asarray(frequencies, float))
     xc = np.atleast_1d(np.asarray(x_centres, float))
-    sigma = spot_diameter_um * 1e-6 / 4.0
-    offs = np.linspace(-2.5, 2.5, 21) * sigma
+    offs = spot_offsets(spot_diameter_um * 1e-6)
     pts = xc[:, None] + offs[None, :]
-    on = (pts >= 0) & (pts <= probe.length)
-    w = np.where(on, np.exp(-0.5 * (offs[None, :] / sigma) ** 2), 0.0)
-    w /= w.sum(axis=1, keepdims=True)
+    w = spot_weights(offs[None, :], spot_diameter_um * 1e-6, on_lever=(pts >= 0) & (pts <= probe.length))
     bm = BeamModel(probe, contact, model, 1.0)
     amps = np.array([d.amplitudes() for d in drives.values()])
     flat = np.clip(pts, 0.0, probe.length).ravel() / probe.length
@@ -40,24 +38,6 @@ def detect(probe: Probe, contact: Contact, model: str, detection: str, spot_diam
     sig = sig.reshape(f.size, len(drives), xc.size, offs.size)
     avg = np.einsum("fcxo,xo->fcx", sig, w)
     return {name: avg[:, i, :] for i, name in enumerate(drives)}
-
-
-def first_zero(x: np.ndarray, y: np.ndarray) -> float | None:
-    """Linear interpolation of the first sign change of y(x), or None."""
-    s = np.flatnonzero(np.sign(y[:-1]) * np.sign(y[1:]) <= 0)
-    if s.size == 0:
-        return None
-    i = s[0]
-    return float(x[i] - y[i] * (x[i + 1] - x[i]) / (y[i + 1] - y[i]))
-
-
-def parabola_min(x: np.ndarray, y: np.ndarray, i: int) -> float:
-    """Vertex of the parabola through the three samples around index i."""
-    if i <= 0 or i >= x.size - 1:
-        return float(x[i])
-    a, b, c = y[i - 1], y[i], y[i + 1]
-    den = a - 2 * b + c
-    return float(x[i] + (0.5 * (a - c) / den if den > 0 else 0.0) * (x[i + 1] - x[i]))
 
 
 def refined_min(fun, x: np.ndarray, y: np.ndarray) -> float:

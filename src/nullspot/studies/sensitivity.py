@@ -23,6 +23,7 @@ from ..errors import ParameterError
 from ..nulls import QUASISTATIC_HZ
 from ..probe import Probe
 from ..response import solve
+from ..spot import spot_weights
 from .provenance import labelled
 
 _UNIT_DRIVES = {"d1": (Drive(sample_normal=1e-12), "pm/pm"), "d2": (Drive(sample_lateral=1e-12), "pm/pm"),
@@ -94,9 +95,7 @@ def laser_position_error(
     x_um = x * 1e6
     grad = np.gradient(err.real, x_um)
     rel = 100 * grad / np.abs(piezo)
-    sigma = spot_diameter_um / 4.0  # 1/e² radius = 2σ
-    w = np.exp(-0.5 * ((x_um[:, None] - x_um[None, :]) / sigma) ** 2)
-    w /= w.sum(axis=1, keepdims=True)
+    w = spot_weights(x_um[None, :] - x_um[:, None], spot_diameter_um)
     spot_err = w @ err
     spot_piezo = w @ piezo
     ds = xr.Dataset(

@@ -14,10 +14,11 @@ def test_weights_are_a_truncated_gaussian_of_sigma_d_over_4():
     w = spot_weights(offs, d)
     assert spot_sigma(d) == 1.0
     assert abs(w.sum() - 1) < 1e-12
-    # variance of a normal truncated at ±2.5σ (closed form), to the quadrature's 1e-5
+    # variance of a normal truncated at ±2.5σ (closed form); the equal-weight sum counts both end
+    # samples fully, an O(h·a²·φ(a)/Z) ≈ 3e-4 excess at h = 0.0025σ: tolerance 5e-4
     a = 2.5
     var = 1 - 2 * a * norm.pdf(a) / (2 * norm.cdf(a) - 1)
-    assert abs(np.sum(w * offs**2) - var) < 1e-5
+    assert abs(np.sum(w * offs**2) - var) < 5e-4
     # a linear field averages to its value at the centre
     assert abs(np.sum(w * (3.0 + 2.0 * offs)) - 3.0) < 1e-12
 

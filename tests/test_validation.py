@@ -107,8 +107,13 @@ def test_errors_subclass_the_matching_builtin(multi75):
 
     assert issubclass(ns.FrequencyRangeError, ParameterError) and issubclass(ParameterError, ValueError)
     assert issubclass(ns.ResonanceNotFoundError, NullspotError) and issubclass(ns.ResonanceNotFoundError, RuntimeError)
-    assert errors.FrequencyRangeError is ns.FrequencyRangeError  # still importable where it used to live
-    assert errors.ResonanceNotFoundError is ns.ResonanceNotFoundError
+    from nullspot.resonance import ResonanceNotFoundError
+    from nullspot.solver import FrequencyRangeError
+
+    # each error lives beside its concept (errors.py imports nothing back up) and is public at the top
+    assert FrequencyRangeError is ns.FrequencyRangeError and issubclass(FrequencyRangeError, errors.ParameterError)
+    assert ResonanceNotFoundError is ns.ResonanceNotFoundError and issubclass(ResonanceNotFoundError, RuntimeError)
+    assert not hasattr(errors, "FrequencyRangeError")
     bm = ns.BeamModel(multi75, ns.Contact(normal_stiffness=1e3), "m3")
     with pytest.raises(ParameterError, match="n_modes"):
         ns.eigenfrequencies(bm, 7)

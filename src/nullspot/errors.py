@@ -21,19 +21,6 @@ class ParameterError(NullspotError, ValueError):
     """A model parameter is missing, not finite, or outside its valid range."""
 
 
-def __getattr__(name: str):
-    # errors that moved beside their concept stay importable from here (lazily: no import cycle)
-    if name == "FrequencyRangeError":
-        from .solver import FrequencyRangeError
-
-        return FrequencyRangeError
-    if name == "ResonanceNotFoundError":
-        from .resonance import ResonanceNotFoundError
-
-        return ResonanceNotFoundError
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 def check_finite(name: str, value: float) -> float:
     """Return ``float(value)`` or raise :class:`ParameterError` if it is not a finite number."""
     try:

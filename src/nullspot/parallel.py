@@ -10,6 +10,8 @@ finishes (used to append finished points to an output store).
 from __future__ import annotations
 
 import os
+import sys
+import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
@@ -64,7 +66,7 @@ def run_tasks(
                 for i, t in enumerate(tasks):
                     done(i, func(t))
             else:
-                with ProcessPoolExecutor(max_workers=w) as pool:
+                with ProcessPoolExecutor(max_workers=w, mp_context=_pool_context()) as pool:
                     futures = {pool.submit(func, t): i for i, t in enumerate(tasks)}
                     for fut in as_completed(futures):
                         done(futures[fut], fut.result())
@@ -72,6 +74,24 @@ def run_tasks(
         if bar is not None:
             bar.close()
     return results
+
+
+#: modules whose native state (mesher/solver threads and locks) does not survive a fork
+_FORK_UNSAFE_MODULES = ("netgen", "ngsolve")
+
+
+def _pool_context():
+    """The start method of the local pool: fork (fast, the default on Linux) unless forking is
+    unsafe in this process — other threads are running, or a native library that keeps threads
+    and locks (NGSolve/Netgen) is loaded: a forked child then hangs at its first mesh. Then
+    forkserver: children fork from a clean single-threaded server process."""
+    import multiprocessing as mp
+
+    if sys.platform == "win32" or "fork" not in mp.get_all_start_methods():
+        return None
+    if threading.active_count() > 1 or any(m in sys.modules for m in _FORK_UNSAFE_MODULES):
+        return mp.get_context("forkserver")
+    return mp.get_context("fork")
 
 
 def _progress(total: int, desc: str):

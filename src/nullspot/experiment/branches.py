@@ -7,20 +7,61 @@ amplitude |R| and phase arg R at every position.
 The antiresonance is the minimum of the fitted |H| strictly inside the window and next to the
 resonance, accepted when it is at most ``depth_max`` of the background there and the data show
 it too; otherwise it is reported absent with the reason (outside the window, too shallow, …).
+
+Outlier resistance (one corrupted sample must not re-wire a sweep):
+
+* **spikes**: a sample far from the median of its ±3 neighbours — more than ``spike_ratio``
+  times farther than the second-farthest neighbour and more than ``spike_sigma`` noise standard
+  deviations — is an isolated spike (a resonance or antiresonance spreads over several bins, a
+  spike does not); it is excluded from the fits and named (file, sample, frequency) in a
+  :class:`DataWarning`.
+* **phase convention** (phase rising or falling through the resonance): every position is fitted
+  with both conventions free and the sweep takes the majority of the positions whose resonance
+  is measured, not the vote of a single reference position; positions that disagree are refitted
+  with the consensus (and named in a warning).
 """
 
 from __future__ import annotations
 
 import math
+import warnings
+from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
 from ..dho import DampedOscillatorFit, fit_damped_oscillator
 from ..errors import ParameterError
-from .errors import AnalysisError
+from .errors import AnalysisError, DataWarning
 
-__all__ = ["fit_branches"]
+__all__ = ["find_spikes", "fit_branches"]
+
+_SPIKE_NEIGHBOURS = np.array([-3, -2, -1, 1, 2, 3])
+
+
+def find_spikes(response: np.ndarray, *, spike_ratio: float = 3.0, spike_sigma: float = 10.0) -> np.ndarray:
+    """Isolated outlier samples of one complex tune (bool mask, True = spike).
+
+    Sample k is a spike when its distance to the (component-wise) median m_k of its ±3
+    neighbours exceeds ``spike_ratio`` times the second-largest neighbour distance |h_j − m_k|
+    (a resonance peak or antiresonance dip moves several neighbours with it: on the real sample
+    and the solver's sweeps this ratio stays below 0.6) and ``spike_sigma`` times the noise
+    standard deviation (robust, from the median absolute first difference). The second-largest
+    distance tolerates a pair of adjacent spikes.
+    """
+    h = np.asarray(response, complex)
+    n = h.size
+    if n < 2 * _SPIKE_NEIGHBOURS.max() + 1:
+        return np.zeros(n, bool)
+    finite = np.isfinite(h)
+    hh = np.where(finite, h, 0.0)
+    idx = np.clip(np.arange(n)[:, None] + _SPIKE_NEIGHBOURS[None, :], 0, n - 1)
+    nb = hh[idx]
+    med = np.median(nb.real, axis=1) + 1j * np.median(nb.imag, axis=1)
+    dist = np.abs(hh - med)
+    spread = np.sort(np.abs(nb - med[:, None]), axis=1)[:, -2]
+    sigma = 1.4826 * np.median(np.abs(np.diff(hh))) / math.sqrt(2.0)
+    return finite & (dist > spike_ratio * spread) & (dist > spike_sigma * max(sigma, 1e-300))
 
 
 def _fit(f, h, position: float, **kw) -> DampedOscillatorFit:
@@ -57,7 +98,7 @@ def _antiresonance(fit: DampedOscillatorFit, f: np.ndarray, amp: np.ndarray, dep
     j = int(np.argmin(np.abs(f - fa)))
     sl = slice(max(j - 2, 0), j + 3)
     bg_here = float(np.abs(fit.background(np.array([fa])))[0])
-    data_depth = float(np.median(amp[sl]) / bg_here) if bg_here > 0 else math.nan
+    data_depth = float(np.nanmedian(amp[sl]) / bg_here) if bg_here > 0 else math.nan
     if not data_depth <= max(depth_max, 0.75):
         return math.nan, math.nan, depth, f"not seen in the data (amplitude/background = {data_depth:.2f})"
     # standard error: noise moves the zero of H by δf ≈ rms / |dH/df|
@@ -72,6 +113,8 @@ def fit_branches(
     snr_min: float = 5.0,
     depth_max: float = 0.5,
     edge_bins: int = 3,
+    spike_ratio: float = 3.0,
+    spike_sigma: float = 10.0,
 ) -> xr.Dataset:
     """Resonance and antiresonance at every position of a spectrogram.
 
@@ -82,20 +125,60 @@ def fit_branches(
     (where it was not, the linear coefficients are refitted with f0, Q interpolated from the valid
     positions), ``antiresonance_hz`` (+ ``_se``; NaN where absent), ``antiresonance_status``
     (``found``, ``outside window (below|above)``, ``too shallow …``, …),
-    ``antiresonance_depth``, ``rms_residual``.
+    ``antiresonance_depth``, ``rms_residual``, ``spike_count`` (samples excluded as spikes,
+    :func:`find_spikes`). ``attrs["phase_votes_rising"]``/``["phase_votes_falling"]``: positions voting for
+    each convention. Spikes and outvoted positions are reported as :class:`DataWarning`.
     """
     f = spec["frequency"].values
     pos = spec["position"].values
-    H = spec["response"].values
-    amp = spec["amplitude"].values
+    H = np.array(spec["response"].values, complex)
+    amp = np.array(spec["amplitude"].values, float)
     n = pos.size
-    fits: list[DampedOscillatorFit] = []
-    # one phase convention for the sweep, decided on the position with the tallest peak
-    ratio = np.max(amp, axis=1) / np.maximum(np.median(amp, axis=1), 1e-300)
-    ref = int(np.argmax(ratio))
-    conj = _fit(f, H[ref], pos[ref]).conjugate
-    for k in range(n):
-        fits.append(_fit(f, H[k], pos[k], conjugate=conj))
+    sources = list(spec.attrs.get("sources", [])) or [""] * n
+    spikes = np.stack([find_spikes(h, spike_ratio=spike_ratio, spike_sigma=spike_sigma) for h in H]) \
+        if n else np.zeros((0, f.size), bool)
+    # a narrow feature of the instrument (an under-sampled peak, a pickup line) sits at the same
+    # frequency in several tunes; a corrupted sample does not: keep candidates that recur within
+    # ±2 bins in another position
+    if n > 1:
+        near = np.zeros_like(spikes)
+        for shift in range(-2, 3):
+            near |= np.roll(spikes, shift, axis=1)
+        spikes &= (near.sum(axis=0)[None, :] - near) == 0
+    for k in np.flatnonzero(spikes.any(axis=1)):
+        name = Path(sources[k]).name if k < len(sources) and sources[k] else f"position {pos[k]:g} µm"
+        items = ", ".join(f"sample {i} ({f[i]:.6g} Hz, |H| = {abs(H[k, i]):.3g} against "
+                          f"{np.median(np.abs(H[k, max(i - 3, 0):i + 4])):.3g} around it)"
+                          for i in np.flatnonzero(spikes[k])[:5])
+        more = spikes[k].sum() - 5
+        warnings.warn(f"{name} (position {pos[k]:g} µm): spike at {items}"
+                      f"{f' and {more} more' if more > 0 else ''}; excluded from the fit",
+                      DataWarning, stacklevel=2)
+    H[spikes] = np.nan
+    amp[spikes] = np.nan
+    # one phase convention for the sweep: the majority of the positions with a measured resonance
+    fits: list[DampedOscillatorFit] = [_fit(f, H[k], pos[k]) for k in range(n)]
+    measured = np.array([ft.snr >= snr_min and f[0] <= ft.frequency <= f[-1] and ft.q > 1
+                         for ft in fits], bool)
+    voters = measured if measured.any() else np.ones(n, bool)
+    votes = np.array([ft.conjugate for ft in fits], bool)
+    n_rise = int(np.sum(votes & voters))
+    n_fall = int(np.sum(~votes & voters))
+    if n_rise == n_fall:  # tie: the summed signal-to-noise of each side decides
+        snr = np.array([ft.snr for ft in fits])
+        conj = bool(np.sum(snr[votes & voters]) > np.sum(snr[~votes & voters]))
+    else:
+        conj = n_rise > n_fall
+    outvoted = np.flatnonzero(votes != conj)
+    if outvoted.size and (outvoted.size < n):
+        named = [p for p in outvoted if measured[p]]
+        if named:
+            warnings.warn("phase convention outvoted at position(s) "
+                          + ", ".join(f"{pos[k]:g} µm" for k in named)
+                          + f" ({max(n_rise, n_fall)} of {n_rise + n_fall} positions agree); refitted "
+                          "with the sweep's convention", DataWarning, stacklevel=2)
+    for k in outvoted:
+        fits[k] = _fit(f, H[k], pos[k], conjugate=conj)
     valid = np.array([ft.snr >= snr_min and f[0] <= ft.frequency <= f[-1] and ft.q > 1
                       for ft in fits])
     fixed = np.zeros(n, bool)
@@ -138,10 +221,13 @@ def fit_branches(
             "antiresonance_depth": ("position", np.array([a[2] for a in ar], float), {"units": "1"}),
             "antiresonance_status": ("position", np.array([a[3] for a in ar], object)),
             "rms_residual": ("position", col("rms_residual"), {"units": units}),
+            "spike_count": ("position", spikes.sum(axis=1).astype(int)),
         },
         coords={"position": spec["position"]},
     )
     ds.attrs["window_hz"] = [float(f[0]), float(f[-1])]
     ds.attrs["snr_min"] = snr_min
+    ds.attrs["phase_votes_rising"] = n_rise
+    ds.attrs["phase_votes_falling"] = n_fall
     ds.attrs["phase_convention"] = "phase rises through resonance" if conj else "phase falls through resonance"
     return ds

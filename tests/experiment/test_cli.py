@@ -28,7 +28,7 @@ def app():
 def _json(app, args):
     r = CliRunner().invoke(app, args)
     assert r.exit_code == 0, (r.output, r.exception)
-    return json.loads(r.output)
+    return json.loads(r.stdout)  # warnings go to stderr
 
 
 def test_analyze_sweep_json_contract(app, sweep, tmp_path):

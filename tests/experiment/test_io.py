@@ -167,10 +167,14 @@ def test_load_tunes_positions_and_skips(tmp_path):
     assert list(sf.positions_um) == [0, 1, 2, 3] and sf.position_source == "file name"
     assert len(sf.skipped) == 1 and "Tune_S_X9000" in sf.skipped[0]["file"]
     assert np.all(sf.loads_nn == 500)
-    # a log with fewer rows than the files: files without a row are skipped, named
+    # a log that disagrees with the names (other positions, fewer rows) is refused, naming
+    # both; when the log is chosen, files without a row are skipped, named
     io.write_log(tmp_path / "LaserSweep_log.csv", [{"position_x_um": 10 + k} for k in range(2)])
+    with pytest.raises(DataFormatError, match=r"Tune_S_X0_L500nN_0000.txt says X = 0 µm, "
+                                              r"LaserSweep_log.csv row 0 \(line 2\) says 10 µm"):
+        io.load_tunes([tmp_path])
     with pytest.warns(DataWarning):
-        sf = io.load_tunes([tmp_path])
+        sf = io.load_tunes([tmp_path], positions_from="log")
     assert list(sf.positions_um) == [10, 11] and sf.position_source == "log"
     assert any("no row in the log" in s["reason"] for s in sf.skipped)
     sf = io.load_tunes(sorted(tmp_path.glob("Tune_S_X[0-3]*")), positions_um=[5, 6, 7, 8])

@@ -58,7 +58,7 @@ def test_collect_files_same_rules_for_every_kind(tmp_path):
 
     with pytest.warns(DataWarning, match="has no position"):
         fc = io.collect_files([tmp_path], kind="widget", patterns=[("Tune*.txt",)], read=read,
-                              log=tmp_path / "log.csv")
+                              log=tmp_path / "log.csv", positions_from="log")  # names disagree
     assert list(fc.positions_um) == [1.0, 3.0] and fc.position_source == "log"
     assert [p.name for p in fc.paths] == ["Tune_S_X0_0000.txt", "Tune_S_X2000_0002.txt"]
     assert "line 3" in fc.skipped[0]["reason"]

@@ -7,7 +7,7 @@ Matplotlib is imported only when ``--png`` is given.
 
 from __future__ import annotations
 
-import warnings
+from enum import Enum
 from pathlib import Path
 from typing import List, Optional
 
@@ -15,9 +15,34 @@ import typer
 
 from .. import cli_kit as kit
 from ..cli_kit import JsonOpt, fmt
-from .errors import DataWarning
+from .errors import recorded_data_warnings
 
 __all__ = ["register"]
+
+
+class PositionSource(str, Enum):
+    """Which source wins when the file names' _X<nm>_ and the log's positions disagree."""
+
+    names = "names"
+    log = "log"
+
+
+PositionsFromOpt = typer.Option(
+    None, "--positions-from",
+    help="when file names (_X<nm>_) and log positions disagree, use names or log "
+         "(default: refuse with an error naming both)")
+
+
+def _report(msgs: list[str], d: dict) -> dict:
+    """Data warnings to stderr (one ``warning:`` line each) and into ``d["warnings"]``."""
+    for m in msgs:
+        typer.echo(f"warning: {m}", err=True)
+    d["warnings"] = list(msgs)
+    return d
+
+
+def _source(value: Optional[PositionSource]) -> Optional[str]:
+    return None if value is None else value.value
 
 
 def _positions(text: Optional[str]) -> Optional[list[float]]:
@@ -39,21 +64,22 @@ def register(app: typer.Typer) -> None:
         out: Optional[Path] = typer.Option(None, "--out", help="write spectrogram + branches to netCDF"),
         metres: bool = typer.Option(False, "--metres", help="amplitude in metres via InvOLS"),
         bootstrap: int = typer.Option(0, "--bootstrap", help="bootstrap resamples for the interval (0: fit covariance)"),
+        positions_from: Optional[PositionSource] = PositionsFromOpt,
     ) -> None:
         """Resonance/antiresonance branches of a laser sweep and the D-NS with its interval."""
         from .pipeline import analyze_sweep, to_netcdf
 
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", DataWarning)  # skips are reported in the output
+        with recorded_data_warnings() as msgs:
             res = analyze_sweep(paths, log=log, positions_um=_positions(positions),
-                                to_metres=metres, bootstrap=bootstrap)
+                                to_metres=metres, bootstrap=bootstrap,
+                                positions_from=_source(positions_from))
         if out is not None:
             to_netcdf(res, out)
         if png is not None:
             from .figures import plot_sweep
 
             plot_sweep(res, png)
-        d = res.to_dict()
+        d = _report(msgs, res.to_dict())
         if as_json:
             kit.echo_json(d)
             return
@@ -80,20 +106,22 @@ def register(app: typer.Typer) -> None:
         png: Optional[Path] = typer.Option(None, "--png", help="write the contrast figure"),
         spot: float = typer.Option(4.0, "--spot-um", help="laser spot 1/e² diameter (µm)"),
         projection: str = typer.Option("axis", "--projection", help="axis (dominant phase axis) or cos (amplitude·cos phase)"),
+        positions_from: Optional[PositionSource] = PositionsFromOpt,
     ) -> None:
         """D-ESBS (trace, retrace, average) from domain contrast, with gradient and spot variation."""
         from .pipeline import analyze_contrast
 
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", DataWarning)
+        with recorded_data_warnings() as msgs:
             res, skipped = analyze_contrast(paths, positions_um=_positions(positions), log=log,
-                                            spot_um=spot, projection=projection)
+                                            spot_um=spot, projection=projection,
+                                            positions_from=_source(positions_from))
         if png is not None:
             from .figures import plot_contrast
 
             plot_contrast(res, png)
         d = res.to_dict()
         d["skipped"] = skipped
+        _report(msgs, d)
         if as_json:
             kit.echo_json(d)
             return
@@ -118,14 +146,13 @@ def register(app: typer.Typer) -> None:
         """D-NS and D-ESBS versus load, contact resonance versus load with saturation onset."""
         from .load import analyze_load
 
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", DataWarning)
+        with recorded_data_warnings() as msgs:
             series = analyze_load(run_dir, slope_fraction=slope_fraction)
         if png is not None:
             from .figures import plot_load
 
             plot_load(series, png)
-        d = series.to_dict()
+        d = _report(msgs, series.to_dict())
         if as_json:
             kit.echo_json(d)
             return

@@ -17,11 +17,14 @@ subclass; problems that should not stop the rest of a sweep from being analysed 
 
 from __future__ import annotations
 
+import warnings
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Iterator
 
 from ..errors import NullspotError
 
-__all__ = ["AnalysisError", "DataFormatError", "DataWarning"]
+__all__ = ["AnalysisError", "DataFormatError", "DataWarning", "recorded_data_warnings"]
 
 
 class DataFormatError(NullspotError, ValueError):
@@ -45,3 +48,19 @@ class AnalysisError(NullspotError, ValueError):
 
 class DataWarning(UserWarning):
     """A recoverable problem: a file skipped, a note line ignored, a log column not trusted."""
+
+
+@contextmanager
+def recorded_data_warnings() -> Iterator[list[str]]:
+    """Collect the :class:`DataWarning` messages raised inside the block (each once, in order)
+    into the yielded list, so a caller can report them; other warnings pass through unchanged."""
+    msgs: list[str] = []
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always", DataWarning)
+        try:
+            yield msgs
+        finally:
+            msgs.extend(dict.fromkeys(str(w.message) for w in rec if issubclass(w.category, DataWarning)))
+    for w in rec:
+        if not issubclass(w.category, DataWarning):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)

@@ -53,10 +53,15 @@ def analyze_sweep(
     paths: Sequence[str | Path], *, log: str | Path | None = None,
     positions_um: Sequence[float] | None = None, to_metres: bool = False,
     invols_m_per_v: float | None = None, bootstrap: int = 0, extrapolate: float = 1.0,
+    positions_from: str | None = None,
 ) -> SweepResult:
-    """Read tunes, build the spectrogram, fit the branches, locate the D-NS."""
+    """Read tunes, build the spectrogram, fit the branches, locate the D-NS.
+
+    ``positions_from``: which source wins when file names and log disagree (None: an error;
+    :func:`nullspot.experiment.io.collect_files`)."""
     spec, sf = spectrogram_from_files(paths, log=log, positions_um=positions_um,
-                                      to_metres=to_metres, invols_m_per_v=invols_m_per_v)
+                                      to_metres=to_metres, invols_m_per_v=invols_m_per_v,
+                                      positions_from=positions_from)
     br = fit_branches(spec)
     res = d_ns(br, bootstrap=bootstrap, extrapolate=extrapolate)
     return SweepResult(spec, br, res, sf.skipped, spec.attrs.get("load_nN", math.nan))
@@ -65,13 +70,16 @@ def analyze_sweep(
 def analyze_contrast(
     paths: Sequence[str | Path], *, positions_um: Sequence[float] | None = None,
     log: str | Path | None = None, mask: np.ndarray | None = None, spot_um: float = 4.0,
-    projection: str = "axis", bootstrap: int = 0,
+    projection: str = "axis", bootstrap: int = 0, positions_from: str | None = None,
 ) -> tuple[DESBSResult, list[dict]]:
-    """.ibw images (or one CSV table of per-domain means) → D-ESBS; returns (result, skipped)."""
+    """.ibw images (or one CSV table of per-domain means) → D-ESBS; returns (result, skipped).
+
+    ``positions_from`` as for :func:`analyze_sweep`."""
     ps = [Path(p) for p in paths]
     if len(ps) == 1 and ps[0].suffix.lower() in (".csv", ".tsv", ".txt") and ps[0].is_file():
         return d_esbs_from_table(ps[0], spot_um=spot_um, bootstrap=bootstrap), []
-    images, pos, skipped = load_images(ps, positions_um=positions_um, log=log)
+    images, pos, skipped = load_images(ps, positions_um=positions_um, log=log,
+                                       positions_from=positions_from)
     tab = contrast_table(images, pos, mask=mask, projection=projection)
     return d_esbs(tab, spot_um=spot_um, bootstrap=bootstrap), skipped
 

@@ -91,9 +91,10 @@ def spectrogram_from_files(
     positions_um: Sequence[float] | None = None,
     to_metres: bool = False,
     invols_m_per_v: float | None = None,
+    positions_from: str | None = None,
 ) -> tuple[xr.Dataset, SweepFiles]:
     """:func:`nullspot.experiment.io.load_tunes` then :func:`spectrogram` (InvOLS: factor > log/note)."""
-    sf = load_tunes(paths, log=log, positions_um=positions_um)
+    sf = load_tunes(paths, log=log, positions_um=positions_um, positions_from=positions_from)
     inv = invols_m_per_v if invols_m_per_v is not None else sf.invols_m_per_v
     if to_metres and invols_m_per_v is None and not np.all(np.isfinite(sf.invols_m_per_v)):
         raise AnalysisError("metres requested but the log/notes lack InvOLS at some positions; "

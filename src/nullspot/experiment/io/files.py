@@ -8,6 +8,13 @@ field of the file name. A file without a position, or that cannot be read, is sk
 :class:`DataWarning` and listed in ``skipped`` with the reason (``strict=True``: raised), so the
 rest of a sweep can still be analysed. The result is sorted by position; two files at one
 position are an error naming both.
+
+Where a file's name carries ``_X<nm>_`` and a log row is matched to it, the two positions are
+cross-checked: any disagreement (a deleted or shuffled log row, negated or nm-scaled positions,
+a file without a log row) is a :class:`DataFormatError` naming the file and the log row, unless
+the caller says which source wins (``positions_from="names"`` or ``"log"``; the other source's
+disagreements are then reported as a :class:`DataWarning`). With ``"names"`` a log row is used
+for the file's other columns (InvOLS, load) only where its position agrees.
 """
 
 from __future__ import annotations
@@ -30,7 +37,12 @@ from .sweep_log import find_log, read_log
 if TYPE_CHECKING:
     import xarray as xr
 
-__all__ = ["FileCollection", "SweepFiles", "collect_files", "load_images", "load_tunes"]
+__all__ = ["POSITION_SOURCES", "FileCollection", "SweepFiles", "collect_files", "load_images",
+           "load_tunes"]
+
+#: Values of ``positions_from`` (which source wins when file names and log disagree).
+POSITION_SOURCES = ("names", "log")
+_AGREE_UM = 1e-3  # names carry whole nm: positions agree within 1 nm
 
 
 @dataclass
@@ -69,6 +81,7 @@ def collect_files(
     strict: bool = False,
     discover_log: bool = False,
     log_name_column: str | None = None,
+    positions_from: str | None = None,
 ) -> FileCollection:
     """Read the files of one ``kind`` (``"tune"``, ``"image"``) with their positions.
 
@@ -76,8 +89,14 @@ def collect_files(
     ``read(path)`` returns the file's data or raises :class:`DataFormatError` (the file is then
     skipped). ``discover_log``: use a ``*log*.csv`` of a given folder when no log is given.
     ``log_name_column``: a log column holding file paths matched (by base name, any case)
-    before the trailing index.
+    before the trailing index. ``positions_from``: None (file names and log must agree), ``"names"``
+    or ``"log"`` (that source wins; module doc).
     """
+    if positions_from is not None and positions_from not in POSITION_SOURCES:
+        from ...errors import ParameterError
+
+        raise ParameterError(f"positions_from must be one of {', '.join(POSITION_SOURCES)}, "
+                             f"got {positions_from!r}")
     files: list[Path] = []
     for group in patterns or [()]:
         files = _expand(paths, group)
@@ -93,22 +112,46 @@ def collect_files(
         log = next((find_log(p) for p in paths if Path(p).is_dir() and find_log(p) is not None), None)
     logdf = read_log(log) if log is not None else None
     if logdf is not None and "position_x_um" not in logdf.columns and positions_um is None:
-        raise DataFormatError("log has no position_x_um column", log, 1)
+        if positions_from != "names" or any(position_from_name(p.name) is None for p in files):
+            raise DataFormatError("log has no position_x_um column"
+                                  + ("" if positions_from == "names" else
+                                     "; give --positions, or --positions-from names when the file "
+                                     "names carry _X<nm>_"), log, 1)
     by_name: dict[str, int] = {}
     if logdf is not None and log_name_column in logdf.columns:
         for i, name in enumerate(logdf[log_name_column]):
             by_name.setdefault(re.split(r"[\\/]", str(name))[-1].lower(), i)
-    source = "explicit" if positions_um is not None else ("log" if logdf is not None else "file name")
+    if positions_um is not None:
+        source = "explicit"
+    elif logdf is None:
+        source = "file name"
+    else:
+        source = "file name" if positions_from == "names" else "log"
     skipped: list[dict] = []
     found: list[tuple[float, Path, object, object]] = []
+    disagree: list[str] = []
     for k, p in enumerate(files):
         row = None
+        xn = position_from_name(p.name)
         if positions_um is not None:
             x, why = float(positions_um[k]), None
+        elif logdf is not None and "position_x_um" not in logdf.columns:  # positions_from="names"
+            idx = by_name.get(p.name.lower(), index_from_name(p.name))
+            x, why = xn, None
+            row = logdf.iloc[idx] if idx is not None and idx < len(logdf) else None
         elif logdf is not None:
             x, row, why = _log_position(p, logdf, log, by_name)
+            if xn is not None:
+                differs = why is None and abs(xn - x) > _AGREE_UM
+                if differs:
+                    disagree.append(f"{p.name} says X = {xn:g} µm, {Path(log).name} row {row.name} "
+                                    f"(line {int(row['_line'])}) says {x:g} µm{_hint(xn, x)}")
+                elif why is not None and why.startswith("index") and positions_from != "log":
+                    disagree.append(f"{p.name} (X = {xn:g} µm): {why}")
+                if positions_from == "names":
+                    x, why, row = xn, None, (None if differs else row)
         else:
-            x = position_from_name(p.name)
+            x = xn
             why = None if x is not None else \
                 "no position: no _X<nm>_ in the file name and no log or explicit positions"
         if why is None:
@@ -125,6 +168,14 @@ def collect_files(
             skipped.append({"file": str(p), "reason": why})
             continue
         found.append((x, p, data, row))
+    if disagree:
+        more = f" (and {len(disagree) - 1} more)" if len(disagree) > 1 else ""
+        if positions_from is None:
+            raise DataFormatError(f"file names and log disagree on positions: {disagree[0]}{more}; "
+                                  "choose the source with --positions-from names|log")
+        winner, loser = ("file names", "log") if positions_from == "names" else ("log", "file names")
+        warnings.warn(f"positions from the {winner} (--positions-from {positions_from}); the {loser} "
+                      f"disagree: {disagree[0]}{more}", DataWarning, stacklevel=3)
     if not found:
         raise DataFormatError(f"no readable {kind} file among the inputs: "
                               + "; ".join(f"{Path(s['file']).name}: {s['reason']}" for s in skipped))
@@ -152,11 +203,16 @@ def _log_position(p: Path, logdf, log, by_name: dict[str, int]):
     x = float(row["position_x_um"])
     if not math.isfinite(x):
         return None, None, f"log row {idx} (line {int(row['_line'])}) has no position"
-    xn = position_from_name(p.name)
-    if xn is not None and abs(xn - x) > 1e-3:
-        warnings.warn(f"{p.name}: file name says X = {xn:g} µm, log row {idx} says "
-                      f"{x:g} µm; using the log", DataWarning, stacklevel=4)
     return x, row, None
+
+
+def _hint(name_um: float, log_um: float) -> str:
+    """A guess at how a log position went wrong (nm instead of µm, sign), or ''."""
+    if name_um != 0 and abs(log_um - 1e3 * name_um) <= 1e3 * _AGREE_UM:
+        return " (the log looks like nm)"
+    if name_um != 0 and abs(log_um + name_um) <= _AGREE_UM:
+        return " (negated)"
+    return ""
 
 
 # --------------------------------------------------------------------------------------------
@@ -189,16 +245,18 @@ def load_tunes(
     log: str | Path | None = None,
     positions_um: Sequence[float] | None = None,
     strict: bool = False,
+    positions_from: str | None = None,
 ) -> SweepFiles:
     """Read tune files (or every ``Tune*.txt``, else ``*.txt``, in given folders) with their
     positions (module doc; a folder's log is used when none is given).
 
     Per tune also the InvOLS (log ``invols_m_per_V``, else the note's ``InvOLS``) and the load
     (log ``load_nN``, else ``_L<load>nN`` in the file name), NaN where unknown.
+    ``positions_from``: which source wins when file names and log disagree (module doc).
     """
     fc = collect_files(paths, kind="tune", patterns=[("Tune*.txt", "tune*.txt"), ("*.txt",)],
                        read=_read_tune_with_amplitude, log=log, positions_um=positions_um,
-                       strict=strict, discover_log=True)
+                       strict=strict, discover_log=True, positions_from=positions_from)
     inv, loads = [], []
     for p, ds, row in zip(fc.paths, fc.datasets, fc.log_rows):
         inv_k, load_k = math.nan, load_from_name(p.name) or math.nan
@@ -228,12 +286,12 @@ def _read_image_with_layers(p: Path):
 
 def load_images(
     paths: Sequence[str | Path], *, positions_um: Sequence[float] | None = None,
-    log: str | Path | None = None, strict: bool = False,
+    log: str | Path | None = None, strict: bool = False, positions_from: str | None = None,
 ) -> tuple[list[xr.Dataset], np.ndarray, list[dict]]:
     """Read .ibw PFM images (files or folders) with positions (module doc; the log's
     ``image_path`` names the row before the trailing index does). An image without
     amplitude/phase trace or retrace layers is skipped. Returns (images, positions, skipped)."""
     fc = collect_files(paths, kind="image", patterns=[("*.ibw",)], read=_read_image_with_layers,
                        log=log, positions_um=positions_um, strict=strict,
-                       log_name_column="image_path")
+                       log_name_column="image_path", positions_from=positions_from)
     return fc.datasets, fc.positions_um, fc.skipped

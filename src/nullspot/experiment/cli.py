@@ -125,10 +125,12 @@ def register(app: typer.Typer) -> None:
         if as_json:
             kit.echo_json(d)
             return
+        scans = [k for k in ("trace", "retrace") if k in d["d_esbs_um"]]
         for k in ("trace", "retrace", "average"):
             if k in d["d_esbs_um"]:
                 ci = d["d_esbs_um"][f"{k}_ci_um"]
-                typer.echo(f"D-ESBS {k:8s}: {fmt(d['d_esbs_um'][k])} µm, 95% CI "
+                label = k if k != "average" or len(scans) != 1 else f"average ({scans[0]} only)"
+                typer.echo(f"D-ESBS {label:8s}: {fmt(d['d_esbs_um'][k])} µm, 95% CI "
                            f"[{fmt(ci and ci[0])}, {fmt(ci and ci[1])}]")
         typer.echo(f"gradient (average): {fmt(d['gradient_pm_per_um'], '+.3f')} pm/µm = "
                    f"{fmt(d['gradient_pct_per_um'], '+.2f')} %/µm; signal {fmt(d['signal_pm'])} pm; "

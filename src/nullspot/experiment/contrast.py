@@ -12,6 +12,8 @@ Units: images in metres (Asylum amplitude layers) give the table in pm.
 
 from __future__ import annotations
 
+import warnings
+from collections import Counter
 from pathlib import Path
 from typing import TYPE_CHECKING, Mapping, Sequence
 
@@ -19,14 +21,83 @@ import numpy as np
 
 from ..errors import ParameterError
 from .domain_means import domain_means
-from .errors import AnalysisError, DataFormatError
+from .errors import AnalysisError, DataFormatError, DataWarning
 from .io.ibw import SCANS, find_layers
-from .segmentation import consensus_masks
+from .segmentation import consensus_masks, segment_domains
 
 if TYPE_CHECKING:
     import xarray as xr
 
-__all__ = ["contrast_table", "read_contrast_table"]
+__all__ = ["contrast_table", "read_contrast_table", "screen_images"]
+
+
+def screen_images(
+    images: Sequence[xr.Dataset], positions_um: Sequence[float],
+) -> tuple[list[xr.Dataset], np.ndarray, list[dict]]:
+    """Per-image quality checks before the contrast table: (images, positions, skipped).
+
+    An image is skipped, named (its ``source``) with the reason in ``skipped`` and in a
+    :class:`DataWarning`, when its position is not a finite number, when it lacks a scan
+    direction (trace/retrace amplitude and phase layers) that most images have, when its layers
+    differ in shape from each other or from the most common image shape, or when the phase of a
+    scan shows a single domain (:func:`~.segmentation.segment_domains`: the two domains cannot be
+    told apart, so its domain means would be wrong). Fewer than 2 usable images →
+    :class:`AnalysisError` listing the reasons.
+    """
+    pos = np.asarray(positions_um, float)
+    if len(images) != pos.size:
+        raise AnalysisError(f"{pos.size} positions for {len(images)} images")
+    n = len(images)
+    why: list[str | None] = [None] * n
+    layers: list[dict] = []
+    for k, im in enumerate(images):
+        try:
+            layers.append(find_layers(im))
+        except DataFormatError as exc:
+            layers.append({})
+            why[k] = str(exc)
+        if why[k] is None and not np.isfinite(pos[k]):
+            why[k] = f"position is not a number ({pos[k]})"
+
+    def alive():
+        return [k for k in range(n) if why[k] is None]
+
+    have = Counter(s for k in alive() for s in layers[k])
+    scans = [s for s in SCANS if 2 * have[s] > len(alive())] or \
+        [max(SCANS, key=lambda s: have[s])] if have else []
+    for k in alive():
+        missing = [s for s in scans if s not in layers[k]]
+        if missing:
+            why[k] = (f"no {' or '.join(missing)} amplitude/phase layers "
+                      f"({have[missing[0]]} of {len(alive())} images have them)")
+    shapes = {k: {images[k][layers[k][s][c]].shape for s in scans for c in ("amplitude", "phase")}
+              for k in alive()}
+    for k in alive():
+        if len(shapes[k]) > 1:
+            why[k] = f"layers of different shapes {sorted(shapes[k])}"
+    common = Counter(next(iter(shapes[k])) for k in alive()).most_common(1)
+    for k in alive():
+        if common and next(iter(shapes[k])) != common[0][0]:
+            why[k] = (f"shape {next(iter(shapes[k]))} differs from the other images' "
+                      f"{common[0][0]}")
+    for k in alive():
+        for s in scans:
+            ph = images[k][layers[k][s]["phase"]].values
+            if not np.all(np.isfinite(ph)) or segment_domains(ph) is None:
+                why[k] = (f"the {s} phase does not show two domains"
+                          + ("" if np.all(np.isfinite(ph)) else " (non-finite pixels)"))
+                break
+    skipped = []
+    for k in range(n):
+        if why[k] is not None:
+            src = str(images[k].attrs.get("source") or images[k].attrs.get("name") or f"image {k}")
+            skipped.append({"file": src, "reason": why[k]})
+            warnings.warn(f"skipped {Path(src).name}: {why[k]}", DataWarning, stacklevel=2)
+    keep = alive()
+    if len(keep) < 2:
+        raise AnalysisError(f"{len(keep)} usable image(s), the D-ESBS needs 2 or more: "
+                            + "; ".join(f"{Path(d['file']).name}: {d['reason']}" for d in skipped))
+    return [images[k] for k in keep], pos[keep], skipped
 
 
 def _table(pos: np.ndarray, scans: dict, attrs: dict) -> xr.Dataset:

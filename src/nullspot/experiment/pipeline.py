@@ -11,10 +11,11 @@ import numpy as np
 import xarray as xr
 
 from .branches import fit_branches
-from .contrast import contrast_table
+from .contrast import contrast_table, screen_images
 from .desbs import DESBSResult, d_esbs, d_esbs_from_table
 from .dns import DNSResult, d_ns
 from .io.files import load_images
+from .io.ibw import SCANS
 from .jsonable import finite_or_none
 from .spectrogram import spectrogram_from_files
 
@@ -80,8 +81,14 @@ def analyze_contrast(
         return d_esbs_from_table(ps[0], spot_um=spot_um, bootstrap=bootstrap), []
     images, pos, skipped = load_images(ps, positions_um=positions_um, log=log,
                                        positions_from=positions_from)
+    images, pos, rejected = screen_images(images, pos)
     tab = contrast_table(images, pos, mask=mask, projection=projection)
-    return d_esbs(tab, spot_um=spot_um, bootstrap=bootstrap), skipped
+    res = d_esbs(tab, spot_um=spot_um, bootstrap=bootstrap)
+    if list(tab.attrs.get("scans", [])) != list(SCANS):
+        only = ", ".join(tab.attrs.get("scans", []))
+        res.notes.append(f"only {only} layers in the images: the 'average' is the {only} alone "
+                         "(the friction offset is not cancelled)")
+    return res, skipped + rejected
 
 
 def to_netcdf(result: SweepResult, path: str | Path) -> Path:

@@ -251,12 +251,26 @@ def load_tunes(
     positions (module doc; a folder's log is used when none is given).
 
     Per tune also the InvOLS (log ``invols_m_per_V``, else the note's ``InvOLS``) and the load
-    (log ``load_nN``, else ``_L<load>nN`` in the file name), NaN where unknown.
+    (log ``load_nN``, else ``_L<load>nN`` in the file name), NaN where unknown. A tune without
+    a phase column among tunes with one is skipped (its resonant phase is unknown).
     ``positions_from``: which source wins when file names and log disagree (module doc).
     """
     fc = collect_files(paths, kind="tune", patterns=[("Tune*.txt", "tune*.txt"), ("*.txt",)],
                        read=_read_tune_with_amplitude, log=log, positions_um=positions_um,
                        strict=strict, discover_log=True, positions_from=positions_from)
+    with_phase = ["phase" in ds for ds in fc.datasets]
+    if any(with_phase) and not all(with_phase):  # its resonant phase is unknown: cannot join
+        keep = [k for k, ok in enumerate(with_phase) if ok]
+        for k in (k for k, ok in enumerate(with_phase) if not ok):
+            why = f"no phase column ({sum(with_phase)} of {len(with_phase)} tunes have one)"
+            if strict:
+                raise DataFormatError(why, fc.paths[k])
+            warnings.warn(f"skipped {fc.paths[k].name}: {why}", DataWarning, stacklevel=2)
+            fc.skipped.append({"file": str(fc.paths[k]), "reason": why})
+        fc.datasets = [fc.datasets[k] for k in keep]
+        fc.paths = [fc.paths[k] for k in keep]
+        fc.log_rows = [fc.log_rows[k] for k in keep]
+        fc.positions_um = fc.positions_um[keep]
     inv, loads = [], []
     for p, ds, row in zip(fc.paths, fc.datasets, fc.log_rows):
         inv_k, load_k = math.nan, load_from_name(p.name) or math.nan

@@ -3,6 +3,7 @@ which layer is which (amplitude/phase of trace and retrace, from the layer label
 
 from __future__ import annotations
 
+import logging
 import math
 import re
 from pathlib import Path
@@ -38,6 +39,11 @@ def read_ibw(path: str | Path) -> xr.Dataset:
         from igor2 import binarywave
     except ImportError:  # pragma: no cover - optional dependency
         raise DataFormatError("reading .ibw needs the 'igor2' package (pip install igor2)", path) from None
+    # igor2 logs whole data blocks of a damaged file: the error below says what matters
+    loggers = [logging.getLogger(n) for n in ("igor2", "igor2.binarywave")]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL + 1)
     try:
         d = binarywave.load(str(path))
         wave = d["wave"]
@@ -51,8 +57,11 @@ def read_ibw(path: str | Path) -> xr.Dataset:
     except DataFormatError:
         raise
     except Exception as exc:  # igor2 raises struct.error, ValueError, KeyError, … on bad files
-        raise DataFormatError(f"not a readable Igor binary wave ({type(exc).__name__}: {exc})",
-                              path) from None
+        raise DataFormatError(f"not a readable Igor binary wave ({type(exc).__name__}: "
+                              f"{str(exc)[:120]})", path) from None
+    finally:
+        for lg, lv in zip(loggers, levels):
+            lg.setLevel(lv)
     if data.ndim not in (2, 3) or data.size == 0:
         raise DataFormatError(f"expected a 2-D image or a stack of layers, got shape {data.shape}", path)
     if not np.issubdtype(data.dtype, np.number):

@@ -11,7 +11,15 @@ __all__ = ["decode", "read_text", "split_lines"]
 
 
 def decode(raw: bytes) -> str:
-    """``raw`` as text: UTF-8, else Windows-1252, else Latin-1 (which never fails)."""
+    """``raw`` as text: UTF-16 or UTF-8 when it starts with their byte-order mark (dropped),
+    else UTF-8, else Windows-1252, else Latin-1 (which never fails)."""
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
+        try:
+            return raw.decode("utf-16")
+        except UnicodeDecodeError:
+            pass
+    if raw.startswith(b"\xef\xbb\xbf"):
+        raw = raw[3:]
     for enc in ("utf-8", "cp1252"):
         try:
             return raw.decode(enc)

@@ -15,10 +15,10 @@ Outlier resistance (one corrupted sample must not re-wire a sweep):
   deviations — is an isolated spike (a resonance or antiresonance spreads over several bins, a
   spike does not); it is excluded from the fits and named (file, sample, frequency) in a
   :class:`DataWarning`.
-* **phase convention** (phase rising or falling through the resonance): every position is fitted
-  with both conventions free and the sweep takes the majority of the positions whose resonance
-  is measured, not the vote of a single reference position; positions that disagree are refitted
-  with the consensus (and named in a warning).
+* **phase convention** (phase rising or falling through the resonance): the five positions with
+  the tallest peaks are fitted with both conventions free and the sweep takes the majority of
+  those whose resonance is measured, not the choice of the single tallest one; positions that
+  disagree are named in a warning, and every position is fitted with the consensus.
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ from .errors import AnalysisError, DataWarning
 __all__ = ["find_spikes", "fit_branches"]
 
 _SPIKE_NEIGHBOURS = np.array([-3, -2, -1, 1, 2, 3])
+_VOTERS = 5  # positions (the tallest peaks) that vote on the sweep's phase convention
 
 
 def find_spikes(response: np.ndarray, *, spike_ratio: float = 3.0, spike_sigma: float = 10.0) -> np.ndarray:
@@ -126,8 +127,8 @@ def fit_branches(
     positions), ``antiresonance_hz`` (+ ``_se``; NaN where absent), ``antiresonance_status``
     (``found``, ``outside window (below|above)``, ``too shallow …``, …),
     ``antiresonance_depth``, ``rms_residual``, ``spike_count`` (samples excluded as spikes,
-    :func:`find_spikes`). ``attrs["phase_votes_rising"]``/``["phase_votes_falling"]``: positions voting for
-    each convention. Spikes and outvoted positions are reported as :class:`DataWarning`.
+    :func:`find_spikes`). ``attrs["phase_votes_rising"]``/``["phase_votes_falling"]``: votes of the tallest
+    peaks for each convention. Spikes and outvoted positions are reported as :class:`DataWarning`.
     """
     f = spec["frequency"].values
     pos = spec["position"].values
@@ -156,29 +157,30 @@ def fit_branches(
                       DataWarning, stacklevel=2)
     H[spikes] = np.nan
     amp[spikes] = np.nan
-    # one phase convention for the sweep: the majority of the positions with a measured resonance
-    fits: list[DampedOscillatorFit] = [_fit(f, H[k], pos[k]) for k in range(n)]
-    measured = np.array([ft.snr >= snr_min and f[0] <= ft.frequency <= f[-1] and ft.q > 1
-                         for ft in fits], bool)
-    voters = measured if measured.any() else np.ones(n, bool)
-    votes = np.array([ft.conjugate for ft in fits], bool)
-    n_rise = int(np.sum(votes & voters))
-    n_fall = int(np.sum(~votes & voters))
+    # one phase convention for the sweep: the majority vote of the tallest peaks (not the one
+    # tallest, which a single corrupted tune could be), then every position fitted with it
+    ratio = np.nanmax(amp, axis=1) / np.maximum(np.nanmedian(amp, axis=1), 1e-300)
+    candidates = np.argsort(-ratio, kind="stable")[:_VOTERS]
+    free = {int(k): _fit(f, H[k], pos[k]) for k in candidates}
+    measured = {k: ft.snr >= snr_min and f[0] <= ft.frequency <= f[-1] and ft.q > 1
+                for k, ft in free.items()}
+    voters = [k for k in free if measured[k]] or list(free)
+    rise = [k for k in voters if free[k].conjugate]
+    fall = [k for k in voters if not free[k].conjugate]
+    n_rise, n_fall = len(rise), len(fall)
     if n_rise == n_fall:  # tie: the summed signal-to-noise of each side decides
-        snr = np.array([ft.snr for ft in fits])
-        conj = bool(np.sum(snr[votes & voters]) > np.sum(snr[~votes & voters]))
+        conj = sum(free[k].snr for k in rise) > sum(free[k].snr for k in fall)
     else:
         conj = n_rise > n_fall
-    outvoted = np.flatnonzero(votes != conj)
-    if outvoted.size and (outvoted.size < n):
-        named = [p for p in outvoted if measured[p]]
-        if named:
-            warnings.warn("phase convention outvoted at position(s) "
-                          + ", ".join(f"{pos[k]:g} µm" for k in named)
-                          + f" ({max(n_rise, n_fall)} of {n_rise + n_fall} positions agree); refitted "
-                          "with the sweep's convention", DataWarning, stacklevel=2)
-    for k in outvoted:
-        fits[k] = _fit(f, H[k], pos[k], conjugate=conj)
+    outvoted = [k for k in (fall if conj else rise)]
+    if outvoted:
+        warnings.warn("phase convention outvoted at position(s) "
+                      + ", ".join(f"{pos[k]:g} µm" for k in outvoted)
+                      + f" ({max(n_rise, n_fall)} of {n_rise + n_fall} tallest peaks agree); "
+                      "fitted with the sweep's convention", DataWarning, stacklevel=2)
+    fits: list[DampedOscillatorFit] = [
+        free[k] if k in free and free[k].conjugate == conj else _fit(f, H[k], pos[k], conjugate=conj)
+        for k in range(n)]
     valid = np.array([ft.snr >= snr_min and f[0] <= ft.frequency <= f[-1] and ft.q > 1
                       for ft in fits])
     fixed = np.zeros(n, bool)

@@ -95,8 +95,10 @@ def screen_images(
             warnings.warn(f"skipped {Path(src).name}: {why[k]}", DataWarning, stacklevel=2)
     keep = alive()
     if len(keep) < 2:
-        raise AnalysisError(f"{len(keep)} usable image(s), the D-ESBS needs 2 or more: "
-                            + "; ".join(f"{Path(d['file']).name}: {d['reason']}" for d in skipped))
+        reasons = "; ".join(f"{Path(d['file']).name}: {d['reason']}" for d in skipped[:3])
+        more = f" (and {len(skipped) - 3} more)" if len(skipped) > 3 else ""
+        raise AnalysisError(f"the D-ESBS needs images at 2 or more positions, {len(keep)} usable"
+                            + (f"; skipped {reasons}{more}" if skipped else ""))
     return [images[k] for k in keep], pos[keep], skipped
 
 

@@ -150,6 +150,8 @@ def collect_files(
                     disagree.append(f"{p.name} (X = {xn:g} µm): {why}")
                 if positions_from == "names":
                     x, why, row = xn, None, (None if differs else row)
+            elif positions_from == "names":
+                x, why = None, "no _X<nm>_ in the file name (positions from the file names were asked for)"
         else:
             x = xn
             why = None if x is not None else \
@@ -160,7 +162,7 @@ def collect_files(
             except DataFormatError as exc:
                 if strict:
                     raise (exc if exc.path is not None else DataFormatError(str(exc), p)) from None
-                why = str(exc)
+                why = str(exc).removeprefix(f"{p.name}: ")
         if why is not None:
             if strict:
                 raise DataFormatError(why, p)

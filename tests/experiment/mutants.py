@@ -74,7 +74,8 @@ def judge(category: str, name: str, args: list[str], clean_ci: tuple[float, floa
     mentioned = " ".join([json.dumps(d.get("skipped", [])), json.dumps(d.get("warnings", []))])
     named = any(n in mentioned for n in damaged)
     if inside:
-        return Outcome(category, name, "correct", f"{x:.4g} inside [{clean_ci[0]:.4g}, {clean_ci[1]:.4g}]")
+        return Outcome(category, name, "correct", f"{x:.4g} inside [{clean_ci[0]:.4g}, {clean_ci[1]:.4g}]"
+                                                  + (" (damaged file named)" if named else ""))
     if named and not must_be_correct:
         return Outcome(category, name, "named", f"{x} with the damaged file named")
     return Outcome(category, name, "failed", f"{x} outside [{clean_ci[0]:.4g}, {clean_ci[1]:.4g}], "
@@ -82,16 +83,18 @@ def judge(category: str, name: str, args: list[str], clean_ci: tuple[float, floa
 
 
 def table(outcomes: list[Outcome]) -> str:
-    """Per-category counts: tried / correct / named / refused / failed."""
+    """Per-category counts: tried / correct (of which the damaged file was also named) / named
+    (answer outside the clean interval, damaged file skipped and named) / refused / failed."""
     cats: dict[str, dict[str, int]] = {}
     for o in outcomes:
-        c = cats.setdefault(o.category, dict(tried=0, correct=0, named=0, refused=0, failed=0))
+        c = cats.setdefault(o.category, dict(tried=0, correct=0, also=0, named=0, refused=0, failed=0))
         c["tried"] += 1
         c[o.verdict] += 1
-    lines = [f"{'category':28s} tried correct named refused failed"]
+        c["also"] += o.verdict == "correct" and o.detail.endswith("(damaged file named)")
+    lines = [f"{'category':28s} tried correct(named too) named refused failed"]
     for k, c in cats.items():
-        lines.append(f"{k:28s} {c['tried']:5d} {c['correct']:7d} {c['named']:5d} {c['refused']:7d} "
-                     f"{c['failed']:6d}")
+        lines.append(f"{k:28s} {c['tried']:5d} {c['correct']:7d} ({c['also']:3d})   {c['named']:5d} "
+                     f"{c['refused']:7d} {c['failed']:6d}")
     return "\n".join(lines)
 
 

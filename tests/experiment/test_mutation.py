@@ -229,6 +229,10 @@ def test_damaged_images(images, tmp_path):
         lambda p: _relayer(p, lambda L: {n: (np.where(np.arange(v.shape[1]) < 3, np.nan, v)
                                              if n == "PhaseTrace" else v) for n, v in L.items()}), k)
     k += 1
+    one("image quality", "NaN amplitude pixel",
+        lambda p: _relayer(p, lambda L: {n: (np.where(np.arange(v.shape[1]) == 7, np.nan, v)
+                                             if n == "AmplitudeRetrace" else v) for n, v in L.items()}), k)
+    k += 1
     one("image quality", "layers unlabelled",
         lambda p: _relayer(p, lambda L: {f"layer{i}": v for i, v in enumerate(L.values())}), k)
     k += 1
@@ -250,7 +254,7 @@ def test_damaged_images(images, tmp_path):
         k += 1
     _check(outcomes)
     by = {o.name.split(".ibw: ", 1)[-1]: o for o in outcomes}
-    for name in ("no retrace layers", "phase shows one domain", "other shape"):
+    for name in ("no retrace layers", "phase shows one domain", "other shape", "NaN amplitude pixel"):
         assert by[name].verdict in ("correct", "named"), by[name]
     assert by["log: duplicate positions"].verdict == "refused"
 

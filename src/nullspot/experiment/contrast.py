@@ -39,8 +39,8 @@ def screen_images(
     An image is skipped, named (its ``source``) with the reason in ``skipped`` and in a
     :class:`DataWarning`, when its position is not a finite number, when it lacks a scan
     direction (trace/retrace amplitude and phase layers) that most images have, when its layers
-    differ in shape from each other or from the most common image shape, or when the phase of a
-    scan shows a single domain (:func:`~.segmentation.segment_domains`: the two domains cannot be
+    differ in shape from each other or from the most common image shape, when an amplitude or
+    phase pixel is not finite, or when the phase of a scan shows a single domain (:func:`~.segmentation.segment_domains`: the two domains cannot be
     told apart, so its domain means would be wrong). Fewer than 2 usable images →
     :class:`AnalysisError` listing the reasons.
     """
@@ -83,9 +83,13 @@ def screen_images(
     for k in alive():
         for s in scans:
             ph = images[k][layers[k][s]["phase"]].values
-            if not np.all(np.isfinite(ph)) or segment_domains(ph) is None:
+            amp = images[k][layers[k][s]["amplitude"]].values
+            if not np.all(np.isfinite(amp)):
+                why[k] = f"{int(np.sum(~np.isfinite(amp)))} non-finite {s} amplitude pixels"
+            elif not np.all(np.isfinite(ph)) or segment_domains(ph) is None:
                 why[k] = (f"the {s} phase does not show two domains"
                           + ("" if np.all(np.isfinite(ph)) else " (non-finite pixels)"))
+            if why[k] is not None:
                 break
     skipped = []
     for k in range(n):

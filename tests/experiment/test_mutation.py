@@ -166,6 +166,29 @@ def test_single_sample_spikes_synthetic(tmp_path):
     _check(outcomes, allowed=("correct",))
 
 
+def test_damaged_logs_synthetic(sweep, tmp_path):
+    """The log mutations on the solver's 30-position sweep (runs without the real sample): every
+    disagreement with the file names is refused naming both; --positions-from names recovers
+    the clean answer from each of them."""
+    clean = sweep.paths[0].parent
+    d0, ci = _clean(["analyze-sweep", str(clean), "--json"], _dns)
+    rng = np.random.default_rng(152)
+    outcomes = []
+    for k, name in enumerate(mu.LOGS):
+        folder = mu.copy(clean, tmp_path / f"l{k}")
+        log = mu.mutate_log(folder, name, rng)
+        outcomes.append(mu.judge("log/file mismatch (synth.)", name,
+                                 ["analyze-sweep", str(folder), "--json"], ci, _dns, [log.name]))
+        if name in ("log row deleted", "log rows shuffled", "log positions negated",
+                    "log positions in nm", "log positions offset 1 µm", "log without position column"):
+            assert outcomes[-1].verdict == "refused" and "--positions-from" in outcomes[-1].detail
+            rc, out, err, tb = mu.run_cli(["analyze-sweep", str(folder), "--json",
+                                           "--positions-from", "names"])
+            assert rc == 0 and tb is None, err
+            assert json.loads(out)["d_ns_um"] == pytest.approx(d0["d_ns_um"], abs=1e-9), name
+    _check(outcomes)
+
+
 # --------------------------------------------------------------------------------------------
 # virtual instrument images: damaged .ibw and image logs
 

@@ -11,10 +11,11 @@ import numpy as np
 import xarray as xr
 
 from .branches import fit_branches
-from .contrast import contrast_table
+from .contrast import contrast_table, screen_images
 from .desbs import DESBSResult, d_esbs, d_esbs_from_table
 from .dns import DNSResult, d_ns
 from .io.files import load_images
+from .io.ibw import SCANS
 from .jsonable import finite_or_none
 from .spectrogram import spectrogram_from_files
 
@@ -23,6 +24,7 @@ __all__ = ["SweepResult", "analyze_contrast", "analyze_sweep", "to_netcdf"]
 
 @dataclass
 class SweepResult:
+    """One laser sweep analysed: spectrogram, per-position branch fits and the D-NS (:func:`analyze_sweep`)."""
     spectrogram: xr.Dataset
     branches: xr.Dataset
     dns: DNSResult
@@ -30,6 +32,7 @@ class SweepResult:
     load_nn: float = math.nan
 
     def to_dict(self) -> dict:
+        """The ``nullspot analyze-sweep --json`` object: per-position branches and the D-NS."""
         b = self.branches
         d = {
             "positions_um": [float(v) for v in b["position"].values],
@@ -53,10 +56,15 @@ def analyze_sweep(
     paths: Sequence[str | Path], *, log: str | Path | None = None,
     positions_um: Sequence[float] | None = None, to_metres: bool = False,
     invols_m_per_v: float | None = None, bootstrap: int = 0, extrapolate: float = 1.0,
+    positions_from: str | None = None,
 ) -> SweepResult:
-    """Read tunes, build the spectrogram, fit the branches, locate the D-NS."""
+    """Read tunes, build the spectrogram, fit the branches, locate the D-NS.
+
+    ``positions_from``: which source wins when file names and log disagree (None: an error;
+    :func:`nullspot.experiment.io.collect_files`)."""
     spec, sf = spectrogram_from_files(paths, log=log, positions_um=positions_um,
-                                      to_metres=to_metres, invols_m_per_v=invols_m_per_v)
+                                      to_metres=to_metres, invols_m_per_v=invols_m_per_v,
+                                      positions_from=positions_from)
     br = fit_branches(spec)
     res = d_ns(br, bootstrap=bootstrap, extrapolate=extrapolate)
     return SweepResult(spec, br, res, sf.skipped, spec.attrs.get("load_nN", math.nan))
@@ -65,15 +73,24 @@ def analyze_sweep(
 def analyze_contrast(
     paths: Sequence[str | Path], *, positions_um: Sequence[float] | None = None,
     log: str | Path | None = None, mask: np.ndarray | None = None, spot_um: float = 4.0,
-    projection: str = "axis", bootstrap: int = 0,
+    projection: str = "axis", bootstrap: int = 0, positions_from: str | None = None,
 ) -> tuple[DESBSResult, list[dict]]:
-    """.ibw images (or one CSV table of per-domain means) → D-ESBS; returns (result, skipped)."""
+    """.ibw images (or one CSV table of per-domain means) → D-ESBS; returns (result, skipped).
+
+    ``positions_from`` as for :func:`analyze_sweep`."""
     ps = [Path(p) for p in paths]
     if len(ps) == 1 and ps[0].suffix.lower() in (".csv", ".tsv", ".txt") and ps[0].is_file():
         return d_esbs_from_table(ps[0], spot_um=spot_um, bootstrap=bootstrap), []
-    images, pos, skipped = load_images(ps, positions_um=positions_um, log=log)
+    images, pos, skipped = load_images(ps, positions_um=positions_um, log=log,
+                                       positions_from=positions_from)
+    images, pos, rejected = screen_images(images, pos)
     tab = contrast_table(images, pos, mask=mask, projection=projection)
-    return d_esbs(tab, spot_um=spot_um, bootstrap=bootstrap), skipped
+    res = d_esbs(tab, spot_um=spot_um, bootstrap=bootstrap)
+    if list(tab.attrs.get("scans", [])) != list(SCANS):
+        only = ", ".join(tab.attrs.get("scans", []))
+        res.notes.append(f"only {only} layers in the images: the 'average' is the {only} alone "
+                         "(the friction offset is not cancelled)")
+    return res, skipped + rejected
 
 
 def to_netcdf(result: SweepResult, path: str | Path) -> Path:

@@ -26,7 +26,7 @@ from .errors import FEMSolveError, require_ngsolve
 from .geometry import Mesh3D, ProbeGeometry, build_mesh, field_order_for, mech_order_for
 from .mechanics import (ContactSprings, Material, MechanicalSystem, RitzBasis, assemble,
                         reduced_response, ritz_basis)
-from .observables import (DISPLACEMENT_WINDOW, QUASISTATIC_HZ, SLOPE_WINDOW, FEMOperatingPoints,
+from .observables import (DISPLACEMENT_WINDOW, QUASISTATIC_HZ, SLOPE_WINDOW, OperatingPoints,
                           find_null, rebound)
 
 #: Samples along the lever (the beam's Table S1 grid has 600 intervals; we take twice as many).
@@ -87,6 +87,7 @@ class FEMModel:
         return ContactSolution(self, springs)
 
     def info(self) -> dict:
+        """Mesh level, degrees of freedom, field-model summary and tip geometry of the model."""
         g = self.geometry
         return {
             "mesh": self.mesh_level if isinstance(self.mesh_level, str) else float(self.mesh_level),
@@ -193,6 +194,7 @@ class ContactSolution:
         return f, fc
 
     def reduced(self, freqs_hz, drive: Drive, cone_field: bool = True) -> np.ndarray:
+        """Reduced (Ritz) coordinates (n_freq, m) of the response at ``freqs_hz`` to ``drive``, cone field on or off."""
         f, fc = self._load(drive, cone_field)
         return reduced_response(self.ritz, self.model.probe.air_damping, 2 * np.pi * np.atleast_1d(freqs_hz), f, fc)
 
@@ -231,6 +233,7 @@ class ContactSolution:
         return ds
 
     def attrs(self, drive: Drive | None = None, cone_field: bool = True) -> dict:
+        """Provenance attributes (model, field model, geometry, k*, drive) for a Dataset of this solution."""
         import dataclasses
 
         info = self.model.info()
@@ -332,7 +335,7 @@ class ContactSolution:
         return complex(om * ws / (2 * np.pi))
 
     # -- operating points -----------------------------------------------------------------------
-    def operating_points(self, cone_field: bool = True, quasistatic_hz: float = QUASISTATIC_HZ) -> FEMOperatingPoints:
+    def operating_points(self, cone_field: bool = True, quasistatic_hz: float = QUASISTATIC_HZ) -> OperatingPoints:
         """f_CR, rebound, D-NS, S-NS (piezo, at f_CR) and D-ESBS, S-ESBS (electrostatic, quasistatic)."""
         t0 = time.perf_counter()
         res = self.resonance()
@@ -363,10 +366,12 @@ class ContactSolution:
                 "density_kg_m3": self.system.density, "density_source": self.system.density_source,
                 "seconds_mesh_and_field": self.model.seconds,
                 "seconds_contact": self.seconds + (time.perf_counter() - t0)}
-        return FEMOperatingPoints(
-            resonance=res, contact_x_over_l=self.model.geometry.contact_position / L, rebound=rebound(zr),
-            quasistatic_hz=float(quasistatic_hz), cone_field=bool(cone_field), field_model=self.model.field.model,
-            eigenfrequencies_hz=tuple(float(v) for v in self.ritz.eigenfrequencies_hz), info=info, **pts)
+        info = {"field_model": self.model.field.model, "cone_field": bool(cone_field),
+                "eigenfrequencies_hz": [float(v) for v in self.ritz.eigenfrequencies_hz], **info}
+        return OperatingPoints(
+            model="fem3d", tip_model="cone-3d", resonance=res,
+            contact_x_over_l=self.model.geometry.contact_position / L, rebound=rebound(zr),
+            quasistatic_hz=float(quasistatic_hz), info=info, **pts)
 
 
 def rebound_matched_cone(probe: Probe, rebound_value: float, k_star: float) -> dict:

@@ -59,6 +59,7 @@ class VirtualEntrypoint(InstrumentEntrypoint):
     usage = "virtual | virtual:real (preset calibrated to real sweep files)"
 
     def open(self, target: str | None = None, *, config=None, **options: Any) -> Instrument:
+        """A :class:`~nullspot.instrument.VirtualInstrument` (``config`` optional); takes no target."""
         from .virtual import VirtualInstrument
 
         if target == "real":  # the preset calibrated to the real sweep files
@@ -83,6 +84,7 @@ class InstrumentInfo:
     usage: str
 
     def to_dict(self) -> dict[str, Any]:
+        """The ``nullspot instruments --json`` entry of this driver."""
         return dict(self.__dict__)
 
 

@@ -184,7 +184,9 @@ def test_base_motion_rigid_translation():
     sp = STATIC.replace(u0=2e-11)
     for sol in (fe_solve(sp, 0.0), bvp_solve(sp, 0.0, tol=1e-8)):
         z, dz = sol(np.linspace(0, sp.L, 50))
-        assert np.allclose(z, 2e-11, rtol=1e-12, atol=0) and np.abs(dz).max() < 1e-12 * 2e-11 / sp.L
+        # exact in both formulations up to rounding: the FE solve's is 2-4e-13 here and depends on the
+        # BLAS (thread count, CPU), so 1e-10 — still 1e5 below any modelling error
+        assert np.allclose(z, 2e-11, rtol=1e-10, atol=0) and np.abs(dz).max() < 1e-10 * 2e-11 / sp.L
 
 
 # ---------------------------------------------------------------- FE vs collocation

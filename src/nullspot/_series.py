@@ -7,6 +7,11 @@ M_m(x) = ∫_{x0}^{x} (x−s)^m/m! f(s) ds. Both are entire in λ, so they are e
 (no cosh−cos cancellation) and analytic for complex-frequency root finding. Their terms are all of
 one sign for real λ, so the sums are accurate; the only loss is the usual e^{|α|L} cancellation of
 a clamped beam's growing and decaying parts, ~1e-11 at the third contact mode.
+
+Where only a few positions are needed per frequency, :func:`krylov` evaluates S₁..S₄ in closed
+form (cosh, cos, sinh, sin of αx through two complex exponentials), which costs the same at every
+frequency; below |αx| = :data:`SERIES_BELOW`, where cosh − cos and sinh − sin cancel, it sums the
+series instead. Field maps on many positions keep the series (two real matrix products).
 """
 
 from __future__ import annotations
@@ -33,6 +38,57 @@ def n_terms(s_max: float, tol: float = 1e-18) -> int:
     while 4 * n * ls - lgamma(4 * n + 1.0) > log(tol):
         n += 1
     return n + 1
+
+
+#: Below this |α|x the closed-form S₃, S₄ lose digits to cancellation (cosh s − cos s ≈ s²,
+#: sinh s − sin s ≈ s³/3, relative error ~ 6ε/|s|²): the series is summed there instead.
+SERIES_BELOW = 1.0
+#: Series terms summed below SERIES_BELOW: the first dropped term is |s|²⁴/24! < 2e-24.
+_SMALL_TERMS = 6
+_INV_FACT = np.array([[1.0 / np.prod(np.arange(1.0, 4 * k + i + 1)) for k in range(_SMALL_TERMS)] for i in range(4)])
+
+
+def krylov(lam: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """S₁..S₄(x) of z⁗ = λ z (x in units of L, λ = (αL)⁴ complex), shape (4,) + broadcast(λ, x).
+
+    Closed form S₁ = (cosh s + cos s)/2, S₂ = (sinh s + sin s)/(2α), S₃ = (cosh s − cos s)/(2α²),
+    S₄ = (sinh s − sin s)/(2α³) with s = αx (any fourth root α: the S_i depend on α⁴ only); the
+    series Σₙ μⁿ x^(i−1)/(4n+i−1)!, μ = λx⁴, where |s| < :data:`SERIES_BELOW`. Derivatives follow
+    from S_i′ = S_(i−1), S₁′ = λ S₄.
+    """
+    lam, x = np.broadcast_arrays(np.asarray(lam, complex), np.asarray(x, float))
+    alpha = lam**0.25
+    s = alpha * x
+    out = np.empty((4,) + s.shape, complex)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        ep = np.exp(s)
+        ip = np.exp(1j * s)
+        em, im = 1.0 / ep, 1.0 / ip
+        ch2, cs2 = ep + em, ip + im  # 2 cosh s, 2 cos s
+        sh2, sn2 = ep - em, -1j * (ip - im)  # 2 sinh s, 2 sin s
+        a4 = 4.0 * alpha
+        out[0] = 0.25 * (ch2 + cs2)
+        out[1] = (sh2 + sn2) / a4
+        a4 = a4 * alpha
+        out[2] = (ch2 - cs2) / a4
+        out[3] = (sh2 - sn2) / (a4 * alpha)
+    small = np.abs(s) < SERIES_BELOW
+    if np.any(small):
+        xs = x[small]
+        mu = lam[small] * xs**4
+        xp = np.ones_like(xs)
+        for i in range(4):
+            acc = np.full(mu.shape, _INV_FACT[i, -1], complex)
+            for k in range(_SMALL_TERMS - 2, -1, -1):
+                acc = acc * mu + _INV_FACT[i, k]
+            out[i, ...][small] = acc * xp
+            xp = xp * xs
+    return out
+
+
+def krylov_derivative(k: np.ndarray, lam: np.ndarray, i: int, j: int) -> np.ndarray:
+    """d^j S_(i+1)/dx^j from :func:`krylov` values ``k`` (i = 0..3): S_(i+1−j), times λ when i < j."""
+    return k[i - j] if j <= i else lam * k[i - j + 4]
 
 
 def power_table(x: np.ndarray, m_max: int) -> np.ndarray:

@@ -142,27 +142,15 @@ class BeamModel:
 
         self._load1, self._load2 = load1, load2
         self.n_max = ser.n_terms(ser.MAX_ALPHA_L)
-        m_max = 4 * self.n_max + 3
-        xc = np.array([self.layout.contact])
-        dx = np.array([self.layout.overhang])
-        pi_c = ser.power_table(xc, m_max)
-        pi_d = ser.power_table(dx, m_max)
+        # the load's particular solutions at x_c (j = 0..3) and at the free end (j = 2, 3) are
+        # Σ_k λ^k B[k, col]: one small matrix product per call (None without a load)
+        self._load_matrix = None
         if self.min_gap >= MIN_GAP:
-            mom_c = ser.moment_table(load1, 0.0, xc, m_max)
-            mom_d = ser.moment_table(load2, 0.0, dx, m_max)
-        else:
-            mom_c = np.zeros_like(pi_c)
-            mom_d = np.zeros_like(pi_d)
-        # boundary values are Σ_k λ^k B[k, col]: one small matrix product per call. Columns: for
-        # j = 0..3 at x_c⁻ S3, S4, S1 (base motion) and P1 (load); for j = 2, 3 at the free end
-        # S1..S4 and P2 of the overhang
-        cols = []
-        for j in range(4):
-            cols += [(pi_c, 2, j), (pi_c, 3, j), (pi_c, 0, j), (mom_c, 3, j)]
-        for j in (2, 3):
-            cols += [(pi_d, i, j) for i in range(4)] + [(mom_d, 3, j)]
-        self._bc_matrix = np.stack([ser.series_rows(ser.pad_table(tab), r, j, self.n_max)[:, 0] for tab, r, j in cols],
-                                   axis=1)
+            m_max = 4 * self.n_max + 3
+            mom_c = ser.pad_table(ser.moment_table(load1, 0.0, np.array([self.layout.contact]), m_max))
+            mom_d = ser.pad_table(ser.moment_table(load2, 0.0, np.array([self.layout.overhang]), m_max))
+            cols = [(mom_c, j) for j in range(4)] + [(mom_d, j) for j in (2, 3)]
+            self._load_matrix = np.stack([ser.series_rows(tab, 3, j, self.n_max)[:, 0] for tab, j in cols], axis=1)
 
     # -- batches -----------------------------------------------------------------------------
     @property
@@ -307,26 +295,40 @@ class BeamModel:
         return np.broadcast_to(p_mat, sh + (2, 2)), kq, dq
 
     # -- boundary values ---------------------------------------------------------------------
-    def _boundary(self, lam: np.ndarray):
-        """Segment values at x_c and at the free end for all derivative orders."""
+    def _ends(self, lam: np.ndarray, with_load: bool = True):
+        """Krylov values S₁..S₄ at x_c and at the overhang's end, (4,) + sh each, and the load's
+        particular solution z..z‴ at x_c (4,) + sh and z″, z‴ at the free end (2,) + sh (None
+        without a load)."""
+        k = ser.krylov(lam, self.layout.contact)
+        d = ser.krylov(lam, self.layout.overhang)
+        if not with_load or self._load_matrix is None:
+            return k, d, None, None
         s_max = float(np.max(np.abs(lam))) ** 0.25 if lam.size else 0.0
         n = min(ser.n_terms(s_max * max(self.layout.contact, self.layout.overhang)), self.n_max)
         pw = ser.lambda_powers(lam, n)
-        bc = self._bc_matrix[:n]
-        v = pw.real @ bc + 1j * (pw.imag @ bc)  # (sh, 26)
+        bc = self._load_matrix[:n]
+        v = np.moveaxis(pw.real @ bc + 1j * (pw.imag @ bc), -1, 0)  # (6,) + sh
+        return k, d, v[:4], v[4:]
+
+    def _boundary(self, lam: np.ndarray):
+        """Segment values at x_c and at the free end for all derivative orders (the 4×4 system's blocks)."""
+        k, d, pl, ql = self._ends(lam)
+        kd = ser.krylov_derivative
         phi1 = np.empty(lam.shape + (4, 2), complex)
         p1 = np.zeros(lam.shape + (4, N_CHANNELS), complex)
         for j in range(4):
-            phi1[..., j, 0] = v[..., 4 * j]
-            phi1[..., j, 1] = v[..., 4 * j + 1]
-            p1[..., j, _U0] = v[..., 4 * j + 2]
-            p1[..., j, _ES] = v[..., 4 * j + 3]
+            phi1[..., j, 0] = kd(k, lam, 2, j)
+            phi1[..., j, 1] = kd(k, lam, 3, j)
+            p1[..., j, _U0] = kd(k, lam, 0, j)
+            if pl is not None:
+                p1[..., j, _ES] = pl[j]
         g = np.empty(lam.shape + (2, 4), complex)
         p2 = np.zeros(lam.shape + (2, N_CHANNELS), complex)
-        for row in range(2):
-            base = 16 + 5 * row
-            g[..., row, :] = v[..., base:base + 4]
-            p2[..., row, _ES] = v[..., base + 4]
+        for row, j in enumerate((2, 3)):
+            for i in range(4):
+                g[..., row, i] = kd(d, lam, i, j)
+            if ql is not None:
+                p2[..., row, _ES] = ql[row]
         return phi1, p1, g, p2
 
     def assemble(self, omega: np.ndarray) -> "LinearSystem":

@@ -47,6 +47,8 @@ class FrequencyRangeError(ParameterError):
 #: Smallest lever–sample gap (m) for which the body-electrostatic load of Eq. S4 is evaluated.
 MIN_GAP = 1e-9
 N_CHANNELS = len(CHANNELS)
+#: Up to this many shared positions fields are evaluated with the closed-form Krylov functions.
+CLOSED_FORM_POSITIONS = 16
 _ES = CHANNELS.index("electrostatic")
 _U0 = CHANNELS.index("u0")
 _FT = CHANNELS.index("f0_lateral")
@@ -387,6 +389,92 @@ class BeamModel:
         return d * system.row_scale if analytic else d
 
     # -- fields ------------------------------------------------------------------------------
+    def _solve_drives(self, omega: np.ndarray, amps: np.ndarray):
+        """λ, (a, b, z″(x_c⁺), z‴(x_c⁺)) and z..z‴ at x_c⁻ for drives ``amps`` (…, n_out, 6).
+
+        The same equations as :meth:`assemble`, reduced by hand: the free-end rows give
+        (z″, z‴)(x_c⁺) = H (z, z′)(x_c) + h through the overhang's 2×2 block G (S₁, S₂, λS₄ at
+        its end), and the two contact rows, still in the spring frame of :meth:`contact_terms`,
+        become a 2×2 system in (a, b) solved by row equilibration and partial pivoting —
+        elementwise over all entries, for the given drives only. Where G is near-singular (the
+        overhang, clamped at x_c, resonates: |det G| < 1e-6 of its terms) the full 4×4 system of
+        :meth:`assemble` is solved instead. Returns lam (sh), c and left, each sh + (4, n_out).
+        """
+        lam = self.lam(omega)
+        p_mat, kq, dq = self.contact_terms(omega)
+        sh = np.broadcast_shapes(lam.shape, kq.shape[:-2], amps.shape[:-2])
+        lam = np.broadcast_to(lam, sh)
+        amps = np.broadcast_to(amps, sh + amps.shape[-2:])
+        n_out = amps.shape[-1 - 1]
+        e, u = amps[..., _ES], amps[..., _U0]  # sh + (n_out,)
+        has_e, has_u = self._load_matrix is not None and bool(np.any(e)), bool(np.any(u))
+        kv, dv, pl, ql = self._ends(lam, with_load=has_e)
+        lm = lam[..., None]
+        k1, k2, k3, k4 = (v[..., None] for v in kv)
+        lk4 = lm * k4
+        zero = np.zeros(sh + (n_out,), complex)
+        p0, p1, p2, p3 = zero, zero, zero, zero  # particular state at x_c⁻ (base motion, load)
+        if has_u:
+            p0, p1, p2, p3 = u * k1, u * lk4, u * (lm * k3), u * (lm * k2)
+        if has_e:
+            p0, p1, p2, p3 = (pj + e * v[..., None] for pj, v in zip((p0, p1, p2, p3), pl))
+        if self.layout.overhang > 0:
+            d1, d2, d3, d4 = (v[..., None] for v in dv)
+            ld2, ld3, ld4 = lm * d2, lm * d3, lm * d4
+            det_g = d1 * d1 - ld2 * d4
+            with np.errstate(divide="ignore", invalid="ignore"):
+                inv = -1.0 / det_g
+            h00, h01 = (d1 * ld3 - d2 * ld2) * inv, (d1 * ld4 - d2 * ld3) * inv
+            h10, h11 = (d1 * ld2 - ld4 * ld3) * inv, (d1 * ld3 - ld4 * ld4) * inv
+            if has_e:
+                q2, q3 = e * ql[0][..., None], e * ql[1][..., None]
+                h0, h1 = (d1 * q2 - d2 * q3) * inv, (d1 * q3 - ld4 * q2) * inv
+            else:
+                h0 = h1 = zero
+            bad = ~(np.abs(det_g) >= 1e-6 * (np.abs(d1) ** 2 + np.abs(ld2 * d4)))[..., 0]
+        else:  # m1, m2: zero-length overhang, (z″, z‴)(x_c⁺) = 0
+            h00 = h01 = h10 = h11 = h0 = h1 = 0.0
+            bad = None
+        # J = (−z‴ + z‴(x_c⁺), z″ − z″(x_c⁺)) as rows on (a, b) plus the particular part
+        j0a, j0b = -lk4 + h10 * k3 + h11 * k2, -k1 + h10 * k4 + h11 * k3
+        j1a, j1b = k1 - h00 * k3 - h01 * k2, k2 - h00 * k4 - h01 * k3
+        j0p = -p3 + h10 * p0 + h11 * p1 + h1
+        j1p = p2 - h00 * p0 - h01 * p1 - h0
+        pm = np.asarray(p_mat).reshape(-1, 2, 2)[0]
+        kq = np.broadcast_to(kq, sh + (2, 2))
+        drive = np.broadcast_to(dq, sh + (2, N_CHANNELS)) @ np.swapaxes(amps, -1, -2)  # sh + (2, n_out)
+        rows = []
+        for r in range(2):
+            kr0, kr1 = kq[..., r, 0, None], kq[..., r, 1, None]
+            rows.append((pm[r, 0] * j0a + pm[r, 1] * j1a + kr0 * k3 + kr1 * k2,
+                         pm[r, 0] * j0b + pm[r, 1] * j1b + kr0 * k4 + kr1 * k3,
+                         drive[..., r, :] - kr0 * p0 - kr1 * p1 - pm[r, 0] * j0p - pm[r, 1] * j1p))
+        (m00, m01, r0), (m10, m11, r1) = rows
+        s0 = np.maximum(np.abs(m00), np.abs(m01))
+        s1 = np.maximum(np.abs(m10), np.abs(m11))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            m00, m01, r0 = m00 / s0, m01 / s0, r0 / s0
+            m10, m11, r1 = m10 / s1, m11 / s1, r1 / s1
+            swap = np.abs(m10) > np.abs(m00)
+            m00, m10 = np.where(swap, m10, m00), np.where(swap, m00, m10)
+            m01, m11 = np.where(swap, m11, m01), np.where(swap, m01, m11)
+            r0, r1 = np.where(swap, r1, r0), np.where(swap, r0, r1)
+            f = m10 / m00
+            b = (r1 - f * r0) / (m11 - f * m01)
+            a = (r0 - m01 * b) / m00
+        z = k3 * a + k4 * b + p0
+        dz = k2 * a + k3 * b + p1
+        c = np.stack([a, b, h00 * z + h01 * dz + h0, h10 * z + h11 * dz + h1], axis=-2)
+        left = np.stack([z, dz, k1 * a + k2 * b + p2, lk4 * a + k1 * b + p3], axis=-2)
+        if bad is not None and np.any(bad):
+            system = self.assemble(omega)
+            coef = np.broadcast_to(system.solve(), sh + (4, N_CHANNELS))[bad]
+            amps_t = np.swapaxes(amps[bad], -1, -2)
+            c[bad] = coef @ amps_t
+            left[bad] = (np.broadcast_to(system.phi1, sh + (4, 2))[bad] @ c[bad][..., 0:2, :]
+                         + np.broadcast_to(system.p1, sh + (4, N_CHANNELS))[bad] @ amps_t)
+        return lam, c, left
+
     def solution(self, omega: np.ndarray, amplitudes: np.ndarray) -> "BeamSolution":
         """Solve once at ``omega`` for drives ``amplitudes`` (n_out, 6) and return the fields' evaluator.
 
@@ -395,8 +483,8 @@ class BeamModel:
         omega = np.asarray(omega)
         amps = np.atleast_2d(np.asarray(amplitudes, float))
         self._require_load(amps)
-        system = self.assemble(omega)
-        return BeamSolution(self, system.lam, system.solve(), system.phi1, system.p1, amps)
+        lam, c, left = self._solve_drives(omega, amps)
+        return BeamSolution(self, lam, c, left, amps)
 
     def pointwise(self, omega: np.ndarray, amplitudes: np.ndarray, x_shape: tuple = ()) -> "BeamSolution":
         """Solve once at ``omega`` for positions that may change (one per entry): see :meth:`BeamSolution.eval`.
@@ -407,15 +495,13 @@ class BeamModel:
         omega = np.asarray(omega)
         amps = np.asarray(amplitudes, float)
         self._require_load(amps)
-        system = self.assemble(omega)
-        coef = system.solve()
-        sh = np.broadcast_shapes(coef.shape[:-2], tuple(x_shape), amps.shape[:-1])
+        lam, c, left = self._solve_drives(omega, amps[..., None, :])
+        sh = np.broadcast_shapes(lam.shape, tuple(x_shape))
 
         def b(a, tail=2):
             return np.broadcast_to(a, sh + a.shape[a.ndim - tail:])
 
-        return BeamSolution(self, b(system.lam, 0), b(coef), b(system.phi1), b(system.p1),
-                            b(amps, 1)[..., None, :])
+        return BeamSolution(self, b(lam, 0), b(c), b(left), b(amps, 1)[..., None, :])
 
     def point_fields(self, omega: np.ndarray, x_over_l: np.ndarray, amplitudes: np.ndarray) -> np.ndarray:
         """z, z′, z″, z‴ (SI) elementwise: one position per frequency (and per batch entry).
@@ -486,14 +572,12 @@ class BeamSolution:
     precomputed in :class:`BeamModel`).
     """
 
-    def __init__(self, bm: BeamModel, lam: np.ndarray, coef: np.ndarray, phi1: np.ndarray, p1: np.ndarray,
-                 amps: np.ndarray) -> None:
+    def __init__(self, bm: BeamModel, lam: np.ndarray, c: np.ndarray, left: np.ndarray, amps: np.ndarray) -> None:
+        # c: (sh, 4, n_out) a, b, z″(x_c⁺), z‴(x_c⁺); left: (sh, 4, n_out) z..z‴ at x_c⁻;
         # amps: (…, n_out, 6) broadcasting against sh = lam.shape
         self.model, self.lam, self.amps = bm, lam, amps
         self.shape = lam.shape
-        amps_t = np.swapaxes(amps, -1, -2)
-        self.c = coef @ amps_t  # (sh, 4, n_out): a, b, z″(x_c⁺), z‴(x_c⁺)
-        self.left = phi1 @ self.c[..., 0:2, :] + p1 @ amps_t  # (sh, 4, n_out): z..z‴ at x_c⁻
+        self.c, self.left = c, left
         self.e_amp, self.u0_amp = amps[..., _ES], amps[..., _U0]
 
     def fields(self, x_over_l: np.ndarray, orders: tuple[int, ...] = (0, 1, 2, 3)) -> dict[int, np.ndarray]:
@@ -536,16 +620,39 @@ class BeamSolution:
         has_e, has_u0 = bool(np.any(e_amp)), bool(np.any(u0_amp))
         s_max = float(np.max(np.abs(lam))) ** 0.25 if lam.size else 0.0
 
+        # a few shared positions or one per entry: closed-form Krylov functions (cost independent
+        # of frequency); field maps on many positions: the series as two real matrix products
+        closed = (not shared) or x.size <= CLOSED_FORM_POSITIONS
+
         def segment(xs, load, terms):
             """Σ over the segment's basis: (coefficient, 'power' | 'moment', r) at positions xs."""
+            out = None
+            if closed:
+                lam_x = lam[..., None] if shared else lam
+                kv = ser.krylov(lam_x, xs)
+                out = {}
+                for j in orders:
+                    acc = 0.0
+                    for cf, kind, r in terms:
+                        if kind == "power":
+                            d = ser.krylov_derivative(kv, lam_x, r, j)
+                            acc = acc + (cf[..., :, None] * d[..., None, :] if shared else cf * d)
+                    out[j] = acc / L**j if j else acc
+                terms = [t for t in terms if t[1] == "moment"]
+            if not has_e:
+                terms = [t for t in terms if t[1] != "moment"]
+            if not terms:
+                return out
             n = min(ser.n_terms(s_max * max(float(np.max(xs)), 1e-300)), bm.n_max)
             m = 4 * n + 3
-            tab = {"power": ser.power_table(xs.ravel(), m).reshape((m + 1,) + xs.shape)}
+            tab = {"power": ser.power_table(xs.ravel(), m).reshape((m + 1,) + xs.shape)} if not closed else {}
             if has_e:
                 tab["moment"] = ser.moment_table(load, 0.0, xs.ravel(), m).reshape((m + 1,) + xs.shape)
             terms = [(np.broadcast_to(cf, sh_out), tab[kind], r) for cf, kind, r in terms if kind in tab]
             vals = ser.series_sum(ser.lambda_powers(lam, n), terms, orders, shared_positions=shared, unit=L)
-            return dict(zip(orders, vals))
+            if out is None:
+                return dict(zip(orders, vals))
+            return {j: out[j] + v for j, v in zip(orders, vals)}
 
         v1 = v2 = None
         if need1:  # clamped segment: a S3 + b S4 (+ u0 S1) + load particular solution

@@ -37,7 +37,7 @@ def test_reduced_solve_matches_full_system(multi75, model, tip_model, k):
     bm = ns.BeamModel(multi75, c, model)
     omega = 2 * np.pi * np.geomspace(50.0, 0.95 * bm.max_frequency(), 157)
     amps = ALL_CHANNELS[None, :]
-    lam, c_red, left_red = bm._solve_drives(omega, amps)
+    lam, _, c_red, left_red = bm._solve_drives(omega, amps)
     c_ref, left_ref = _four_by_four(bm, omega, amps)
     # both reductions lose ~ε·e^{|α|L} to the clamped beam's growing/decaying cancellation (the
     # pre-#13 doc's ~1e-8 at |α|L = 20; vs the 40-digit reference both are ~1e-9 there)
@@ -60,7 +60,7 @@ def test_overhang_resonance_falls_back_to_full_system(multi75):
     det_g = np.abs(d[0] ** 2 - bm.lam(omega) * d[1] * d[3]) / np.abs(d[0]) ** 2
     assert det_g.min() < 1e-9  # the grid hits the singular point of the reduction
     amps = ALL_CHANNELS[None, :]
-    _, c_red, left_red = bm._solve_drives(omega, amps)
+    _, _, c_red, left_red = bm._solve_drives(omega, amps)
     c_ref, left_ref = _four_by_four(bm, omega, amps)
     assert np.all(np.isfinite(c_red))
     err = np.abs(left_red - left_ref).max(axis=(-2, -1)) / np.abs(left_ref).max(axis=(-2, -1))

@@ -48,16 +48,22 @@ _SMALL_TERMS = 6
 _INV_FACT = np.array([[1.0 / np.prod(np.arange(1.0, 4 * k + i + 1)) for k in range(_SMALL_TERMS)] for i in range(4)])
 
 
-def krylov(lam: np.ndarray, x: np.ndarray) -> np.ndarray:
+def fourth_root(lam: np.ndarray) -> np.ndarray:
+    """α L = λ^(1/4) (principal root; two square roots are cheaper than a complex power)."""
+    return np.sqrt(np.sqrt(np.asarray(lam, complex)))
+
+
+def krylov(lam: np.ndarray, x: np.ndarray, alpha: np.ndarray | None = None) -> np.ndarray:
     """S₁..S₄(x) of z⁗ = λ z (x in units of L, λ = (αL)⁴ complex), shape (4,) + broadcast(λ, x).
 
     Closed form S₁ = (cosh s + cos s)/2, S₂ = (sinh s + sin s)/(2α), S₃ = (cosh s − cos s)/(2α²),
     S₄ = (sinh s − sin s)/(2α³) with s = αx (any fourth root α: the S_i depend on α⁴ only); the
     series Σₙ μⁿ x^(i−1)/(4n+i−1)!, μ = λx⁴, where |s| < :data:`SERIES_BELOW`. Derivatives follow
-    from S_i′ = S_(i−1), S₁′ = λ S₄.
+    from S_i′ = S_(i−1), S₁′ = λ S₄. ``alpha`` = :func:`fourth_root` (λ) when already known.
     """
-    lam, x = np.broadcast_arrays(np.asarray(lam, complex), np.asarray(x, float))
-    alpha = lam**0.25
+    if alpha is None:
+        alpha = fourth_root(lam)
+    lam, x, alpha = np.broadcast_arrays(np.asarray(lam, complex), np.asarray(x, float), alpha)
     s = alpha * x
     out = np.empty((4,) + s.shape, complex)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):

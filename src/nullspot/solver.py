@@ -297,15 +297,17 @@ class BeamModel:
         return np.broadcast_to(p_mat, sh + (2, 2)), kq, dq
 
     # -- boundary values ---------------------------------------------------------------------
-    def _ends(self, lam: np.ndarray, with_load: bool = True):
+    def _ends(self, lam: np.ndarray, with_load: bool = True, alpha: np.ndarray | None = None):
         """Krylov values S₁..S₄ at x_c and at the overhang's end, (4,) + sh each, and the load's
         particular solution z..z‴ at x_c (4,) + sh and z″, z‴ at the free end (2,) + sh (None
         without a load)."""
-        k = ser.krylov(lam, self.layout.contact)
-        d = ser.krylov(lam, self.layout.overhang)
+        if alpha is None:
+            alpha = ser.fourth_root(lam)
+        both = ser.krylov(lam[..., None], np.array([self.layout.contact, self.layout.overhang]), alpha[..., None])
+        k, d = both[..., 0], both[..., 1]
         if not with_load or self._load_matrix is None:
             return k, d, None, None
-        s_max = float(np.max(np.abs(lam))) ** 0.25 if lam.size else 0.0
+        s_max = float(np.max(np.abs(alpha))) if lam.size else 0.0
         n = min(ser.n_terms(s_max * max(self.layout.contact, self.layout.overhang)), self.n_max)
         pw = ser.lambda_powers(lam, n)
         bc = self._load_matrix[:n]
@@ -404,11 +406,13 @@ class BeamModel:
         p_mat, kq, dq = self.contact_terms(omega)
         sh = np.broadcast_shapes(lam.shape, kq.shape[:-2], amps.shape[:-2])
         lam = np.broadcast_to(lam, sh)
+        amps_in = amps
         amps = np.broadcast_to(amps, sh + amps.shape[-2:])
         n_out = amps.shape[-1 - 1]
         e, u = amps[..., _ES], amps[..., _U0]  # sh + (n_out,)
         has_e, has_u = self._load_matrix is not None and bool(np.any(e)), bool(np.any(u))
-        kv, dv, pl, ql = self._ends(lam, with_load=has_e)
+        alpha = ser.fourth_root(lam)
+        kv, dv, pl, ql = self._ends(lam, has_e, alpha)
         lm = lam[..., None]
         k1, k2, k3, k4 = (v[..., None] for v in kv)
         lk4 = lm * k4
@@ -442,7 +446,11 @@ class BeamModel:
         j1p = p2 - h00 * p0 - h01 * p1 - h0
         pm = np.asarray(p_mat).reshape(-1, 2, 2)[0]
         kq = np.broadcast_to(kq, sh + (2, 2))
-        drive = np.broadcast_to(dq, sh + (2, N_CHANNELS)) @ np.swapaxes(amps, -1, -2)  # sh + (2, n_out)
+        if amps_in.ndim == 2:  # the same drives for every entry: one matrix product
+            drive = np.broadcast_to((dq.reshape(-1, N_CHANNELS) @ amps_in.T).reshape(dq.shape[:-1] + (n_out,)),
+                                    sh + (2, n_out))
+        else:
+            drive = np.broadcast_to(dq, sh + (2, N_CHANNELS)) @ np.swapaxes(amps, -1, -2)  # sh + (2, n_out)
         rows = []
         for r in range(2):
             kr0, kr1 = kq[..., r, 0, None], kq[..., r, 1, None]
@@ -473,7 +481,7 @@ class BeamModel:
             c[bad] = coef @ amps_t
             left[bad] = (np.broadcast_to(system.phi1, sh + (4, 2))[bad] @ c[bad][..., 0:2, :]
                          + np.broadcast_to(system.p1, sh + (4, N_CHANNELS))[bad] @ amps_t)
-        return lam, c, left
+        return lam, alpha, c, left
 
     def solution(self, omega: np.ndarray, amplitudes: np.ndarray) -> "BeamSolution":
         """Solve once at ``omega`` for drives ``amplitudes`` (n_out, 6) and return the fields' evaluator.
@@ -483,8 +491,8 @@ class BeamModel:
         omega = np.asarray(omega)
         amps = np.atleast_2d(np.asarray(amplitudes, float))
         self._require_load(amps)
-        lam, c, left = self._solve_drives(omega, amps)
-        return BeamSolution(self, lam, c, left, amps)
+        lam, alpha, c, left = self._solve_drives(omega, amps)
+        return BeamSolution(self, lam, c, left, amps, alpha)
 
     def pointwise(self, omega: np.ndarray, amplitudes: np.ndarray, x_shape: tuple = ()) -> "BeamSolution":
         """Solve once at ``omega`` for positions that may change (one per entry): see :meth:`BeamSolution.eval`.
@@ -495,13 +503,13 @@ class BeamModel:
         omega = np.asarray(omega)
         amps = np.asarray(amplitudes, float)
         self._require_load(amps)
-        lam, c, left = self._solve_drives(omega, amps[..., None, :])
+        lam, alpha, c, left = self._solve_drives(omega, amps[..., None, :])
         sh = np.broadcast_shapes(lam.shape, tuple(x_shape))
 
         def b(a, tail=2):
             return np.broadcast_to(a, sh + a.shape[a.ndim - tail:])
 
-        return BeamSolution(self, b(lam, 0), b(c), b(left), b(amps, 1)[..., None, :])
+        return BeamSolution(self, b(lam, 0), b(c), b(left), b(amps, 1)[..., None, :], b(alpha, 0))
 
     def point_fields(self, omega: np.ndarray, x_over_l: np.ndarray, amplitudes: np.ndarray) -> np.ndarray:
         """z, z′, z″, z‴ (SI) elementwise: one position per frequency (and per batch entry).
@@ -572,12 +580,14 @@ class BeamSolution:
     precomputed in :class:`BeamModel`).
     """
 
-    def __init__(self, bm: BeamModel, lam: np.ndarray, c: np.ndarray, left: np.ndarray, amps: np.ndarray) -> None:
+    def __init__(self, bm: BeamModel, lam: np.ndarray, c: np.ndarray, left: np.ndarray, amps: np.ndarray,
+                 alpha: np.ndarray | None = None) -> None:
         # c: (sh, 4, n_out) a, b, z″(x_c⁺), z‴(x_c⁺); left: (sh, 4, n_out) z..z‴ at x_c⁻;
         # amps: (…, n_out, 6) broadcasting against sh = lam.shape
         self.model, self.lam, self.amps = bm, lam, amps
         self.shape = lam.shape
         self.c, self.left = c, left
+        self.alpha = ser.fourth_root(lam) if alpha is None else alpha  # αL
         self.e_amp, self.u0_amp = amps[..., _ES], amps[..., _U0]
 
     def fields(self, x_over_l: np.ndarray, orders: tuple[int, ...] = (0, 1, 2, 3)) -> dict[int, np.ndarray]:
@@ -618,7 +628,7 @@ class BeamSolution:
             def row(a, i):
                 return a[..., i]
         has_e, has_u0 = bool(np.any(e_amp)), bool(np.any(u0_amp))
-        s_max = float(np.max(np.abs(lam))) ** 0.25 if lam.size else 0.0
+        s_max = float(np.max(np.abs(self.alpha))) if lam.size else 0.0
 
         # a few shared positions or one per entry: closed-form Krylov functions (cost independent
         # of frequency); field maps on many positions: the series as two real matrix products
@@ -628,8 +638,8 @@ class BeamSolution:
             """Σ over the segment's basis: (coefficient, 'power' | 'moment', r) at positions xs."""
             out = None
             if closed:
-                lam_x = lam[..., None] if shared else lam
-                kv = ser.krylov(lam_x, xs)
+                lam_x, alpha_x = (lam[..., None], self.alpha[..., None]) if shared else (lam, self.alpha)
+                kv = ser.krylov(lam_x, xs, alpha_x)
                 out = {}
                 for j in orders:
                     acc = 0.0

@@ -82,13 +82,13 @@ def krylov(lam: np.ndarray, x: np.ndarray, alpha: np.ndarray | None = None) -> n
     if np.any(small):
         xs = x[small]
         mu = lam[small] * xs**4
-        xp = np.ones_like(xs)
-        for i in range(4):
-            acc = np.full(mu.shape, _INV_FACT[i, -1], complex)
-            for k in range(_SMALL_TERMS - 2, -1, -1):
-                acc = acc * mu + _INV_FACT[i, k]
-            out[i, ...][small] = acc * xp
-            xp = xp * xs
+        mu_pows = np.empty(mu.shape + (_SMALL_TERMS,), complex)
+        mu_pows[..., 0] = 1.0
+        mu_pows[..., 1:] = mu[..., None]
+        np.cumprod(mu_pows, axis=-1, out=mu_pows)
+        sums = mu_pows @ _INV_FACT.T  # (n_small, 4): Σ μⁿ/(4n+i−1)!
+        xp = np.stack([np.ones_like(xs), xs, xs * xs, xs**3], axis=-1)
+        out[:, small] = (sums * xp).T
     return out
 
 
@@ -118,12 +118,17 @@ def moment_table(f, x0: float, x: np.ndarray, m_max: int) -> np.ndarray:
     hu = h[:, None] * _GL_U[None, :]  # x − s at the nodes, (nx, g)
     fw = f(x0 + h[:, None] * (1.0 - _GL_U[None, :])) * (_GL_W[None, :] * h[:, None])
     out = np.empty((m_max + 1, x.size))
-    term = fw.copy()
-    out[0] = term.sum(axis=1)
-    for m in range(1, m_max + 1):
-        term *= hu / m
-        out[m] = term.sum(axis=1)
+    out[0] = fw.sum(axis=1)
+    inv_m = 1.0 / np.arange(1, m_max + 1)
+    for i in range(0, x.size, _MOMENT_CHUNK):  # (x − s)^m/m! as running products, a chunk of positions at a time
+        part = slice(i, i + _MOMENT_CHUNK)
+        terms = np.cumprod(hu[None, part, :] * inv_m[:, None, None], axis=0)
+        out[1:, part] = np.einsum("mxg,xg->mx", terms, fw[part])
     return out
+
+
+#: Positions per chunk in :func:`moment_table` (bounds its (m, chunk, 96) work array to ~2.5 MB).
+_MOMENT_CHUNK = 32
 
 
 #: Zero rows put in front of a table so that the index 4k + r − j (≥ −3) never needs a mask.

@@ -174,7 +174,10 @@ def test_fuzz_operating_points(multi75, k1, ratio, model, c1):
     except NullspotError:
         return
     d = ops.to_dict()
-    assert math.isfinite(d["f_cr_hz"]) and d["f_cr_hz"] > 0
+    if d["f_cr_hz"] is None:  # overdamped (issue #15): no peak, said so instead of a number
+        assert d["q_factor"] < 1 / math.sqrt(2) and d["f_cr_note"].startswith("no resonance peak")
+    else:
+        assert math.isfinite(d["f_cr_hz"]) and d["f_cr_hz"] > 0
     for key in ("d_ns", "s_ns", "d_esbs", "s_esbs"):
         p = d[key]
         assert p["kind"] in ("interior", "boundary", "none")

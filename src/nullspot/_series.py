@@ -119,16 +119,20 @@ def moment_table(f, x0: float, x: np.ndarray, m_max: int) -> np.ndarray:
     fw = f(x0 + h[:, None] * (1.0 - _GL_U[None, :])) * (_GL_W[None, :] * h[:, None])
     out = np.empty((m_max + 1, x.size))
     out[0] = fw.sum(axis=1)
-    inv_m = 1.0 / np.arange(1, m_max + 1)
-    for i in range(0, x.size, _MOMENT_CHUNK):  # (x − s)^m/m! as running products, a chunk of positions at a time
-        part = slice(i, i + _MOMENT_CHUNK)
-        terms = np.cumprod(hu[None, part, :] * inv_m[:, None, None], axis=0)
-        out[1:, part] = np.einsum("mxg,xg->mx", terms, fw[part])
+    if x.size <= _FEW_POSITIONS:  # (x − s)^m/m! as running products in one call
+        inv_m = 1.0 / np.arange(1, m_max + 1)
+        terms = np.cumprod(hu[None, :, :] * inv_m[:, None, None], axis=0)
+        out[1:] = np.einsum("mxg,xg->mx", terms, fw)
+        return out
+    term = fw.copy()
+    for m in range(1, m_max + 1):  # many positions: one running product per order
+        term *= hu / m
+        out[m] = term.sum(axis=1)
     return out
 
 
-#: Positions per chunk in :func:`moment_table` (bounds its (m, chunk, 96) work array to ~2.5 MB).
-_MOMENT_CHUNK = 32
+#: Up to this many positions :func:`moment_table` builds all orders at once (less Python overhead).
+_FEW_POSITIONS = 16
 
 
 #: Zero rows put in front of a table so that the index 4k + r − j (≥ −3) never needs a mask.
@@ -197,5 +201,8 @@ def series_sum(powers: np.ndarray, terms, orders, *, shared_positions: bool = Tr
     out = []
     for j in orders:
         tmat = np.concatenate([series_rows(tab, r, j, n) for tab, (_, _, r) in zip(padded, terms)], axis=0) / unit**j
-        out.append((cr @ tmat + 1j * (ci @ tmat)).reshape(sh + (n_out, tmat.shape[1])))
+        res = np.empty((cr.shape[0], tmat.shape[1]), complex)
+        res.real = cr @ tmat
+        res.imag = ci @ tmat
+        out.append(res.reshape(sh + (n_out, tmat.shape[1])))
     return out

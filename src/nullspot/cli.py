@@ -107,7 +107,8 @@ def operating_points_cmd(
         return
     typer.echo(f"probe {pr.name}   model {d['model']} ({d['tip_model']} tip)   k1 = {contact.normal_stiffness:g} N/m, "
                f"k2 = {contact.k2:g} N/m")
-    typer.echo(f"contact resonance f_CR = {d['f_cr_hz'] / 1e3:.3f} kHz   undamped {d['f_undamped_hz'] / 1e3:.3f} kHz   "
+    f_cr = f"{d['f_cr_hz'] / 1e3:.3f} kHz" if d["f_cr_hz"] is not None else d["f_cr_note"]
+    typer.echo(f"contact resonance f_CR = {f_cr}   undamped {d['f_undamped_hz'] / 1e3:.3f} kHz   "
                f"Q = {fmt(d['q_factor'], '.1f')}")
     typer.echo(f"contact at x/L = {d['contact_x_over_l']:.4f} ({pr.tip_setback * 1e6:.2f} µm from the end)   "
                f"rebound |z(L)|/max = {d['rebound']:.3f}")
@@ -183,7 +184,8 @@ def sweep_cmd(
         def pos(p):
             v = d[p]["from_end_um"][i]
             return "—" if v is None else f"{v:.2f}" + ("" if d[p]["kind"][i] == "interior" else "×")
-        typer.echo(f"{d['k1'][i]:11.4g} {d['f_cr_hz'][i] / 1e3:11.3f} {pos('d_ns'):>8s} {pos('d_esbs'):>8s} "
+        f_cr = d["f_cr_hz"][i]
+        typer.echo(f"{d['k1'][i]:11.4g} {fmt(f_cr and f_cr / 1e3, '11.3f'):>11s} {pos('d_ns'):>8s} {pos('d_esbs'):>8s} "
                    f"{fmt(d['s_ns']['x_over_l'][i], '9.3f')} {fmt(d['s_esbs']['x_over_l'][i], '10.3f')}")
     typer.echo("× = boundary minimum (not an interior null)")
     for t in d["transitions"]:

@@ -27,6 +27,34 @@ TIP_MODELS: tuple[str, ...] = ("rigid", "cone-scalar", "cone-full")
 
 #: Largest contact stiffness accepted (N/m); accuracy is tested up to 1e12.
 MAX_STIFFNESS = 1e15
+#: Largest dashpot accepted (N·s/m).
+MAX_DAMPING = 1e3
+
+#: Valid range of each contact spring and dashpot: (name as reported, upper bound, unit); the
+#: lower bound is 0. One table serves :class:`Contact` and stiffness/damping batches of the solver.
+CONTACT_RANGES: dict[str, tuple[str, float, str]] = {
+    "normal_stiffness": ("normal_stiffness (k1)", MAX_STIFFNESS, "N/m"),
+    "lateral_stiffness": ("lateral_stiffness (k2)", MAX_STIFFNESS, "N/m"),
+    "normal_damping": ("normal_damping (c1)", MAX_DAMPING, "N*s/m"),
+    "lateral_damping": ("lateral_damping (c2)", MAX_DAMPING, "N*s/m"),
+}
+
+
+def check_contact_value(field: str, value):
+    """Validate a contact spring/dashpot (a number, or an array of batch entries) against :data:`CONTACT_RANGES`.
+
+    Returns the float (for a number) or the float array; raises :class:`ParameterError` naming
+    the first entry outside [0, upper bound].
+    """
+    name, high, unit = CONTACT_RANGES[field]
+    if np.ndim(value) == 0:
+        return check_range(name, value, 0.0, high, unit=unit)
+    a = np.asarray(value, float)
+    bad = np.nonzero(~(np.isfinite(a) & (a >= 0.0) & (a <= high)))
+    if bad[0].size:
+        first = tuple(int(b[0]) for b in bad)
+        check_range(name, float(a[first]), 0.0, high, unit=unit)
+    return a
 
 
 @dataclass(frozen=True)
@@ -55,19 +83,15 @@ class Contact:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "normal_stiffness",
-             check_range("normal_stiffness (k1)", self.normal_stiffness, 0.0, MAX_STIFFNESS, unit="N/m"))
+        set_(self, "normal_stiffness", check_contact_value("normal_stiffness", self.normal_stiffness))
         if self.lateral_stiffness is not None and self.lateral_ratio is not None:
             raise ParameterError("give lateral_stiffness (k2) or lateral_ratio (k2/k1), not both")
         if self.lateral_stiffness is not None:
-            set_(self, "lateral_stiffness",
-                 check_range("lateral_stiffness (k2)", self.lateral_stiffness, 0.0, MAX_STIFFNESS, unit="N/m"))
+            set_(self, "lateral_stiffness", check_contact_value("lateral_stiffness", self.lateral_stiffness))
         if self.lateral_ratio is not None:
             set_(self, "lateral_ratio", check_range("lateral_ratio (k2/k1)", self.lateral_ratio, 0.0, 1e3))
-        set_(self, "normal_damping",
-             check_range("normal_damping (c1)", self.normal_damping, 0.0, 1e3, unit="N*s/m"))
-        set_(self, "lateral_damping",
-             check_range("lateral_damping (c2)", self.lateral_damping, 0.0, 1e3, unit="N*s/m"))
+        set_(self, "normal_damping", check_contact_value("normal_damping", self.normal_damping))
+        set_(self, "lateral_damping", check_contact_value("lateral_damping", self.lateral_damping))
         set_(self, "sample_slope",
              check_range("sample_slope (psi)", self.sample_slope, -math.pi / 2, math.pi / 2,
                          low_inclusive=False, high_inclusive=False, unit="rad"))

@@ -124,7 +124,7 @@ class OperatingPoints:
         d = {
             "model": self.model,
             "tip_model": self.tip_model,
-            "f_cr_hz": self.resonance.frequency,
+            "f_cr_hz": self.resonance.frequency if math.isfinite(self.resonance.frequency) else None,
             "f_undamped_hz": self.resonance.undamped_frequency,
             "q_factor": self.resonance.q_factor if math.isfinite(self.resonance.q_factor) else None,
             "contact_x_over_l": self.contact_x_over_l,
@@ -136,6 +136,8 @@ class OperatingPoints:
             "s_esbs": self.s_esbs.to_dict(),
             "separation_um": sep if math.isfinite(sep) else None,
         }
+        if self.resonance.note:
+            d["f_cr_note"] = self.resonance.note + "; D-NS and S-NS at the natural frequency |ω*|/2π"
         d.update(self.info)
         return d
 
@@ -194,7 +196,7 @@ def operating_points_batch(
     """Resonance and the four operating points of Table 1 for every batch entry of ``bm``.
 
     D-NS = min |z| in ``displacement_window`` and S-NS = min |z′| in ``slope_window`` at f_CR
-    under the piezo drive; D-ESBS and S-ESBS the same under the body-electrostatic load at
+    (at |ω*|/2π for an overdamped mode, which has no peak) under the piezo drive; D-ESBS and S-ESBS the same under the body-electrostatic load at
     ``quasistatic_hz``. Fields are sampled on ``grid_points`` intervals (plus x_c and the window
     edges) and every minimum is refined with the closed-form derivatives (:func:`find_minima`).
     """
@@ -206,7 +208,7 @@ def operating_points_batch(
     bm.check_frequencies(2 * np.pi * np.array([qs]))
     res = resonances(bm)
     nb = len(res)
-    fcr = np.array([r.frequency for r in res])
+    fcr = np.array([r.natural_frequency for r in res])  # |ω*|/2π where Q < 1/√2 (no peak)
     xc = bm.layout.contact
     grid = np.unique(np.concatenate([np.linspace(0.0, 1.0, grid_points + 1), [xc], dwin, swin]))
     om_r = 2 * np.pi * fcr

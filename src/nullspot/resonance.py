@@ -34,14 +34,30 @@ _BETA_CC = (4.730040744862704, 7.853204624095838, 10.995607838001671, 14.1371654
 PIEZO_UNIT = unit_amplitudes("d1")
 
 
+#: What an overdamped contact mode reports instead of f_CR: a damped oscillator's amplitude has a
+#: maximum only for Q > 1/√2.
+NO_PEAK_NOTE = "no resonance peak (Q < 1/√2)"
+MIN_PEAK_Q = 1.0 / math.sqrt(2.0)
+
+
 @dataclass(frozen=True)
 class Resonance:
-    """First contact resonance of one contact (SI)."""
+    """First contact resonance of one contact (SI).
 
-    frequency: float  # f_CR, peak of |z(L/2)| under piezo drive, Hz
+    ``frequency`` is NaN and ``note`` is :data:`NO_PEAK_NOTE` when the mode is overdamped
+    (Q < 1/√2): the response then has no peak, and a search window's edge is no f_CR.
+    """
+
+    frequency: float  # f_CR, peak of |z(L/2)| under piezo drive, Hz (NaN without a peak)
     undamped_frequency: float  # undamped eigenfrequency, Hz
     q_factor: float  # |ω*|/(2 Im ω*) of the damped eigenvalue (inf when undamped)
     complex_frequency: complex  # ω*/2π, Hz
+    note: str = ""  # NO_PEAK_NOTE for an overdamped mode
+
+    @property
+    def natural_frequency(self) -> float:
+        """|ω*|/2π (Hz): f_CR where there is a peak, else the damped mode's natural frequency."""
+        return self.frequency if math.isfinite(self.frequency) else abs(self.complex_frequency)
 
 
 def _illinois(fun, a, b, fa, fb, rtol=1e-13, maxiter=100):
@@ -71,12 +87,26 @@ def _illinois(fun, a, b, fa, fb, rtol=1e-13, maxiter=100):
     return 0.5 * (a + b)
 
 
+def tip_mass_lower_bound(probe) -> float:
+    """Dunkerley's lower bound (Hz) on the first free mode of the lever with its tip mass.
+
+    1/ω₁² ≤ 1/ω_free² + m_T x_c³/(3EI) + J x_c/EI with J = m_T (H/4)² (the tip's rotary inertia,
+    Eq. S8): the flexibilities of a clamped beam at x_c times the tip's mass and inertia. Springs
+    and dashpots of a contact only raise the undamped modes, so no contact mode lies below it.
+    Equals the free resonance without a tip mass.
+    """
+    w_free = 2 * math.pi * probe.free_resonance_hz
+    xc, ei, mt = probe.contact_position, probe.flexural_rigidity, probe.tip_mass
+    inv_w2 = 1.0 / w_free**2 + mt * xc**3 / (3 * ei) + mt * (probe.tip_height / 4) ** 2 * xc / ei
+    return 1.0 / (2 * math.pi * math.sqrt(inv_w2))
+
+
 def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     """Undamped eigenfrequencies (Hz) of the first ``n_modes`` modes, shape (batch, n_modes).
 
-    The scan starts well below the free resonance and stops above the n-th clamped–clamped
-    mode of the solved span, the stiffest boundary condition a contact can impose; with tip
-    mass or higher modes the window is extended until enough roots are found.
+    The scan starts well below the lowest mode the lever can have (20× below
+    :func:`tip_mass_lower_bound`, which a contact only raises) and stops above the n-th
+    clamped–clamped mode of the solved span, the stiffest boundary condition a contact can impose.
     """
     if not 1 <= n_modes <= len(_BETA_CC):
         raise ParameterError(f"n_modes must be in 1..{len(_BETA_CC)}, got {n_modes!r}")
@@ -86,7 +116,7 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     span = bm.layout.contact
     f_hi = 1.3 * f_free * (_BETA_CC[n_modes - 1] / (BETA1_L * span)) ** 2
     f_hi = min(f_hi, 0.999 * bu.max_frequency())
-    f_lo = 0.05 * f_free
+    f_lo = 0.05 * tip_mass_lower_bound(bm.probe)
     # 5 % steps: contact modes of a cantilever are never that close (f2/f1 > 2.5)
     grid = np.geomspace(f_lo, f_hi, int(math.log(f_hi / f_lo) / math.log(1.05)) + 2)
     det = bu.determinant(2 * np.pi * np.broadcast_to(grid, (nb, grid.size))).real
@@ -183,4 +213,7 @@ def resonances(bm: BeamModel, x_over_l: float = 0.5, mode: int = 1) -> list[Reso
     hw = np.where(np.isfinite(q) & ok, np.minimum(4 * fr / (2 * np.where(np.isfinite(q), q, 1)), 0.4 * fr),
                   1e-6 * fr)
     fcr = damped_peak(bm, fr, hw, x_over_l)
-    return [Resonance(float(a), float(b), float(c), complex(d)) for a, b, c, d in zip(fcr, fu, q, fstar)]
+    no_peak = q < MIN_PEAK_Q
+    fcr = np.where(no_peak, np.nan, fcr)
+    return [Resonance(float(a), float(b), float(c), complex(d), NO_PEAK_NOTE if e else "")
+            for a, b, c, d, e in zip(fcr, fu, q, fstar, no_peak)]

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _series as ser
-from .contact import Contact, apex_frame, complex_impedance, contact_operators, series_stiffness
+from .contact import Contact, apex_frame, check_contact_value, complex_impedance, contact_operators, series_stiffness
 from .drive import CHANNELS, electrostatic_line_load
 from .errors import ParameterError
 from .probe import Probe
@@ -47,6 +47,8 @@ class FrequencyRangeError(ParameterError):
 #: Smallest lever–sample gap (m) for which the body-electrostatic load of Eq. S4 is evaluated.
 MIN_GAP = 1e-9
 N_CHANNELS = len(CHANNELS)
+#: Frequencies solved at once by :meth:`BeamModel.fields` on a long frequency axis (bounds temporaries).
+FREQUENCY_CHUNK = 2048
 #: Up to this many shared positions fields are evaluated with the closed-form Krylov functions.
 CLOSED_FORM_POSITIONS = 16
 _ES = CHANNELS.index("electrostatic")
@@ -117,17 +119,13 @@ class BeamModel:
         self.force_unit = L**3 / ei  # metres of deflection per newton, in scaled equations
         self.overhang_width_ratio = float(overhang_width_ratio)
 
-        def arr(v, default):
-            return np.asarray(default if v is None else v, float)
+        def arr(field, v, default):  # batch overrides pass the same validation as Contact
+            return np.asarray(default if v is None else check_contact_value(field, v), float)
 
-        self.k1 = arr(normal_stiffness, contact.normal_stiffness)
-        self.k2 = arr(lateral_stiffness, contact.k2)
-        self.c1 = arr(normal_damping, contact.normal_damping)
-        self.c2 = arr(lateral_damping, contact.lateral_damping)
-        for name, a in (("normal_stiffness", self.k1), ("lateral_stiffness", self.k2),
-                        ("normal_damping", self.c1), ("lateral_damping", self.c2)):
-            if a.size and (not np.all(np.isfinite(a)) or np.any(a < 0)):
-                raise ParameterError(f"{name} must be finite and ≥ 0 for every batch entry")
+        self.k1 = arr("normal_stiffness", normal_stiffness, contact.normal_stiffness)
+        self.k2 = arr("lateral_stiffness", lateral_stiffness, contact.k2)
+        self.c1 = arr("normal_damping", normal_damping, contact.normal_damping)
+        self.c2 = arr("lateral_damping", lateral_damping, contact.lateral_damping)
 
         # distributed electrostatic load (Eq. S4) per unit εr·V_AC·ΔV, scaled: f̂ = q L⁴/EI (metres per V²)
         xc_load = (self.layout.contact if model != "m1" else 1.0) * L
@@ -470,10 +468,11 @@ class BeamModel:
             f = m10 / m00
             b = (r1 - f * r0) / (m11 - f * m01)
             a = (r0 - m01 * b) / m00
-        z = k3 * a + k4 * b + p0
-        dz = k2 * a + k3 * b + p1
-        c = np.stack([a, b, h00 * z + h01 * dz + h0, h10 * z + h11 * dz + h1], axis=-2)
-        left = np.stack([z, dz, k1 * a + k2 * b + p2, lk4 * a + k1 * b + p3], axis=-2)
+            # (exactly at an undamped eigenfrequency the system is singular and the state infinite)
+            z = k3 * a + k4 * b + p0
+            dz = k2 * a + k3 * b + p1
+            c = np.stack([a, b, h00 * z + h01 * dz + h0, h10 * z + h11 * dz + h1], axis=-2)
+            left = np.stack([z, dz, k1 * a + k2 * b + p2, lk4 * a + k1 * b + p3], axis=-2)
         if bad is not None and np.any(bad):
             system = self.assemble(omega)
             coef = np.broadcast_to(system.solve(), sh + (4, N_CHANNELS))[bad]
@@ -530,8 +529,21 @@ class BeamModel:
 
         ``omega`` has shape ``sh`` (broadcast with the contact arrays); ``amplitudes`` is
         (n_out, 6) in :data:`CHANNELS` order. Returns {j: array of shape sh + (n_out, n_x)}.
+        A long 1-D frequency axis (one contact) is solved in chunks of :data:`FREQUENCY_CHUNK`
+        written into the result, so temporaries stay the size of one chunk.
         """
-        return self.solution(omega, amplitudes).fields(x_over_l, orders)
+        omega = np.asarray(omega)
+        one_contact = all(np.ndim(a) == 0 for a in (self.k1, self.k2, self.c1, self.c2))
+        if omega.ndim != 1 or omega.size <= FREQUENCY_CHUNK or not one_contact:
+            return self.solution(omega, amplitudes).fields(x_over_l, orders)
+        out: dict[int, np.ndarray] = {}
+        for i in range(0, omega.size, FREQUENCY_CHUNK):
+            part = self.solution(omega[i:i + FREQUENCY_CHUNK], amplitudes).fields(x_over_l, orders)
+            for j, v in part.items():
+                if j not in out:
+                    out[j] = np.empty((omega.size,) + v.shape[1:], complex)
+                out[j][i:i + v.shape[0]] = v
+        return out
 
 
 def cubic_extrapolation(state: np.ndarray, xi: np.ndarray, order: int = 0) -> np.ndarray:

@@ -139,7 +139,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-ser = sys.modules[__name__]
+ser = sys.modules[__name__]  # the series helpers above
 from nullspot.contact import Contact, apex_frame, complex_impedance, contact_operators, series_stiffness
 from nullspot.drive import CHANNELS, electrostatic_line_load
 from nullspot.errors import ParameterError

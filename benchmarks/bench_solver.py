@@ -1,12 +1,22 @@
-"""Solver benchmark (issue #2): prints timings and ratios against baselines run in this process.
+"""Solver benchmark (issues #2, #13): each figure with its ratio against the pre-#13 solver run in this process.
 
-- field map: Multi75E-G, m3, piezo + electrostatic drive, 600 positions × 2000 frequencies;
-- operating points: f_CR + D-NS, S-NS, D-ESBS, S-ESBS per stiffness, batched over a k grid and one
-  at a time;
-- baselines: the same map and the same per-stiffness work done by the test suite's independent
-  Hermite FE beam (tests/reference), reported as ratios.
+The previous implementation is frozen in benchmarks/_frozen_solver.py (series basis at every
+frequency, 4×4 LAPACK solve per frequency); it is driven through the same public code paths
+(``BeamModel.fields``, ``operating_points_batch``), so a ratio compares solvers, not callers.
 
-Run: python benchmarks/bench_solver.py   (single-threaded BLAS is forced for one-core figures)
+- per frequency at one position: ``BeamModel.fields`` at one x for 2000 and for 20 frequencies,
+  models m1–m4, piezo and electrostatic drive; and a batch of 100 contacts × 20 frequencies
+  (cost per contact·frequency);
+- field map: Multi75E-G, m3, piezo + electrostatic drive, 600 positions × 2000 frequencies, peak
+  memory (tracemalloc), and the peak of a 20 000 × 600 map;
+- operating points: f_CR + D-NS, S-NS, D-ESBS, S-ESBS per stiffness, batched over 200 k* and
+  one at a time;
+- the test suite's independent Hermite FE beam (tests/reference) for the map and the four minima.
+
+Times are CPU seconds of this process (time.process_time, best of several runs): the machine is
+shared, and wall time would measure the neighbours. Single-threaded BLAS is forced.
+
+Run: python benchmarks/bench_solver.py [--quick]   (--quick skips the FE baseline and the 20 000 map)
 """
 
 from __future__ import annotations
@@ -18,6 +28,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 import math  # noqa: E402
+import platform  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 import tracemalloc  # noqa: E402
@@ -25,40 +36,116 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # for tests.reference
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))  # for tests.reference
+sys.path.insert(0, str(HERE))  # for _frozen_solver
+
+import _frozen_solver as frozen  # noqa: E402
 
 import nullspot as ns  # noqa: E402
+import nullspot.solver as current  # noqa: E402
 
 
-def best_of(fn, repeat=3):
-    times = []
+def cpu_best(fn, repeat=5, min_time=0.05):
+    """Best CPU time of one call over ``repeat`` rounds (each round loops until ``min_time``)."""
+    best = math.inf
     for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
+        n, t0 = 0, time.process_time()
+        while True:
+            fn()
+            n += 1
+            t = time.process_time() - t0
+            if t >= min_time:
+                break
+        best = min(best, t / n)
+    return best
 
 
-def main() -> None:
+def peak_mib(fn):
+    tracemalloc.start()
+    out = fn()
+    peak = tracemalloc.get_traced_memory()[1] / 2**20
+    tracemalloc.stop()
+    del out
+    return peak
+
+
+def line(label, new, old=None, unit="µs", scale=1e6, extra=""):
+    ratio = f"   {old / new:5.1f}× faster than pre-#13 ({old * scale:8.2f} {unit})" if old is not None else ""
+    print(f"  {label:<46s}: {new * scale:8.2f} {unit}{ratio}{extra}")
+
+
+def main(quick: bool = False) -> None:
     probe = ns.preset("multi75e-g")
     contact = ns.Contact(normal_stiffness=1500.0)
+    drives = {"piezo": ns.Drive.piezo(), "electrostatic": ns.Drive.body_electrostatic(3.0, 1.0)}
+    print(f"nullspot solver benchmark (one core, CPU time) — {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}")
+
+    print("per frequency at one position (x = 0.9 L), BeamModel.fields:")
+    for n in (2000, 20):
+        om = 2 * np.pi * np.linspace(10e3, 700e3, n)
+        for model in ("m1", "m2", "m3", "m4"):
+            for dname, drive in drives.items():
+                amps = np.array(drive.amplitudes(), float)[None]
+                t = {}
+                for key, mod in (("new", current), ("old", frozen)):
+                    bm = mod.BeamModel(probe, contact, model)
+                    t[key] = cpu_best(lambda bm=bm: bm.fields(om, np.array([0.9]), amps), repeat=3) / n
+                line(f"{n:5d} frequencies, {model}, {dname}", t["new"], t["old"])
+    ks = np.geomspace(1e2, 1e6, 100)
+    om = 2 * np.pi * np.linspace(10e3, 700e3, 20)
+    for model in ("m1", "m4"):
+        for dname, drive in drives.items():
+            amps = np.array(drive.amplitudes(), float)[None]
+            t = {}
+            for key, mod in (("new", current), ("old", frozen)):
+                bm = mod.BeamModel(probe, ns.Contact.isotropic(1e4), model, normal_stiffness=ks, lateral_stiffness=ks)
+                t[key] = cpu_best(lambda bm=bm: bm.fields(om[None, :], np.array([0.9]), amps), repeat=3) / (ks.size * om.size)
+            line(f"100 k* × 20 frequencies, {model}, {dname}", t["new"], t["old"], extra="  per k*·frequency")
+
+    print("field map (m3, piezo + electrostatic, z and z′):")
     drive = ns.Drive.piezo() + ns.Drive.body_electrostatic(3.0, 1.0)
-    x = np.linspace(0, probe.length, 600)
-    f = np.linspace(10e3, 700e3, 2000)
+    amps = np.array(drive.amplitudes(), float)[None]
+    x = np.linspace(0, 1, 600)
+    om = 2 * np.pi * np.linspace(10e3, 700e3, 2000)
+    t, peak = {}, {}
+    for key, mod in (("new", current), ("old", frozen)):
+        bm = mod.BeamModel(probe, contact, "m3")
+        t[key] = cpu_best(lambda bm=bm: bm.fields(om, x, amps, (0, 1)), repeat=3)
+        peak[key] = peak_mib(lambda bm=bm: bm.fields(om, x, amps, (0, 1)))
+    line("600 × 2000 (target ≤ 50 ms, ≤ 80 MiB)", t["new"], t["old"], "ms", 1e3,
+         f"   peak {peak['new']:.0f} MiB (pre-#13 {peak['old']:.0f} MiB)")
+    t_solve = cpu_best(lambda: ns.solve(probe, contact, drive, om / (2 * np.pi), x * probe.length, "m3",
+                                        orders=(0, 1)), repeat=3)
+    line("ns.solve, same map (Dataset included)", t_solve, None, "ms", 1e3)
+    if not quick:
+        om20 = 2 * np.pi * np.linspace(10e3, 700e3, 20000)
+        bm = current.BeamModel(probe, contact, "m3")
+        p20 = peak_mib(lambda: bm.fields(om20, x, amps, (0, 1)))
+        bm_old = frozen.BeamModel(probe, contact, "m3")
+        p20_old = peak_mib(lambda: bm_old.fields(om20, x, amps, (0, 1)))
+        print(f"  {'20 000 × 600 peak memory (output 366 MiB)':<46s}: {p20:8.0f} MiB   pre-#13 {p20_old:.0f} MiB"
+              f"   (target ≤ 10 × the 600 × 2000 peak)")
 
-    t_map = best_of(lambda: ns.solve(probe, contact, drive, f, x, "m3", orders=(0, 1)))
-    t_map4 = best_of(lambda: ns.solve(probe, contact, drive, f, x, "m3"))
-    tracemalloc.start()
-    ns.solve(probe, contact, drive, f, x, "m3", orders=(0, 1))
-    peak_map = tracemalloc.get_traced_memory()[1] / 2**20
-    tracemalloc.stop()
-
+    print("operating points (f_CR + D-NS, S-NS, D-ESBS, S-ESBS), m4:")
     ks = np.geomspace(1e2, 1e6, 200)
-    bm = ns.BeamModel(probe, ns.Contact.isotropic(1e4), "m4", normal_stiffness=ks, lateral_stiffness=ks)
-    t_batch = best_of(lambda: ns.operating_points_batch(bm), repeat=2) / ks.size
-    t_single = best_of(lambda: [ns.operating_points(probe, ns.Contact.isotropic(k), "m4") for k in ks[::20]],
-                       repeat=2) / ks[::20].size
+    t = {}
+    for key, mod in (("new", current), ("old", frozen)):
+        bm = mod.BeamModel(probe, ns.Contact.isotropic(1e4), "m4", normal_stiffness=ks, lateral_stiffness=ks)
+        t[key] = cpu_best(lambda bm=bm: ns.operating_points_batch(bm), repeat=2, min_time=0) / ks.size
+    line("batched over 200 k*, per stiffness", t["new"], t["old"], "ms", 1e3)
+    t_batch = t["new"]
+    few = ks[::20]
+    t = {}
+    t["new"] = cpu_best(lambda: [ns.operating_points(probe, ns.Contact.isotropic(k), "m4") for k in few],
+                        repeat=2, min_time=0) / few.size
+    t["old"] = cpu_best(lambda: [ns.operating_points_batch(frozen.BeamModel(probe, ns.Contact.isotropic(k), "m4"))
+                                 for k in few], repeat=2, min_time=0) / few.size
+    line("one stiffness per call (target ≤ 2 ms)", t["new"], t["old"], "ms", 1e3)
 
+    if quick:
+        return
     # baselines: the test suite's independent Hermite FE (64 elements + Richardson)
     from tests.reference.beam_spec import BeamSpec
     from tests.reference.hermite_fe import fe_min_position, fe_solve
@@ -66,9 +153,18 @@ def main() -> None:
     spec = BeamSpec(L=probe.length, EI=probe.flexural_rigidity, m=probe.lever_mass, g=probe.air_damping,
                     delta_x=probe.tip_setback, H=probe.tip_height, phi=probe.tilt, k1=1500.0, c1=20e-6,
                     d1=3e-12, w=probe.width, vac_dv=3.0)
+    f = om / (2 * np.pi)
+    xs = x * probe.length
     f_sub = f[::100]  # 20 frequencies, scaled up to 2000
-    t_fe = best_of(lambda: [fe_solve(spec, 2 * math.pi * ff).eval(x) for ff in f_sub], repeat=1)
-    t_fe_map = t_fe * f.size / f_sub.size
+    t0 = time.process_time()
+    for ff in f_sub:
+        fe_solve(spec, 2 * math.pi * ff).eval(xs)
+    t_fe_map = (time.process_time() - t0) * f.size / f_sub.size
+    bm = current.BeamModel(probe, contact, "m3")
+    t_map = cpu_best(lambda: bm.fields(om, x, amps, (0, 1)), repeat=3)
+    print("independent Hermite FE (tests/reference):")
+    print(f"  {'same map, extrapolated from 20 frequencies':<46s}: {t_fe_map * 1e3:8.1f} ms   "
+          f"FE / closed form = {t_fe_map / t_map:7.1f}")
     ops = ns.operating_points(probe, contact, "m3")
     w_cr, w_q = 2 * math.pi * ops.resonance.frequency, 2 * math.pi * 30e3
     L = probe.length
@@ -79,17 +175,12 @@ def main() -> None:
         fe_min_position(spec.replace(d1=0.0), w_q, (0.8 * L, L), "z")
         fe_min_position(spec.replace(d1=0.0), w_q, (0.05 * L, 0.9 * L), "dz")
 
-    t_fe_points = best_of(fe_points, repeat=1)
-
-    print("nullspot solver benchmark (one core)")
-    print(f"  field map 600 x 2000, z and z'     : {t_map * 1e3:8.1f} ms   (target <= 200 ms)   peak {peak_map:.0f} MiB")
-    print(f"  field map 600 x 2000, z..z'''      : {t_map4 * 1e3:8.1f} ms")
-    print(f"  Hermite FE, same map (extrapolated): {t_fe_map * 1e3:8.1f} ms   ratio FE/closed form = {t_fe_map / t_map:7.1f}")
-    print(f"  f_CR + 4 operating points, batched : {t_batch * 1e3:8.2f} ms per stiffness (200 k*, target <= 2 ms)")
-    print(f"  f_CR + 4 operating points, single  : {t_single * 1e3:8.2f} ms per stiffness")
-    print(f"  Hermite FE, 4 minima only          : {t_fe_points * 1e3:8.2f} ms   ratio FE/closed form (batched) = "
+    t0 = time.process_time()
+    fe_points()
+    t_fe_points = time.process_time() - t0
+    print(f"  {'4 minima only':<46s}: {t_fe_points * 1e3:8.2f} ms   FE / closed form (batched) = "
           f"{t_fe_points / t_batch:7.1f}")
 
 
 if __name__ == "__main__":
-    main()
+    main(quick="--quick" in sys.argv[1:])

@@ -33,7 +33,7 @@ def test_jump_conditions_m3(multi75, k1, freq):
     probe = multi75.replace(tip_mass=1e-12)
     contact = ns.Contact(normal_stiffness=k1, lateral_ratio=0.5, sample_slope=0.03)
     if freq == "cr":
-        freq = ns.contact_resonance(probe, contact, "m3").frequency
+        freq = ns.contact_resonance(probe, contact, "m3").natural_frequency  # f_CR, or |ω*|/2π if overdamped
     omega = 2 * math.pi * freq
     bm = ns.BeamModel(probe, contact, "m3")
     xc = probe.contact_position / probe.length

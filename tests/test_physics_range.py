@@ -96,3 +96,33 @@ def test_batch_and_scalar_contact_share_one_validation(multi75, field, value):
         ns.BeamModel(multi75, ns.Contact(normal_stiffness=1.0), "m3", **batch)
     assert str(scalar.value) == str(batched.value)
     assert "valid range" in str(batched.value) or "finite" in str(batched.value)
+
+
+def test_sweep_reports_a_jump_of_the_d_ns(multi75):
+    """m2, k2 = 0.5 k1: the D-NS jumps 10.16 → ~0.2 µm near k1 = 22.7 kN/m (issue #15).
+
+    Independent check: at the bracket's middle |z| at f_CR has two local minima in the window,
+    near both reported positions — the jump is the global minimum switching between them, not a
+    failure of the search.
+    """
+    from nullspot.studies.sweeps import SweepSpec, stiffness_sweep, transitions_of
+
+    spec = SweepSpec(multi75, ns.Contact(normal_stiffness=1.0), "m2", k2_ratio=0.5)
+    ds = stiffness_sweep(spec, np.geomspace(1e4, 5e4, 12), workers=1)
+    jumps = [t for t in transitions_of(ds) if t["point"] == "d_ns" and t["event"] == "jump"]
+    assert len(jumps) == 1
+    j = jumps[0]
+    assert j["k1_high"] / j["k1_low"] <= 1.01 + 1e-12
+    assert j["k1"] == pytest.approx(22.7e3, rel=0.01)
+    assert j["from_end_um_low"] == pytest.approx(10.16, abs=0.05) and j["from_end_um_high"] < 1.0
+    for k, key in ((j["k1_low"], "from_end_um_low"), (j["k1_high"], "from_end_um_high")):
+        o = ns.operating_points(multi75, ns.Contact(normal_stiffness=k, lateral_ratio=0.5), "m2")
+        assert o.d_ns.from_end_um == pytest.approx(j[key], abs=1e-6)
+    c = ns.Contact(normal_stiffness=j["k1"], lateral_ratio=0.5)
+    f_cr = ns.contact_resonance(multi75, c, "m2").frequency
+    x = np.linspace(0.8, 1.0, 4001) * multi75.length
+    z = np.abs(ns.solve(multi75, c, ns.Drive.piezo(), [f_cr], x, "m2", orders=(0,)).z.values[0])
+    local = np.nonzero((z[1:-1] < z[:-2]) & (z[1:-1] < z[2:]))[0] + 1
+    from_end = (multi75.length - x[local]) * 1e6
+    for target in (j["from_end_um_low"], j["from_end_um_high"]):
+        assert np.min(np.abs(from_end - target)) < 0.5, (from_end, target)

@@ -6,7 +6,8 @@ continuation of the lowest root at k1_(i−1); the sweep checks that monotonicit
 tracks the second mode to detect crossing or veering. Where an operating point is born, leaves
 through the free end or changes kind between neighbouring grid points, the sweep bisects in log k1
 until the transition is located to 1 %, and where a branch jumps by more than ``jump_um`` between
-neighbours it inserts points, so that a continuous branch is not mistaken for a jump (Suppl. Note 2).
+neighbours it inserts points, so that a continuous branch is not mistaken for a jump (Suppl. Note 2);
+a jump that survives bisection to 1 % is reported as a ``jump`` transition.
 All evaluated points are part of the output grid.
 """
 
@@ -137,6 +138,38 @@ def _locate_transitions(spec: SweepSpec, data: dict[str, np.ndarray], extra: lis
              "from": b[3], "to": b[4], "k1_low": b[1], "k1_high": b[2]} for b in brackets]
 
 
+def _locate_jumps(spec: SweepSpec, data: dict[str, np.ndarray], extra: list[dict]) -> list[dict]:
+    """Interior points that still move by more than ``jump_um`` between neighbours: bisect each
+    (keeping the half with the larger move) until bracketed within 1 % in k1, and report those that
+    still jump as ``jump`` transitions with the positions on either side (µm from the free end)."""
+    k = data["k1"].astype(float)
+    brackets = []
+    for p in POINTS:
+        pos = data[f"{p}_from_end_um"].astype(float)
+        inner = data[f"{p}_kind"] == "interior"
+        for i in np.nonzero(inner[1:] & inner[:-1] & (np.abs(np.diff(pos)) > spec.jump_um))[0]:
+            brackets.append([p, k[i], k[i + 1], pos[i], pos[i + 1]])
+    for _ in range(40):
+        open_ = [b for b in brackets if b[2] / b[1] > 1.01 and abs(b[4] - b[3]) > spec.jump_um]
+        if not open_:
+            break
+        mids = np.array([math.sqrt(b[1] * b[2]) for b in open_])
+        res = evaluate(spec, mids)
+        extra.append(res)
+        for b, j in zip(open_, range(len(mids))):
+            if res[f"{b[0]}_kind"][j] != "interior":  # a kind change inside: located as such
+                b[4] = b[3]
+                continue
+            pm = float(res[f"{b[0]}_from_end_um"][j])
+            if abs(pm - b[3]) >= abs(b[4] - pm):
+                b[2], b[4] = mids[j], pm
+            else:
+                b[1], b[3] = mids[j], pm
+    return [{"point": b[0], "event": "jump", "k1": math.sqrt(b[1] * b[2]), "from": "interior", "to": "interior",
+             "k1_low": b[1], "k1_high": b[2], "from_end_um_low": b[3], "from_end_um_high": b[4]}
+            for b in brackets if abs(b[4] - b[3]) > spec.jump_um]
+
+
 def _jump_refine(spec: SweepSpec, data: dict[str, np.ndarray], extra: list[dict], levels: int = 3) -> None:
     """Insert geometric midpoints where an interior branch moves more than ``jump_um`` per step."""
     for _ in range(levels):
@@ -200,7 +233,7 @@ def stiffness_sweep(
     transitions: list[dict] = []
     if spec.refine:
         _jump_refine(spec, data, extra)
-        transitions = _locate_transitions(spec, data, extra)
+        transitions = _locate_transitions(spec, data, extra) + _locate_jumps(spec, data, extra)
         if extra:
             data = _merge([_as_lists(data), *extra])
     return _to_dataset(spec, data, transitions, base)

@@ -28,7 +28,8 @@ def save_png(fig, path: Path) -> Path:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".png", dir=path.parent)
     os.close(fd)
     try:
-        fig.savefig(tmp, format="png")
+        # zlib level 1: the same pixels (PNG is lossless), ~10 % less save time, ~25 % larger files
+        fig.savefig(tmp, format="png", pil_kwargs={"compress_level": 1})
         os.replace(tmp, path)
     finally:
         plt.close(fig)

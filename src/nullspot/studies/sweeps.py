@@ -110,6 +110,20 @@ def _event(kind_a: str, kind_b: str) -> str:
     return "kind-change"
 
 
+def _bisect(spec: SweepSpec, brackets: list[list], still_open, update, extra: list[dict]) -> None:
+    """Halve (geometrically, vectorised over brackets) every bracket [point, k_low, k_high, …] wider
+    than 1 % in k1 for which ``still_open(b)``; ``update(b, result, j, k_mid)`` narrows it."""
+    for _ in range(40):
+        open_ = [b for b in brackets if b[2] / b[1] > 1.01 and still_open(b)]
+        if not open_:
+            return
+        mids = np.array([math.sqrt(b[1] * b[2]) for b in open_])
+        res = evaluate(spec, mids)
+        extra.append(res)
+        for j, b in enumerate(open_):
+            update(b, res, j, mids[j])
+
+
 def _locate_transitions(spec: SweepSpec, data: dict[str, np.ndarray], extra: list[dict]) -> list[dict]:
     """Bisect (vectorised over all transitions) until each is bracketed within 1 % in k1."""
     k = data["k1"].astype(float)
@@ -120,20 +134,16 @@ def _locate_transitions(spec: SweepSpec, data: dict[str, np.ndarray], extra: lis
             brackets.append([p, k[i], k[i + 1], kinds[i], kinds[i + 1]])
     if not brackets:
         return []
-    for _ in range(40):
-        open_ = [b for b in brackets if b[2] / b[1] > 1.01]
-        if not open_:
-            break
-        mids = np.array([math.sqrt(b[1] * b[2]) for b in open_])
-        res = evaluate(spec, mids)
-        extra.append(res)
-        for b, j in zip(open_, range(len(mids))):
-            kind = res[f"{b[0]}_kind"][j]
-            if kind == b[3]:
-                b[1] = mids[j]
-            else:
-                b[2] = mids[j]
-                b[4] = kind
+
+    def update(b, res, j, mid):
+        kind = res[f"{b[0]}_kind"][j]
+        if kind == b[3]:
+            b[1] = mid
+        else:
+            b[2] = mid
+            b[4] = kind
+
+    _bisect(spec, brackets, lambda b: True, update, extra)
     return [{"point": b[0], "event": _event(b[3], b[4]), "k1": math.sqrt(b[1] * b[2]),
              "from": b[3], "to": b[4], "k1_low": b[1], "k1_high": b[2]} for b in brackets]
 
@@ -149,22 +159,18 @@ def _locate_jumps(spec: SweepSpec, data: dict[str, np.ndarray], extra: list[dict
         inner = data[f"{p}_kind"] == "interior"
         for i in np.nonzero(inner[1:] & inner[:-1] & (np.abs(np.diff(pos)) > spec.jump_um))[0]:
             brackets.append([p, k[i], k[i + 1], pos[i], pos[i + 1]])
-    for _ in range(40):
-        open_ = [b for b in brackets if b[2] / b[1] > 1.01 and abs(b[4] - b[3]) > spec.jump_um]
-        if not open_:
-            break
-        mids = np.array([math.sqrt(b[1] * b[2]) for b in open_])
-        res = evaluate(spec, mids)
-        extra.append(res)
-        for b, j in zip(open_, range(len(mids))):
-            if res[f"{b[0]}_kind"][j] != "interior":  # a kind change inside: located as such
-                b[4] = b[3]
-                continue
-            pm = float(res[f"{b[0]}_from_end_um"][j])
-            if abs(pm - b[3]) >= abs(b[4] - pm):
-                b[2], b[4] = mids[j], pm
-            else:
-                b[1], b[3] = mids[j], pm
+
+    def update(b, res, j, mid):
+        if res[f"{b[0]}_kind"][j] != "interior":  # a kind change inside: located as such
+            b[4] = b[3]
+            return
+        pm = float(res[f"{b[0]}_from_end_um"][j])
+        if abs(pm - b[3]) >= abs(b[4] - pm):
+            b[2], b[4] = mid, pm
+        else:
+            b[1], b[3] = mid, pm
+
+    _bisect(spec, brackets, lambda b: abs(b[4] - b[3]) > spec.jump_um, update, extra)
     return [{"point": b[0], "event": "jump", "k1": math.sqrt(b[1] * b[2]), "from": "interior", "to": "interior",
              "k1_low": b[1], "k1_high": b[2], "from_end_um_low": b[3], "from_end_um_high": b[4]}
             for b in brackets if abs(b[4] - b[3]) > spec.jump_um]

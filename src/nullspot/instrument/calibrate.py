@@ -122,7 +122,7 @@ def calibrate_contact(probe: Probe, f_cr_hz: float, q_cr: float | None = None, k
         # the measured f_CR is the damped peak: refine k1 and c1 together on (peak, Q)
         def joint(p):
             r = resonances(BeamModel(probe, contact(math.exp(p[0]), math.exp(p[1])), model))[0]
-            return [r.frequency / f_cr_hz - 1, r.q_factor / q_cr - 1]
+            return [r.natural_frequency / f_cr_hz - 1, r.q_factor / q_cr - 1]  # finite also without a peak
 
         lk, lc = math.log(k1), math.log(c1)
         sol = least_squares(joint, [lk, lc], bounds=([lk - 1, lc - 1], [lk + 1, lc + 1]), xtol=1e-13, ftol=1e-13)

@@ -162,7 +162,7 @@ def _nulls(m: _Model, theta, ratio: complex, span, quasistatic_hz):
     xs = np.linspace(max(x0 + lo * 1e-6, 0.0), min(x0 + hi * 1e-6, probe.length), 801)
     p = (xs - x0) * 1e6
     drives = {"p": Drive(sample_normal=1e-12), "e": Drive.body_electrostatic(1.0, 1.0)}
-    on = detect(probe, c, m.model, m.detection, m.spot_um, [res.frequency], xs, drives)
+    on = detect(probe, c, m.model, m.detection, m.spot_um, [res.natural_frequency], xs, drives)  # no peak: |ω*|/2π
     tune = np.abs(on["p"][0] + ratio * on["e"][0])
     q = detect(probe, c, m.model, m.detection, m.spot_um, [quasistatic_hz], xs, drives)
     ref = np.exp(-1j * np.angle(np.mean(q["p"][0])))
@@ -171,13 +171,13 @@ def _nulls(m: _Model, theta, ratio: complex, span, quasistatic_hz):
         return detect(probe, c, m.model, m.detection, m.spot_um, [f], [x0 + p_um * 1e-6], drives)
 
     def tune_at(p_um):
-        d = at(p_um, res.frequency)
+        d = at(p_um, res.natural_frequency)
         return float(abs(d["p"][0, 0] + ratio * d["e"][0, 0]))
 
     ns = refined_min(tune_at, p, tune)
     esbs = refined_zero(lambda p_um: float((at(p_um, quasistatic_hz)["e"][0, 0] * ref).real), p,
                         (q["e"][0] * ref).real)
-    return ns, esbs, res.frequency, c.normal_stiffness
+    return ns, esbs, res.natural_frequency, c.normal_stiffness
 
 
 def _predict(m: _Model, theta, cov, ratio, span, quasistatic_hz) -> dict[str, Any]:

@@ -221,10 +221,10 @@ class VirtualInstrument:
         def at(p_um, f):
             return detect(c.probe, contact, c.model, c.detection, c.spot_diameter_um, [f], [self.x_of(p_um)], drives)
 
-        on = self.detected(contact, [res.frequency], xs)
+        on = self.detected(contact, [res.natural_frequency], xs)  # |ω*|/2π if overdamped (no peak)
         tune = np.abs(on["piezo"][0] + on["es"][0])
         i = int(np.argmin(tune))
-        ns_pos = refined_min(lambda p_: float(np.abs(sum(v[0, 0] for k, v in at(p_, res.frequency).items()
+        ns_pos = refined_min(lambda p_: float(np.abs(sum(v[0, 0] for k, v in at(p_, res.natural_frequency).items()
                                                             if k in ("piezo", "es")))), pos, tune)
         q = self.detected(contact, [c.image_frequency_hz], xs)
         ref = np.exp(-1j * np.angle(np.mean(q["piezo"][0])))

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _series as ser
-from .contact import Contact, apex_frame, complex_impedance, contact_operators, series_stiffness
+from .contact import Contact, apex_frame, check_contact_value, complex_impedance, contact_operators, series_stiffness
 from .drive import CHANNELS, electrostatic_line_load
 from .errors import ParameterError
 from .probe import Probe
@@ -49,6 +49,10 @@ class FrequencyRangeError(ParameterError):
 #: Smallest lever–sample gap (m) for which the body-electrostatic load of Eq. S4 is evaluated.
 MIN_GAP = 1e-9
 N_CHANNELS = len(CHANNELS)
+#: Frequencies solved at once by :meth:`BeamModel.fields` on a long frequency axis (bounds temporaries).
+FREQUENCY_CHUNK = 2048
+#: Up to this many shared positions fields are evaluated with the closed-form Krylov functions.
+CLOSED_FORM_POSITIONS = 16
 _ES = CHANNELS.index("electrostatic")
 _U0 = CHANNELS.index("u0")
 _FT = CHANNELS.index("f0_lateral")
@@ -118,17 +122,13 @@ class BeamModel:
         self.force_unit = L**3 / ei  # metres of deflection per newton, in scaled equations
         self.overhang_width_ratio = float(overhang_width_ratio)
 
-        def arr(v, default):
-            return np.asarray(default if v is None else v, float)
+        def arr(field, v, default):  # batch overrides pass the same validation as Contact
+            return np.asarray(default if v is None else check_contact_value(field, v), float)
 
-        self.k1 = arr(normal_stiffness, contact.normal_stiffness)
-        self.k2 = arr(lateral_stiffness, contact.k2)
-        self.c1 = arr(normal_damping, contact.normal_damping)
-        self.c2 = arr(lateral_damping, contact.lateral_damping)
-        for name, a in (("normal_stiffness", self.k1), ("lateral_stiffness", self.k2),
-                        ("normal_damping", self.c1), ("lateral_damping", self.c2)):
-            if a.size and (not np.all(np.isfinite(a)) or np.any(a < 0)):
-                raise ParameterError(f"{name} must be finite and ≥ 0 for every batch entry")
+        self.k1 = arr("normal_stiffness", normal_stiffness, contact.normal_stiffness)
+        self.k2 = arr("lateral_stiffness", lateral_stiffness, contact.k2)
+        self.c1 = arr("normal_damping", normal_damping, contact.normal_damping)
+        self.c2 = arr("lateral_damping", lateral_damping, contact.lateral_damping)
 
         # distributed electrostatic load (Eq. S4) per unit εr·V_AC·ΔV, scaled: f̂ = q L⁴/EI (metres per V²)
         xc_load = (self.layout.contact if model != "m1" else 1.0) * L
@@ -145,27 +145,15 @@ class BeamModel:
 
         self._load1, self._load2 = load1, load2
         self.n_max = ser.n_terms(ser.MAX_ALPHA_L)
-        m_max = 4 * self.n_max + 3
-        xc = np.array([self.layout.contact])
-        dx = np.array([self.layout.overhang])
-        pi_c = ser.power_table(xc, m_max)
-        pi_d = ser.power_table(dx, m_max)
+        # the load's particular solutions at x_c (j = 0..3) and at the free end (j = 2, 3) are
+        # Σ_k λ^k B[k, col]: one small matrix product per call (None without a load)
+        self._load_matrix = None
         if self.min_gap >= MIN_GAP:
-            mom_c = ser.moment_table(load1, 0.0, xc, m_max)
-            mom_d = ser.moment_table(load2, 0.0, dx, m_max)
-        else:
-            mom_c = np.zeros_like(pi_c)
-            mom_d = np.zeros_like(pi_d)
-        # boundary values are Σ_k λ^k B[k, col]: one small matrix product per call. Columns: for
-        # j = 0..3 at x_c⁻ S3, S4, S1 (base motion) and P1 (load); for j = 2, 3 at the free end
-        # S1..S4 and P2 of the overhang
-        cols = []
-        for j in range(4):
-            cols += [(pi_c, 2, j), (pi_c, 3, j), (pi_c, 0, j), (mom_c, 3, j)]
-        for j in (2, 3):
-            cols += [(pi_d, i, j) for i in range(4)] + [(mom_d, 3, j)]
-        self._bc_matrix = np.stack([ser.series_rows(ser.pad_table(tab), r, j, self.n_max)[:, 0] for tab, r, j in cols],
-                                   axis=1)
+            m_max = 4 * self.n_max + 3
+            mom_c = ser.pad_table(ser.moment_table(load1, 0.0, np.array([self.layout.contact]), m_max))
+            mom_d = ser.pad_table(ser.moment_table(load2, 0.0, np.array([self.layout.overhang]), m_max))
+            cols = [(mom_c, j) for j in range(4)] + [(mom_d, j) for j in (2, 3)]
+            self._load_matrix = np.stack([ser.series_rows(tab, 3, j, self.n_max)[:, 0] for tab, j in cols], axis=1)
 
     # -- batches -----------------------------------------------------------------------------
     @property
@@ -310,26 +298,42 @@ class BeamModel:
         return np.broadcast_to(p_mat, sh + (2, 2)), kq, dq
 
     # -- boundary values ---------------------------------------------------------------------
-    def _boundary(self, lam: np.ndarray):
-        """Segment values at x_c and at the free end for all derivative orders."""
-        s_max = float(np.max(np.abs(lam))) ** 0.25 if lam.size else 0.0
+    def _ends(self, lam: np.ndarray, with_load: bool = True, alpha: np.ndarray | None = None):
+        """Krylov values S₁..S₄ at x_c and at the overhang's end, (4,) + sh each, and the load's
+        particular solution z..z‴ at x_c (4,) + sh and z″, z‴ at the free end (2,) + sh (None
+        without a load)."""
+        if alpha is None:
+            alpha = ser.fourth_root(lam)
+        both = ser.krylov(lam[..., None], np.array([self.layout.contact, self.layout.overhang]), alpha[..., None])
+        k, d = both[..., 0], both[..., 1]
+        if not with_load or self._load_matrix is None:
+            return k, d, None, None
+        s_max = float(np.max(np.abs(alpha))) if lam.size else 0.0
         n = min(ser.n_terms(s_max * max(self.layout.contact, self.layout.overhang)), self.n_max)
         pw = ser.lambda_powers(lam, n)
-        bc = self._bc_matrix[:n]
-        v = pw.real @ bc + 1j * (pw.imag @ bc)  # (sh, 26)
+        bc = self._load_matrix[:n]
+        v = np.moveaxis(pw.real @ bc + 1j * (pw.imag @ bc), -1, 0)  # (6,) + sh
+        return k, d, v[:4], v[4:]
+
+    def _boundary(self, lam: np.ndarray):
+        """Segment values at x_c and at the free end for all derivative orders (the 4×4 system's blocks)."""
+        k, d, pl, ql = self._ends(lam)
+        kd = ser.krylov_derivative
         phi1 = np.empty(lam.shape + (4, 2), complex)
         p1 = np.zeros(lam.shape + (4, N_CHANNELS), complex)
         for j in range(4):
-            phi1[..., j, 0] = v[..., 4 * j]
-            phi1[..., j, 1] = v[..., 4 * j + 1]
-            p1[..., j, _U0] = v[..., 4 * j + 2]
-            p1[..., j, _ES] = v[..., 4 * j + 3]
+            phi1[..., j, 0] = kd(k, lam, 2, j)
+            phi1[..., j, 1] = kd(k, lam, 3, j)
+            p1[..., j, _U0] = kd(k, lam, 0, j)
+            if pl is not None:
+                p1[..., j, _ES] = pl[j]
         g = np.empty(lam.shape + (2, 4), complex)
         p2 = np.zeros(lam.shape + (2, N_CHANNELS), complex)
-        for row in range(2):
-            base = 16 + 5 * row
-            g[..., row, :] = v[..., base:base + 4]
-            p2[..., row, _ES] = v[..., base + 4]
+        for row, j in enumerate((2, 3)):
+            for i in range(4):
+                g[..., row, i] = kd(d, lam, i, j)
+            if ql is not None:
+                p2[..., row, _ES] = ql[row]
         return phi1, p1, g, p2
 
     def assemble(self, omega: np.ndarray) -> "LinearSystem":
@@ -388,6 +392,99 @@ class BeamModel:
         return d * system.row_scale if analytic else d
 
     # -- fields ------------------------------------------------------------------------------
+    def _solve_drives(self, omega: np.ndarray, amps: np.ndarray):
+        """λ, (a, b, z″(x_c⁺), z‴(x_c⁺)) and z..z‴ at x_c⁻ for drives ``amps`` (…, n_out, 6).
+
+        The same equations as :meth:`assemble`, reduced by hand: the free-end rows give
+        (z″, z‴)(x_c⁺) = H (z, z′)(x_c) + h through the overhang's 2×2 block G (S₁, S₂, λS₄ at
+        its end), and the two contact rows, still in the spring frame of :meth:`contact_terms`,
+        become a 2×2 system in (a, b) solved by row equilibration and partial pivoting —
+        elementwise over all entries, for the given drives only. Where G is near-singular (the
+        overhang, clamped at x_c, resonates: |det G| < 1e-6 of its terms) the full 4×4 system of
+        :meth:`assemble` is solved instead. Returns lam (sh), c and left, each sh + (4, n_out).
+        """
+        lam = self.lam(omega)
+        p_mat, kq, dq = self.contact_terms(omega)
+        sh = np.broadcast_shapes(lam.shape, kq.shape[:-2], amps.shape[:-2])
+        lam = np.broadcast_to(lam, sh)
+        amps_in = amps
+        amps = np.broadcast_to(amps, sh + amps.shape[-2:])
+        n_out = amps.shape[-1 - 1]
+        e, u = amps[..., _ES], amps[..., _U0]  # sh + (n_out,)
+        has_e, has_u = self._load_matrix is not None and bool(np.any(e)), bool(np.any(u))
+        alpha = ser.fourth_root(lam)
+        kv, dv, pl, ql = self._ends(lam, has_e, alpha)
+        lm = lam[..., None]
+        k1, k2, k3, k4 = (v[..., None] for v in kv)
+        lk4 = lm * k4
+        zero = np.zeros(sh + (n_out,), complex)
+        p0, p1, p2, p3 = zero, zero, zero, zero  # particular state at x_c⁻ (base motion, load)
+        if has_u:
+            p0, p1, p2, p3 = u * k1, u * lk4, u * (lm * k3), u * (lm * k2)
+        if has_e:
+            p0, p1, p2, p3 = (pj + e * v[..., None] for pj, v in zip((p0, p1, p2, p3), pl))
+        if self.layout.overhang > 0:
+            d1, d2, d3, d4 = (v[..., None] for v in dv)
+            ld2, ld3, ld4 = lm * d2, lm * d3, lm * d4
+            det_g = d1 * d1 - ld2 * d4
+            with np.errstate(divide="ignore", invalid="ignore"):
+                inv = -1.0 / det_g
+            h00, h01 = (d1 * ld3 - d2 * ld2) * inv, (d1 * ld4 - d2 * ld3) * inv
+            h10, h11 = (d1 * ld2 - ld4 * ld3) * inv, (d1 * ld3 - ld4 * ld4) * inv
+            if has_e:
+                q2, q3 = e * ql[0][..., None], e * ql[1][..., None]
+                h0, h1 = (d1 * q2 - d2 * q3) * inv, (d1 * q3 - ld4 * q2) * inv
+            else:
+                h0 = h1 = zero
+            bad = ~(np.abs(det_g) >= 1e-6 * (np.abs(d1) ** 2 + np.abs(ld2 * d4)))[..., 0]
+        else:  # m1, m2: zero-length overhang, (z″, z‴)(x_c⁺) = 0
+            h00 = h01 = h10 = h11 = h0 = h1 = 0.0
+            bad = None
+        # J = (−z‴ + z‴(x_c⁺), z″ − z″(x_c⁺)) as rows on (a, b) plus the particular part
+        j0a, j0b = -lk4 + h10 * k3 + h11 * k2, -k1 + h10 * k4 + h11 * k3
+        j1a, j1b = k1 - h00 * k3 - h01 * k2, k2 - h00 * k4 - h01 * k3
+        j0p = -p3 + h10 * p0 + h11 * p1 + h1
+        j1p = p2 - h00 * p0 - h01 * p1 - h0
+        pm = np.asarray(p_mat).reshape(-1, 2, 2)[0]
+        kq = np.broadcast_to(kq, sh + (2, 2))
+        if amps_in.ndim == 2:  # the same drives for every entry: one matrix product
+            drive = np.broadcast_to((dq.reshape(-1, N_CHANNELS) @ amps_in.T).reshape(dq.shape[:-1] + (n_out,)),
+                                    sh + (2, n_out))
+        else:
+            drive = np.broadcast_to(dq, sh + (2, N_CHANNELS)) @ np.swapaxes(amps, -1, -2)  # sh + (2, n_out)
+        rows = []
+        for r in range(2):
+            kr0, kr1 = kq[..., r, 0, None], kq[..., r, 1, None]
+            rows.append((pm[r, 0] * j0a + pm[r, 1] * j1a + kr0 * k3 + kr1 * k2,
+                         pm[r, 0] * j0b + pm[r, 1] * j1b + kr0 * k4 + kr1 * k3,
+                         drive[..., r, :] - kr0 * p0 - kr1 * p1 - pm[r, 0] * j0p - pm[r, 1] * j1p))
+        (m00, m01, r0), (m10, m11, r1) = rows
+        s0 = np.maximum(np.abs(m00), np.abs(m01))
+        s1 = np.maximum(np.abs(m10), np.abs(m11))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            m00, m01, r0 = m00 / s0, m01 / s0, r0 / s0
+            m10, m11, r1 = m10 / s1, m11 / s1, r1 / s1
+            swap = np.abs(m10) > np.abs(m00)
+            m00, m10 = np.where(swap, m10, m00), np.where(swap, m00, m10)
+            m01, m11 = np.where(swap, m11, m01), np.where(swap, m01, m11)
+            r0, r1 = np.where(swap, r1, r0), np.where(swap, r0, r1)
+            f = m10 / m00
+            b = (r1 - f * r0) / (m11 - f * m01)
+            a = (r0 - m01 * b) / m00
+            # (exactly at an undamped eigenfrequency the system is singular and the state infinite)
+            z = k3 * a + k4 * b + p0
+            dz = k2 * a + k3 * b + p1
+            c = np.stack([a, b, h00 * z + h01 * dz + h0, h10 * z + h11 * dz + h1], axis=-2)
+            left = np.stack([z, dz, k1 * a + k2 * b + p2, lk4 * a + k1 * b + p3], axis=-2)
+        if bad is not None and np.any(bad):
+            system = self.assemble(omega)
+            coef = np.broadcast_to(system.solve(), sh + (4, N_CHANNELS))[bad]
+            amps_t = np.swapaxes(amps[bad], -1, -2)
+            c[bad] = coef @ amps_t
+            left[bad] = (np.broadcast_to(system.phi1, sh + (4, 2))[bad] @ c[bad][..., 0:2, :]
+                         + np.broadcast_to(system.p1, sh + (4, N_CHANNELS))[bad] @ amps_t)
+        return lam, alpha, c, left
+
     def solution(self, omega: np.ndarray, amplitudes: np.ndarray) -> "BeamSolution":
         """Solve once at ``omega`` for drives ``amplitudes`` (n_out, 6) and return the fields' evaluator.
 
@@ -396,8 +493,8 @@ class BeamModel:
         omega = np.asarray(omega)
         amps = np.atleast_2d(np.asarray(amplitudes, float))
         self._require_load(amps)
-        system = self.assemble(omega)
-        return BeamSolution(self, system.lam, system.solve(), system.phi1, system.p1, amps)
+        lam, alpha, c, left = self._solve_drives(omega, amps)
+        return BeamSolution(self, lam, c, left, amps, alpha)
 
     def pointwise(self, omega: np.ndarray, amplitudes: np.ndarray, x_shape: tuple = ()) -> "BeamSolution":
         """Solve once at ``omega`` for positions that may change (one per entry): see :meth:`BeamSolution.eval`.
@@ -408,15 +505,13 @@ class BeamModel:
         omega = np.asarray(omega)
         amps = np.asarray(amplitudes, float)
         self._require_load(amps)
-        system = self.assemble(omega)
-        coef = system.solve()
-        sh = np.broadcast_shapes(coef.shape[:-2], tuple(x_shape), amps.shape[:-1])
+        lam, alpha, c, left = self._solve_drives(omega, amps[..., None, :])
+        sh = np.broadcast_shapes(lam.shape, tuple(x_shape))
 
         def b(a, tail=2):
             return np.broadcast_to(a, sh + a.shape[a.ndim - tail:])
 
-        return BeamSolution(self, b(system.lam, 0), b(coef), b(system.phi1), b(system.p1),
-                            b(amps, 1)[..., None, :])
+        return BeamSolution(self, b(lam, 0), b(c), b(left), b(amps, 1)[..., None, :], b(alpha, 0))
 
     def point_fields(self, omega: np.ndarray, x_over_l: np.ndarray, amplitudes: np.ndarray) -> np.ndarray:
         """z, z′, z″, z‴ (SI) elementwise: one position per frequency (and per batch entry).
@@ -437,8 +532,21 @@ class BeamModel:
 
         ``omega`` has shape ``sh`` (broadcast with the contact arrays); ``amplitudes`` is
         (n_out, 6) in :data:`CHANNELS` order. Returns {j: array of shape sh + (n_out, n_x)}.
+        A long 1-D frequency axis (one contact) is solved in chunks of :data:`FREQUENCY_CHUNK`
+        written into the result, so temporaries stay the size of one chunk.
         """
-        return self.solution(omega, amplitudes).fields(x_over_l, orders)
+        omega = np.asarray(omega)
+        one_contact = all(np.ndim(a) == 0 for a in (self.k1, self.k2, self.c1, self.c2))
+        if omega.ndim != 1 or omega.size <= FREQUENCY_CHUNK or not one_contact:
+            return self.solution(omega, amplitudes).fields(x_over_l, orders)
+        out: dict[int, np.ndarray] = {}
+        for i in range(0, omega.size, FREQUENCY_CHUNK):
+            part = self.solution(omega[i:i + FREQUENCY_CHUNK], amplitudes).fields(x_over_l, orders)
+            for j, v in part.items():
+                if j not in out:
+                    out[j] = np.empty((omega.size,) + v.shape[1:], complex)
+                out[j][i:i + v.shape[0]] = v
+        return out
 
 
 def cubic_extrapolation(state: np.ndarray, xi: np.ndarray, order: int = 0) -> np.ndarray:
@@ -487,14 +595,14 @@ class BeamSolution:
     precomputed in :class:`BeamModel`).
     """
 
-    def __init__(self, bm: BeamModel, lam: np.ndarray, coef: np.ndarray, phi1: np.ndarray, p1: np.ndarray,
-                 amps: np.ndarray) -> None:
+    def __init__(self, bm: BeamModel, lam: np.ndarray, c: np.ndarray, left: np.ndarray, amps: np.ndarray,
+                 alpha: np.ndarray | None = None) -> None:
+        # c: (sh, 4, n_out) a, b, z″(x_c⁺), z‴(x_c⁺); left: (sh, 4, n_out) z..z‴ at x_c⁻;
         # amps: (…, n_out, 6) broadcasting against sh = lam.shape
         self.model, self.lam, self.amps = bm, lam, amps
         self.shape = lam.shape
-        amps_t = np.swapaxes(amps, -1, -2)
-        self.c = coef @ amps_t  # (sh, 4, n_out): a, b, z″(x_c⁺), z‴(x_c⁺)
-        self.left = phi1 @ self.c[..., 0:2, :] + p1 @ amps_t  # (sh, 4, n_out): z..z‴ at x_c⁻
+        self.c, self.left = c, left
+        self.alpha = ser.fourth_root(lam) if alpha is None else alpha  # αL
         self.e_amp, self.u0_amp = amps[..., _ES], amps[..., _U0]
 
     def fields(self, x_over_l: np.ndarray, orders: tuple[int, ...] = (0, 1, 2, 3)) -> dict[int, np.ndarray]:
@@ -535,18 +643,41 @@ class BeamSolution:
             def row(a, i):
                 return a[..., i]
         has_e, has_u0 = bool(np.any(e_amp)), bool(np.any(u0_amp))
-        s_max = float(np.max(np.abs(lam))) ** 0.25 if lam.size else 0.0
+        s_max = float(np.max(np.abs(self.alpha))) if lam.size else 0.0
+
+        # a few shared positions or one per entry: closed-form Krylov functions (cost independent
+        # of frequency); field maps on many positions: the series as two real matrix products
+        closed = (not shared) or x.size <= CLOSED_FORM_POSITIONS
 
         def segment(xs, load, terms):
             """Σ over the segment's basis: (coefficient, 'power' | 'moment', r) at positions xs."""
+            out = None
+            if closed:
+                lam_x, alpha_x = (lam[..., None], self.alpha[..., None]) if shared else (lam, self.alpha)
+                kv = ser.krylov(lam_x, xs, alpha_x)
+                out = {}
+                for j in orders:
+                    acc = 0.0
+                    for cf, kind, r in terms:
+                        if kind == "power":
+                            d = ser.krylov_derivative(kv, lam_x, r, j)
+                            acc = acc + (cf[..., :, None] * d[..., None, :] if shared else cf * d)
+                    out[j] = acc / L**j if j else acc
+                terms = [t for t in terms if t[1] == "moment"]
+            if not has_e:
+                terms = [t for t in terms if t[1] != "moment"]
+            if not terms:
+                return out
             n = min(ser.n_terms(s_max * max(float(np.max(xs)), 1e-300)), bm.n_max)
             m = 4 * n + 3
-            tab = {"power": ser.power_table(xs.ravel(), m).reshape((m + 1,) + xs.shape)}
+            tab = {"power": ser.power_table(xs.ravel(), m).reshape((m + 1,) + xs.shape)} if not closed else {}
             if has_e:
                 tab["moment"] = ser.moment_table(load, 0.0, xs.ravel(), m).reshape((m + 1,) + xs.shape)
             terms = [(np.broadcast_to(cf, sh_out), tab[kind], r) for cf, kind, r in terms if kind in tab]
             vals = ser.series_sum(ser.lambda_powers(lam, n), terms, orders, shared_positions=shared, unit=L)
-            return dict(zip(orders, vals))
+            if out is None:
+                return dict(zip(orders, vals))
+            return {j: out[j] + v for j, v in zip(orders, vals)}
 
         v1 = v2 = None
         if need1:  # clamped segment: a S3 + b S4 (+ u0 S1) + load particular solution

@@ -561,7 +561,10 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
                            f"[{_lab(n, bounds[0][j])}, {_lab(n, bounds[1][j])}]")
     for k in np.flatnonzero(valid):
         w = f_meas[k] / q_meas[k]
-        if abs(f_model[k] - f_meas[k]) > w:
+        if not math.isfinite(f_model[k]):
+            reasons.append(f"the model has no resonance peak (overdamped) where {pos[k]:g} µm shows one at "
+                           f"{f_meas[k] / 1e3:.3f} kHz")
+        elif abs(f_model[k] - f_meas[k]) > w:
             reasons.append(f"model resonance {f_model[k] / 1e3:.3f} kHz is {abs(f_model[k] - f_meas[k]) / 1e3:.2f} "
                            f"kHz from the measured {f_meas[k] / 1e3:.3f} kHz at {pos[k]:g} µm, more than one line "
                            f"width ({w / 1e3:.2f} kHz)")

@@ -67,7 +67,7 @@ def test_probe_file(tmp_path, capsys):
     (["--k1", "-5"], "k1"), (["--model", "m7"], "--model"), (["--k1", "abc"], "--k1"),
     (["--k2", "1", "--k2-ratio", "1"], "not both"), (["--probe", "nope"], "preset"),
     (["--probe-file", "/does/not/exist.toml"], "cannot read"), (["--quasistatic-hz", "0"], "quasistatic"),
-    (["--displacement-window", "0.9"], "START:END"), (["--kcone", "0"], "k_cone"),
+    (["--displacement-window", "0.9"], "START:END"), (["--kcone", "0"], "--kcone"),
 ])
 def test_bad_input_one_line(capsys, args, words):
     code, out, err = run(capsys, "operating-points", *args)

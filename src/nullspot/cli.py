@@ -38,6 +38,7 @@ SUBCOMMAND_MODULES = (
 )
 
 app = typer.Typer(
+    cls=kit.CheckedGroup,
     add_completion=False,
     no_args_is_help=False,
     pretty_exceptions_enable=False,
@@ -120,7 +121,7 @@ def _window(text: str, option: str) -> tuple[float, float]:
 
 
 def _k1_range(text: str, option: str = "--k1-range"):
-    return kit.parse_range(text, option, "log", unit="N/m")
+    return kit.parse_range(text, option, "log", unit="N/m", max_points=kit.MAX_SWEEP_POINTS)
 
 
 @app.command("sweep")
@@ -196,7 +197,7 @@ def _finish(ds, out: Optional[Path]) -> None:
     if out is not None:
         from .store import write_netcdf
 
-        write_netcdf(ds, out)
+        write_netcdf(ds, out, option="--out")
 
 
 @app.command("figures")
@@ -258,9 +259,10 @@ def map_cmd(
     ds = frequency_position_map(pr, contact, model.value, drives[drive], fr, n_frequencies)
     _finish(ds, out)
     if png is not None:
+        from .atomic import write_with
         from .figures.single import map_png
 
-        map_png(ds, png, pr.length)
+        write_with(png, lambda tmp: map_png(ds, tmp, pr.length), option="--png")
     summary = {k: ds.attrs[k] for k in ("f_cr_hz", "contact_x_over_l", "s_ns_x_over_l", "d_ns_x_over_l")}
     summary.update({"n_frequencies": ds.sizes["frequency"], "n_positions": ds.sizes["x"],
                     "f_min_hz": float(ds.frequency[0]), "f_max_hz": float(ds.frequency[-1])})
@@ -328,6 +330,11 @@ def design_cmd(
 
     pr = select_probe(probe, probe_file)
     axes = dict(parse_axis(v, "--vary design axis") for v in vary)
+    if len(axes) != len(vary):
+        raise ParameterError("--vary names the same field twice; give each axis once")
+    if math.prod(len(a) for a in axes.values()) > kit.MAX_SWEEP_POINTS:
+        raise ParameterError(f"--vary asks for {math.prod(len(a) for a in axes.values())} design points; "
+                             f"at most {kit.MAX_SWEEP_POINTS}")
     lab = {a: (k, sc) for k, (a, sc) in LAB_FIELDS.items() if a in axes and k in {v.split("=")[0].strip() for v in vary}}
     contact = Contact.isotropic(k_star, tip_model="cone-full", cone_lateral_stiffness=kcone)
     ds = design_study(pr, axes, contact, "m4", scheduler=scheduler, workers=workers, progress=not quiet and not as_json)
@@ -484,7 +491,7 @@ def _app_for(args: list[str]) -> typer.Typer:
     chosen = [c for c in app.registered_commands if args and c.name == args[0]]
     if len(chosen) != 1:
         return app
-    one = typer.Typer(add_completion=False, no_args_is_help=False, pretty_exceptions_enable=False,
+    one = typer.Typer(cls=kit.CheckedGroup, add_completion=False, no_args_is_help=False, pretty_exceptions_enable=False,
                       rich_markup_mode=None, help=app.info.help)
     one.registered_commands = chosen
     one.registered_callback = app.registered_callback

@@ -80,6 +80,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Optional
 
 import typer
+from typer.core import TyperGroup
 
 from .errors import ParameterError
 
@@ -117,7 +118,10 @@ PngOpt = Annotated[Optional[Path], typer.Option("--png", help="Write a PNG figur
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object.")]
 QuietOpt = Annotated[bool, typer.Option("--quiet", help="No progress bar.")]
 WorkersOpt = Annotated[Optional[int], typer.Option("--workers", help="Local pool size (default: all CPUs).")]
-SchedulerOpt = Annotated[Optional[str], typer.Option("--scheduler", help="dask scheduler, e.g. tcp://host:8786.")]
+SchedulerOpt = Annotated[Optional[str], typer.Option(
+    "--scheduler", help="dask scheduler address, e.g. tcp://host:8786. The cluster is trusted code: its "
+                        "workers run whatever the scheduler sends and the results are unpickled here, so "
+                        "use only a cluster you control.")]
 
 
 # --------------------------------------------------------------------------------------------
@@ -125,7 +129,8 @@ SchedulerOpt = Annotated[Optional[str], typer.Option("--scheduler", help="dask s
 # --------------------------------------------------------------------------------------------
 
 def _fail(option: str, problem: str, typed: Any) -> ParameterError:
-    shown = typed if isinstance(typed, str) else format(typed, "g") if isinstance(typed, (int, float)) else str(typed)
+    shown = (typed if isinstance(typed, str) else str(typed) if isinstance(typed, int)
+             else format(typed, "g") if isinstance(typed, float) else str(typed))
     return ParameterError(f"{option} {problem}, got {shown!r}")
 
 
@@ -209,6 +214,221 @@ def output_path(path: Optional[Path], option: str, *, suffixes: tuple[str, ...] 
     if suffixes and p.suffix.lower() not in suffixes:
         raise _fail(option, f"must end in {' or '.join(suffixes)}", str(path))
     return p
+
+
+# --------------------------------------------------------------------------------------------
+# every option checked where click parses it: one table of rules, one check
+# --------------------------------------------------------------------------------------------
+
+class Rule:
+    """How one option's value is checked as it is parsed (see :data:`OPTION_RULES`).
+
+    ``kind`` is ``"number"`` (finite float; ``positive``/``low``/``high`` bounds), ``"int"``
+    (integer in [``low``, ``high``]), ``"text"`` (non-empty; one of ``choices`` when given;
+    ``allow_empty`` lets an explicit ``""`` through), ``"file"`` (an output file:
+    :func:`output_path` with ``suffixes``), ``"folder"`` (an output folder: not a file) or
+    ``"any"`` (flags, choices typer checks). Input files are checked by their readers.
+    """
+
+    __slots__ = ("kind", "unit", "positive", "low", "high", "low_inclusive", "high_inclusive", "suffixes",
+                 "choices", "allow_empty")
+
+    def __init__(self, kind: str = "number", *, unit: str = "", positive: bool = False,
+                 low: Optional[float] = None, high: Optional[float] = None, low_inclusive: bool = True,
+                 high_inclusive: bool = True, suffixes: tuple[str, ...] = (), choices: tuple[str, ...] = (),
+                 allow_empty: bool = False) -> None:
+        self.kind, self.unit, self.positive, self.low, self.high = kind, unit, positive, low, high
+        self.low_inclusive, self.high_inclusive = low_inclusive, high_inclusive
+        self.suffixes, self.choices, self.allow_empty = suffixes, choices, allow_empty
+
+    def check(self, value: Any, option: str) -> Any:
+        """``value`` checked (one :class:`ParameterError` naming ``option`` otherwise)."""
+        k = self.kind
+        if k == "number":
+            return check_number(value, option, unit=self.unit, positive=self.positive, low=self.low,
+                                high=self.high, low_inclusive=self.low_inclusive, high_inclusive=self.high_inclusive)
+        if k == "int":
+            return count(value, option, int(self.low), int(self.high))
+        text = str(value)
+        if isinstance(value, Enum):
+            return value
+        if not text.strip() and not (k == "text" and self.allow_empty and text == ""):
+            raise _fail(option, "must not be empty", text)
+        if k == "text" and self.choices and text not in self.choices:
+            raise _fail(option, f"must be one of {', '.join(self.choices)}", text)
+        if k == "file":
+            return output_path(Path(text), option, suffixes=self.suffixes)
+        if k == "folder":
+            p = Path(text)
+            if p.exists() and not p.is_dir():
+                raise _fail(option, "is a file; give a folder", text)
+            return value
+        return value
+
+
+#: Upper bounds on the sizes a user may ask for, checked before anything is allocated (item 7 of
+#: issue 15): grid points of a k1 sweep, frequencies of a map, Monte Carlo samples, bootstrap
+#: resamples, laser positions of one acquisition, worker processes.
+MAX_SWEEP_POINTS = 10_000
+MAX_FREQUENCIES = 20_000
+MAX_SAMPLES = 20_000
+MAX_BOOTSTRAP = 10_000
+MAX_POSITIONS = 10_000
+MAX_WORKERS = 256
+
+_STIFFNESS_MAX = 1e15  # N/m, the contact model's bound (nullspot.contact.MAX_STIFFNESS)
+_OUT_NC = Rule("file", suffixes=(".nc",))
+
+#: The rule of every option, by ``--name`` or, where one command differs, ``"COMMAND --name"``.
+#: Options not listed: floats must be finite, text and paths must not be empty.
+OPTION_RULES: dict[str, Rule] = {
+    "--k1": Rule(unit="N/m", low=0.0, high=_STIFFNESS_MAX),
+    "--k2": Rule(unit="N/m", low=0.0, high=_STIFFNESS_MAX),
+    "--kcone": Rule(unit="N/m", positive=True, high=_STIFFNESS_MAX),
+    "--kstar": Rule(unit="N/m", positive=True, high=_STIFFNESS_MAX),
+    "--k2-ratio": Rule(low=0.0, high=1e3),
+    "--c1": Rule(unit="N·s/m", low=0.0, high=1e3),
+    "--c2": Rule(unit="N·s/m", low=0.0, high=1e3),
+    "--psi-deg": Rule(unit="degrees", low=-90.0, high=90.0),
+    "--tilt-deg": Rule(unit="degrees", low=-90.0, high=90.0, low_inclusive=False, high_inclusive=False),
+    "--quasistatic-hz": Rule(unit="Hz", positive=True, high=1e9),
+    "--overhang-width-ratio": Rule(low=0.0, high=100.0),
+    "--spot-um": Rule(unit="µm", positive=True, high=1e4),
+    "--slope-fraction": Rule(low=0.0, high=1.0, low_inclusive=False, high_inclusive=False),
+    "--threshold-pm": Rule(unit="pm/V", positive=True),
+    "--threshold-pct": Rule(unit="%", positive=True),
+    "--target-rebound": Rule(low=0.0, high=1.0, low_inclusive=False, high_inclusive=False),
+    "--f1-khz": Rule(unit="kHz", positive=True, high=1e6),
+    "--f2-khz": Rule(unit="kHz", positive=True, high=1e6),
+    "--fcr-khz": Rule(unit="kHz", positive=True, high=1e6),
+    "--q1": Rule(positive=True, high=1e7),
+    "--q2": Rule(positive=True, high=1e7),
+    "--qcr": Rule(positive=True, high=1e7),
+    "--tip-radius-nm": Rule(unit="nm", positive=True, high=1e6),
+    "--reduced-modulus-gpa": Rule(unit="GPa", positive=True, high=1e4),
+    "--friction-nn": Rule(unit="nN", low=0.0, high=1e6),
+    "--noise-fm-per-rthz": Rule(unit="fm/√Hz", low=0.0, high=1e9),
+    "--drift-per-hour": Rule(unit="per hour", low=-1.0, high=10.0),
+    "--adaptive-tol-um": Rule(unit="µm", positive=True, high=1e4),
+    "--origin-from-end-um": Rule(unit="µm", low=-1e4, high=1e4),
+    "--scale-um-per-px": Rule(unit="µm/px", positive=True, high=1e6),
+    "--side-scale-um-per-px": Rule(unit="µm/px", positive=True, high=1e6),
+    "--seed": Rule("int", low=0, high=2**32 - 1),
+    "--workers": Rule("int", low=1, high=MAX_WORKERS),
+    "--samples": Rule("int", low=1, high=MAX_SAMPLES),
+    "--bootstrap": Rule("int", low=0, high=MAX_BOOTSTRAP),
+    "--n-frequencies": Rule("int", low=2, high=MAX_FREQUENCIES),
+    "--fail-at-step": Rule("int", low=0, high=10**9),
+    "--detection": Rule("text", choices=("displacement", "slope")),
+    "--projection": Rule("text", choices=("axis", "cos")),
+    "--drive": Rule("text", choices=("piezo", "electrostatic", "combined")),
+    "calibrate-cone --vary": Rule("text", choices=("kcone", "k2")),
+    "fit-sweep --free": Rule("text", allow_empty=True),
+    "--out": _OUT_NC,
+    "--png": Rule("file", suffixes=(".png",)),
+    "acquire --out": Rule("folder"),
+    "figures --out": Rule("folder"),
+    "calibrate --out": Rule("file", suffixes=(".toml",)),
+    "sem-measure --out": Rule("file", suffixes=(".toml",)),
+    "sem-measure --stl": Rule("file", suffixes=(".stl",)),
+    "report --out": Rule("file", suffixes=(".html", ".htm")),
+    "fem3d --stl": Rule("text"),  # an input file (read and checked by its reader)
+}
+
+_ANY = Rule("any")
+_NUMBER = Rule("number")
+_TEXT = Rule("text")
+
+
+def option_rule(command: str, option: str, type_name: str = "text") -> Rule:
+    """The :class:`Rule` of ``option`` in ``command`` (the default for its click type when unlisted)."""
+    rule = OPTION_RULES.get(f"{command} {option}") or OPTION_RULES.get(option)
+    if rule is not None:
+        return rule
+    return {"float": _NUMBER, "boolean": _ANY, "choice": _ANY}.get(type_name, _TEXT)
+
+
+def check_parameters(command: str, params: list, ctx: Any) -> None:
+    """Check every value the user gave ``command`` (``ctx.params``) against its rule; values
+    left at their defaults are not rechecked. Raises one :class:`ParameterError` naming the option."""
+    for param in params:
+        name = param.name
+        value = ctx.params.get(name)
+        if value is None or getattr(param, "is_flag", False):
+            continue
+        source = ctx.get_parameter_source(name)
+        if source is None or source.name not in ("COMMANDLINE", "ENVIRONMENT"):
+            continue
+        option = max(param.opts, key=len) if getattr(param, "opts", None) and param.opts[0].startswith("-") \
+            else name.upper()
+        rule = option_rule(command, option, param.type.name)
+        values = value if isinstance(value, (list, tuple)) else [value]
+        for v in values:
+            rule.check(v, option)
+
+
+class CheckedGroup(TyperGroup):
+    """The click group of the ``nullspot`` app: each command checks the options it was given
+    (:func:`check_parameters`) before its body runs, whether it is run by :func:`nullspot.cli.main`
+    or by typer's ``CliRunner``."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        for name, cmd in self.commands.items():
+            _checked(name, cmd)
+
+
+def reject_empty(command: str, params: list, args: list[str]) -> None:
+    """An empty value typed on the command line (``--opt ""``, ``--opt=``, a ``""`` argument) is an
+    error naming the option, never a silent default (typer turns ``""`` into ``.`` for paths)."""
+    takes_value = {}
+    for p in params:
+        if getattr(p, "is_flag", False) or not getattr(p, "opts", None) or not p.opts[0].startswith("-"):
+            continue
+        for o in p.opts:
+            takes_value[o] = (max(p.opts, key=len), p)
+    positional = [p for p in params if getattr(p, "opts", None) and not p.opts[0].startswith("-")]
+    i = 0
+    while i < len(args):
+        a = args[i]
+        if a == "--":
+            rest = args[i + 1:]
+            if any(not r.strip() for r in rest):
+                raise _fail(positional[0].name.upper() if positional else "an argument", "must not be empty", "")
+            return
+        opt, eq, val = a.partition("=")
+        if a.startswith("-") and eq and opt in takes_value:
+            value, i = val, i + 1
+        elif a in takes_value:
+            value, i = (args[i + 1] if i + 1 < len(args) else None), i + 2
+            opt = a
+        else:
+            if not a.strip():
+                raise _fail(positional[0].name.upper() if positional else "an argument", "must not be empty", a)
+            i += 1
+            continue
+        if value is not None and not value.strip():
+            shown, param = takes_value[opt]
+            rule = option_rule(command, shown, param.type.name)
+            if not (rule.kind == "text" and rule.allow_empty and value == ""):
+                raise _fail(shown, "must not be empty", value)
+
+
+def _checked(name: str, cmd: Any) -> None:
+    if getattr(cmd, "_nullspot_checked", False):
+        return
+    body, parse = cmd.invoke, cmd.parse_args
+
+    def parse_args(ctx: Any, args: list[str]) -> Any:
+        reject_empty(name, cmd.params, list(args))
+        return parse(ctx, args)
+
+    def invoke(ctx: Any) -> Any:
+        check_parameters(name, cmd.params, ctx)
+        return body(ctx)
+
+    cmd.parse_args, cmd.invoke = parse_args, invoke
+    cmd._nullspot_checked = True
 
 
 # --------------------------------------------------------------------------------------------
@@ -408,6 +628,8 @@ def echo_json(obj: Any, **kwargs: Any) -> None:
 
 
 __all__ = [
+    "CheckedGroup", "MAX_BOOTSTRAP", "MAX_FREQUENCIES", "MAX_POSITIONS", "MAX_SAMPLES", "MAX_SWEEP_POINTS",
+    "MAX_WORKERS", "OPTION_RULES", "Rule", "check_parameters", "option_rule",
     "DEFAULT_PROBE", "MAX_POINTS", "POINT_LABELS", "ConeModel", "ConeModelOpt", "JsonOpt", "ModelName",
     "ModelOpt", "OutOpt", "PngOpt", "ProbeFileOpt", "ProbeOpt", "QuietOpt", "SchedulerOpt", "WorkersOpt",
     "check_number", "count", "default_k2_ratio", "echo_json", "echo_points", "fmt", "fraction", "json_clean",

@@ -21,6 +21,24 @@ class SchedulerError(NullspotError, ConnectionError):
     """The dask scheduler could not be reached or failed."""
 
 
+def _die_with_parent(parent_pid: int) -> None:
+    """Pool-worker initializer: the worker is killed when the process that started it dies
+    (``prctl(PR_SET_PDEATHSIG, SIGKILL)`` on Linux), so a killed run leaves no orphans."""
+    import signal
+    import sys
+
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):  # pragma: no cover - no prctl
+            pass
+    if os.getppid() != parent_pid:  # the parent died before the signal was armed
+        os._exit(1)
+
+
 def default_workers() -> int:
     """Worker processes for the local pool: the CPUs this process may use."""
     try:
@@ -64,10 +82,15 @@ def run_tasks(
                 for i, t in enumerate(tasks):
                     done(i, func(t))
             else:
-                with ProcessPoolExecutor(max_workers=w) as pool:
+                pool = ProcessPoolExecutor(max_workers=w, initializer=_die_with_parent, initargs=(os.getpid(),))
+                try:
                     futures = {pool.submit(func, t): i for i, t in enumerate(tasks)}
                     for fut in as_completed(futures):
                         done(futures[fut], fut.result())
+                except BaseException:  # an error or Ctrl-C: drop the queued tasks, do not wait for them
+                    pool.shutdown(wait=False, cancel_futures=True)
+                    raise
+                pool.shutdown()
     finally:
         if bar is not None:
             bar.close()

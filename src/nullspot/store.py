@@ -8,20 +8,19 @@ from the chunks it finished, provided the sweep parameters (the signature) are t
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
-import os
 import shutil
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import xarray as xr
 
-from .errors import NullspotError
+from .atomic import OutputError, atomic_output, clean_leftovers, folder_lock, write_atomic
 
 
-class StoreError(NullspotError, OSError):
+class StoreError(OutputError):
     """An output file or partial store cannot be written or resumed."""
 
 
@@ -53,21 +52,13 @@ def _attr(v: Any) -> Any:
     return v
 
 
-def write_netcdf(ds: xr.Dataset, path: str | Path) -> Path:
-    """Write ``ds`` to ``path`` atomically (temporary file in the same folder, then rename)."""
+def write_netcdf(ds: xr.Dataset, path: str | Path, *, option: str = "--out") -> Path:
+    """Write ``ds`` to ``path`` atomically (:func:`nullspot.atomic.atomic_output`: an exclusive
+    temporary file in the same folder, fsync, rename); any OS or netCDF failure is one
+    :class:`~nullspot.atomic.OutputError` and leaves neither a partial file nor a temporary one."""
     path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        os.close(fd)
-        try:
-            _netcdf_safe(ds).to_netcdf(tmp)
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-    except OSError as exc:
-        raise StoreError(f"cannot write {path}: {exc.strerror or exc}") from None
+    with atomic_output(path, option=option) as tmp:
+        _netcdf_safe(ds).to_netcdf(tmp)
     return path
 
 
@@ -96,7 +87,18 @@ class ChunkStore:
         self.dir = self.out.with_name(self.out.name + ".partial")
         self.sig = signature(params)
         meta = self.dir / "meta.json"
-        if self.dir.exists():
+        self._lock = contextlib.ExitStack()
+        existed = self.dir.exists()
+        if existed:  # a live run holds the lock: say so before anything else
+            self._lock.enter_context(folder_lock(self.dir, what="partial sweep"))
+        try:
+            self._open(meta, params, resume, existed)
+        except BaseException:
+            self._lock.close()
+            raise
+
+    def _open(self, meta: Path, params: dict[str, Any], resume: bool, existed: bool) -> None:
+        if existed:
             if not resume:
                 raise StoreError(
                     f"an interrupted run left {self.dir}; rerun with --resume to continue it, "
@@ -111,12 +113,17 @@ class ChunkStore:
                     f"{self.dir} belongs to a run with different parameters; delete it or rerun with the "
                     "original parameters"
                 )
+            clean_leftovers(self.dir)  # temporaries of a killed run (we hold the lock)
         else:
             try:
                 self.dir.mkdir(parents=True)
-                meta.write_text(json.dumps({"signature": self.sig, "params": params}, default=repr))
+            except FileExistsError:  # another run created it a moment ago
+                self._lock.enter_context(folder_lock(self.dir, what="partial sweep"))
+                return self._open(meta, params, resume, True)
             except OSError as exc:
                 raise StoreError(f"cannot create {self.dir}: {exc.strerror or exc}") from None
+            self._lock.enter_context(folder_lock(self.dir, what="partial sweep"))
+            write_atomic(meta, json.dumps({"signature": self.sig, "params": params}, default=repr), option="--out")
 
     def _chunk(self, i: int) -> Path:
         return self.dir / f"chunk_{i:05d}.json"
@@ -127,19 +134,18 @@ class ChunkStore:
 
     def save(self, i: int, result: dict[str, Any]) -> None:
         """Store one chunk's result (JSON-serialisable dict) atomically."""
-        path = self._chunk(i)
-        tmp = path.with_suffix(".tmp")
-        try:
-            tmp.write_text(json.dumps(result))
-            os.replace(tmp, path)
-        except OSError as exc:
-            raise StoreError(f"cannot write {path}: {exc.strerror or exc}") from None
+        write_atomic(self._chunk(i), json.dumps(result), option="--out")
 
     def load(self, i: int) -> dict[str, Any]:
         return json.loads(self._chunk(i).read_text())
 
     def finish(self, ds: xr.Dataset) -> Path:
-        """Write the complete result and drop the partial folder."""
+        """Write the complete result, drop the partial folder and release its lock."""
         path = write_netcdf(ds, self.out)
         shutil.rmtree(self.dir, ignore_errors=True)
+        self.close()
         return path
+
+    def close(self) -> None:
+        """Release the partial folder's lock (the folder stays for ``--resume``)."""
+        self._lock.close()

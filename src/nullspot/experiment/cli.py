@@ -50,9 +50,10 @@ def register(app: typer.Typer) -> None:
         if out is not None:
             to_netcdf(res, out)
         if png is not None:
+            from ..atomic import write_with
             from .figures import plot_sweep
 
-            plot_sweep(res, png)
+            write_with(png, lambda tmp: plot_sweep(res, tmp), option="--png")
         d = res.to_dict()
         if as_json:
             kit.echo_json(d)
@@ -89,9 +90,10 @@ def register(app: typer.Typer) -> None:
             res, skipped = analyze_contrast(paths, positions_um=_positions(positions), log=log,
                                             spot_um=spot, projection=projection)
         if png is not None:
+            from ..atomic import write_with
             from .figures import plot_contrast
 
-            plot_contrast(res, png)
+            write_with(png, lambda tmp: plot_contrast(res, tmp), option="--png")
         d = res.to_dict()
         d["skipped"] = skipped
         if as_json:
@@ -122,9 +124,10 @@ def register(app: typer.Typer) -> None:
             warnings.simplefilter("ignore", DataWarning)
             series = analyze_load(run_dir, slope_fraction=slope_fraction)
         if png is not None:
+            from ..atomic import write_with
             from .figures import plot_load
 
-            plot_load(series, png)
+            write_with(png, lambda tmp: plot_load(series, tmp), option="--png")
         d = series.to_dict()
         if as_json:
             kit.echo_json(d)

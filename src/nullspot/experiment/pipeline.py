@@ -108,5 +108,8 @@ def to_netcdf(result: SweepResult, path: str | Path) -> Path:
             engine = "h5netcdf"
         except ImportError:
             engine = "scipy"
-    ds.to_netcdf(path, engine=engine)
+    from ..atomic import atomic_output
+
+    with atomic_output(path, option="--out") as tmp:  # whole file or none, never a truncated .nc
+        ds.to_netcdf(tmp, engine=engine)
     return path

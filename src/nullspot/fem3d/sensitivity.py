@@ -131,9 +131,9 @@ def parameter_sweep(name: str, values, k_stars=(1e3, 1e4, 1e5, 1e6, 1e7), *, pro
             doc = evaluate(pr, ks, mesh, gk, mk)
             if cache is not None:
                 cache.mkdir(parents=True, exist_ok=True)
-                tmp = cache / (key + ".tmp")
-                tmp.write_text(json.dumps(doc))
-                tmp.replace(cache / key)
+                from ..atomic import write_atomic
+
+                write_atomic(cache / key, json.dumps(doc))
         for q in QUANTITIES:
             data[q][i] = doc[q]
     dims = (name, "k_star")

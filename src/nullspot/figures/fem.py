@@ -70,7 +70,8 @@ def cached(key: dict, compute) -> xr.Dataset:
     path = folder / f"{key['what']}-{digest.hexdigest()[:16]}.nc"
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        lock = open(folder / f"{path.stem}.lock", "w")
+        lock = os.fdopen(os.open(folder / f"{path.stem}.lock", os.O_WRONLY | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0),
+                                 0o666), "w")
     except OSError:  # no writable cache: compute every time
         return compute()
     with lock:

@@ -6,8 +6,6 @@ slow ones first so that two workers finish together.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 from ..errors import ParameterError
@@ -25,16 +23,12 @@ def save_png(fig, path: Path) -> Path:
     """Save and close ``fig`` as ``path`` atomically."""
     import matplotlib.pyplot as plt
 
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".png", dir=path.parent)
-    os.close(fd)
+    from ..atomic import write_with
+
     try:
-        fig.savefig(tmp, format="png")
-        os.replace(tmp, path)
+        return write_with(path, lambda tmp: fig.savefig(tmp, format="png"), option="--out")
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
 
 
 def _render(args: tuple[str, str]) -> tuple[str, str, str]:

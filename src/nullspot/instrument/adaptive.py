@@ -43,8 +43,10 @@ def adaptive_d_ns(inst: Instrument, load_nn: float, span_um: tuple[float, float]
         inst.move_laser(p)
         t = inst.acquire_tune(f_lo, f_hi, tune_points, None)
         if folder is not None:
-            path = write_tune(folder / f"Tune_Adaptive_X{int(round(p * 1000)):03d}_L{int(load_nn)}nN_{len(pos):04d}.txt",
-                              t.frequency_hz, t.amplitude_v, t.phase_deg, note=t.metadata)
+            from ..atomic import write_with
+
+            path = write_with(folder / f"Tune_Adaptive_X{int(round(p * 1000)):03d}_L{int(load_nn)}nN_{len(pos):04d}.txt",
+                              lambda q: write_tune(q, t.frequency_hz, t.amplitude_v, t.phase_deg, note=t.metadata))
             tunes.append(read_tune(path))
         else:
             import xarray as xr

@@ -21,7 +21,7 @@ def _loads(text: str) -> list[float]:
 
 
 def _positions(text: str):
-    return kit.parse_range(text, "--positions", "step", unit="µm")
+    return kit.parse_range(text, "--positions", "step", unit="µm", max_points=kit.MAX_POSITIONS)
 
 
 def _write_report(out: Path, cfg, quiet: bool) -> Path:
@@ -156,7 +156,9 @@ def register(app: typer.Typer) -> None:
             c = calibrate_contact(cal, fcr_khz * 1e3, qcr, k2_ratio)
             result.update({k: v for k, v in c.items() if k != "residual"})
         if out is not None:
-            out.write_text(dump_probe(cal.replace(name=f"{cal.name}-calibrated")))
+            from ..atomic import write_atomic
+
+            write_atomic(out, dump_probe(cal.replace(name=f"{cal.name}-calibrated")), option="--out")
             result["probe_file"] = str(out)
         if as_json:
             kit.echo_json(result)
@@ -204,19 +206,20 @@ def _adaptive(inst, loads: list[float], span, tol_um: float, out: Path, as_json:
     """``acquire --adaptive-tol-um``: the adaptive D-NS search per load (tunes only)."""
     import numpy as np
 
+    from ..atomic import folder_lock
     from .adaptive import adaptive_d_ns
 
-    out.mkdir(parents=True, exist_ok=True)
     lo, hi = float(np.min(span)), float(np.max(span))
     runs = []
-    for load in loads:
-        folder = out / f"L{int(round(load))}nN"
-        folder.mkdir(exist_ok=True)
-        r = adaptive_d_ns(inst, load, (lo, hi), tol_um=tol_um, max_points=max(len(span), 5), folder=folder)
-        if hasattr(inst, "truth"):
-            r["truth_ns_um"] = inst.truth(load, (lo, hi))["ns_um"]
-        r["dense_positions"] = len(span)
-        runs.append(r)
+    with folder_lock(out):  # a second writer of the same folder gets an error naming this pid
+        for load in loads:
+            folder = out / f"L{int(round(load))}nN"
+            folder.mkdir(exist_ok=True)
+            r = adaptive_d_ns(inst, load, (lo, hi), tol_um=tol_um, max_points=max(len(span), 5), folder=folder)
+            if hasattr(inst, "truth"):
+                r["truth_ns_um"] = inst.truth(load, (lo, hi))["ns_um"]
+            r["dense_positions"] = len(span)
+            runs.append(r)
     written = report() if report is not None else None
     if as_json:
         kit.echo_json({"adaptive": runs, **({"report": str(written)} if written else {})})

@@ -13,9 +13,9 @@ one, so a real stage is not driven through the whole run just to check it).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
-import os
 import shutil
 from collections.abc import Sequence
 from datetime import datetime, timedelta
@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from ..atomic import LOCK_NAME, clean_leftovers, folder_lock, write_with
 from ..errors import NullspotError, ParameterError
 from ..experiment.io import read_log, write_ibw, write_log, write_tune
 from ..store import StoreError
@@ -31,10 +32,9 @@ from .protocol import Instrument, InstrumentError
 
 
 def _atomic(path: Path, writer) -> Path:
-    tmp = path.with_name(f".{path.name}.tmp")
-    writer(tmp)
-    os.replace(tmp, path)
-    return path
+    """``writer(tmp)`` then rename: :func:`nullspot.atomic.write_with` (exclusive, unpredictable
+    temporary name, never through a symlink)."""
+    return write_with(path, writer, option="--out")
 
 
 def _tag(v: float) -> str:
@@ -79,16 +79,30 @@ def acquire(
         check(p)
     bias_v = float(getattr(inst, "dc_bias_v", 0.0))
     run = Path(out)
-    if run.exists() and any(run.iterdir()) and not resume:
-        raise StoreError(f"{run} already holds a run; use --resume to continue it or choose another folder")
-    run.mkdir(parents=True, exist_ok=True)
+    if run.exists() and not run.is_dir():
+        raise StoreError(f"--out {run}: is a file, not a run folder")
+    with folder_lock(run):  # a second writer of the same folder gets an error naming this pid
+        if not resume and any(p.name != LOCK_NAME for p in run.iterdir()):
+            raise StoreError(f"{run} already holds a run; use --resume to continue it or choose another folder")
+        clean_leftovers(run)  # temporaries a killed run left behind
+        return _acquire_locked(inst, loads, pos, run, bias_v, resume=resume, locate_window_hz=locate_window_hz,
+                               tune_half_width_hz=tune_half_width_hz, tune_points=tune_points,
+                               scan_size_m=scan_size_m, image_lines=image_lines, image_points=image_points,
+                               progress=progress)
+
+
+def _acquire_locked(inst, loads, pos, run: Path, bias_v: float, *, resume, locate_window_hz, tune_half_width_hz,
+                    tune_points, scan_size_m, image_lines, image_points, progress) -> dict[str, Any]:
     meta_path = run / "run.json"
     meta = {"loads_nN": loads, "positions_um": pos, "tune_half_width_hz": tune_half_width_hz,
             "tune_points": tune_points, "scan_size_m": scan_size_m, "image_lines": image_lines,
             "image_points": image_points}
     if meta_path.exists():
-        old = json.loads(meta_path.read_text())
-        if {k: old.get(k) for k in meta} != meta:
+        try:
+            old = json.loads(meta_path.read_text())
+        except (OSError, ValueError):
+            raise StoreError(f"{meta_path} is unreadable; cannot resume that run") from None
+        if not isinstance(old, dict) or {k: old.get(k) for k in meta} != meta:
             raise StoreError(f"{run} was started with other loads/positions/settings; resume needs the same ones")
     else:
         _atomic(meta_path, lambda p: p.write_text(json.dumps(meta, indent=1)))
@@ -103,14 +117,18 @@ def acquire(
     try:
         for load in loads:
             folder = run / f"L{int(round(load))}nN"
+            if folder.is_symlink():
+                raise StoreError(f"{folder} is a symbolic link; a run folder's load folders must be real folders")
             folder.mkdir(exist_ok=True)
             log_path = folder / f"LaserSweep_log_DC{_tag(bias_v)}V_L{int(round(load))}nN.csv"
             rows = _rows(log_path)
             inst.set_load(load)
             state = folder / "window.json"
+            f_center = None
             if state.exists():
-                f_center = json.loads(state.read_text())["f_center_hz"]
-            else:
+                with contextlib.suppress(OSError, ValueError, KeyError, TypeError):
+                    f_center = float(json.loads(state.read_text())["f_center_hz"])
+            if f_center is None:
                 inst.move_laser(pos[0])
                 f_center = locate_resonance(inst, *locate_window_hz)
                 _atomic(state, lambda p: p.write_text(json.dumps({"f_center_hz": f_center})))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..atomic import OutputError
 from ..errors import NullspotError
 
 
@@ -9,5 +10,6 @@ class ReportError(NullspotError, RuntimeError):
     """Nothing at the given path could be analysed, so no report is written."""
 
 
-class ReportWriteError(NullspotError, OSError):
-    """The report file could not be written (the previous file, if any, is left as it was)."""
+#: The report file could not be written (the previous file, if any, is left as it was): the one
+#: output error of :mod:`nullspot.atomic`, under the name the report package has always exported.
+ReportWriteError = OutputError

@@ -22,20 +22,12 @@ def _parse_xy(text: Optional[str], option: str) -> Optional[tuple[float, float]]
     return x, y
 
 
-def _atomic(path: Path, write) -> None:
-    """``write(tmp)`` to a temporary file beside ``path`` (same suffix), then rename it onto ``path``."""
-    import os
+def _atomic(path: Path, write, option: str) -> None:
+    """``write(tmp)`` to a temporary file beside ``path``, then rename it onto ``path``
+    (:func:`nullspot.atomic.write_with`)."""
+    from ..atomic import write_with
 
-    path = Path(path)
-    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise SEMError(f"cannot write {path}: {exc.strerror or exc}") from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    write_with(path, write, option=option)
 
 
 def _fmt(m, spec=".2f") -> str:
@@ -95,13 +87,13 @@ def run_sem_measure(
         if mesh is not None:
             from .mesh import write_stl
 
-            _atomic(stl, lambda tmp: write_stl(mesh, tmp))
+            _atomic(stl, lambda tmp: write_stl(mesh, tmp), "--stl")
         if png is not None:
             from .overlay import write_overlay
 
-            _atomic(png, lambda tmp: write_overlay(tmp, top_img, tv, side_img, sv, summary=summary))
+            _atomic(png, lambda tmp: write_overlay(tmp, top_img, tv, side_img, sv, summary=summary), "--png")
             doc["overlay_png"] = str(png)
-        _atomic(out_path, lambda tmp: tmp.write_text(header + dump_probe(probe), encoding="utf-8"))
+        _atomic(out_path, lambda tmp: tmp.write_text(header + dump_probe(probe), encoding="utf-8"), "--out")
     doc["warnings"] = [str(w.message) for w in caught if issubclass(w.category, UserWarning)]
     for msg in doc["warnings"]:
         typer.echo(f"warning: {msg}", err=True)

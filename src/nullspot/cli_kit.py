@@ -332,6 +332,7 @@ OPTION_RULES: dict[str, Rule] = {
     "sem-measure --out": Rule("file", suffixes=(".toml",)),
     "sem-measure --stl": Rule("file", suffixes=(".stl",)),
     "report --out": Rule("file", suffixes=(".html", ".htm")),
+    "fem3d --kstar": Rule(unit="N/m", low=1e2, high=1e9),  # the 3-D model's resonance search range
     "fem3d --stl": Rule("text"),  # an input file (read and checked by its reader)
 }
 

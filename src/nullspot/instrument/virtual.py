@@ -157,7 +157,23 @@ class VirtualInstrument:
 
     def _noise(self, n: int, bandwidth: float) -> np.ndarray:
         s = self.config.noise_pm_per_rthz * 1e-12 * math.sqrt(bandwidth) / math.sqrt(2)
-        return s * (self.rng.standard_normal(n) + 1j * self.rng.standard_normal(n))
+        rng = self._stream(n, bandwidth)
+        return s * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+
+    def _stream(self, *what) -> np.random.Generator:
+        """The noise stream of one acquisition: a function of the seed, the load, the position,
+        what is acquired and how often it was acquired before — not of the acquisitions that came
+        before it, so a resumed run draws exactly the noise an uninterrupted run draws."""
+        import hashlib
+
+        # 9 significant digits: a load that reached the instrument through another unit chain
+        # (e.g. setpoint volts × k × InvOLS) differs in the last bit only and gets the same stream
+        key = ",".join(format(float(v), ".9g") for v in (self.load_nn, self.position_um, *what))
+        self._repeats = getattr(self, "_repeats", {})
+        k = self._repeats[key] = self._repeats.get(key, -1) + 1
+        digest = hashlib.sha256(f"{key}#{k}".encode()).digest()
+        self.rng = np.random.default_rng([self.config.seed, int.from_bytes(digest[:8], "little")])
+        return self.rng
 
     def acquire_tune(self, f_start_hz: float, f_stop_hz: float, points: int, drive_v: float | None = None) -> TuneData:
         self._require()

@@ -195,11 +195,13 @@ def register(app: typer.Typer) -> None:
             kit.echo_json(res)
             return
         for n, v in res["parameters"].items():
-            typer.echo(f"{n:8s} {v['value']:.6g} ± {v['stderr']:.2g}")
-        typer.echo(f"k* = {res['k_star_n_per_m']:.4g} N/m, f_CR = {res['f_cr_hz'] / 1e3:.3f} kHz")
+            typer.echo(f"{n:8s} {kit.fmt(v['value'], '.6g')} ± {kit.fmt(v['stderr'], '.2g')}")
+        f_cr = res["f_cr_hz"]
+        typer.echo(f"k* = {kit.fmt(res['k_star_n_per_m'], '.4g')} N/m, f_CR = {kit.fmt(f_cr and f_cr / 1e3, '.3f')} kHz")
         for key, lab in (("ns", "null spot"), ("esbs", "blind spot")):
             ci = res[f"{key}_ci_um"]
-            typer.echo(f"{lab:10s} {res[f'{key}_um']:.3f} µm" + (f"  95% CI [{ci[0]:.3f}, {ci[1]:.3f}]" if ci else ""))
+            typer.echo(f"{lab:10s} {kit.fmt(res[f'{key}_um'], '.3f')} µm"
+                       + (f"  95% CI [{kit.fmt(ci[0], '.3f')}, {kit.fmt(ci[1], '.3f')}]" if ci else ""))
 
 
 def _adaptive(inst, loads: list[float], span, tol_um: float, out: Path, as_json: bool, report=None) -> None:

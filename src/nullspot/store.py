@@ -123,7 +123,11 @@ class ChunkStore:
             except OSError as exc:
                 raise StoreError(f"cannot create {self.dir}: {exc.strerror or exc}") from None
             self._lock.enter_context(folder_lock(self.dir, what="partial sweep"))
-            write_atomic(meta, json.dumps({"signature": self.sig, "params": params}, default=repr), option="--out")
+            try:
+                write_atomic(meta, json.dumps({"signature": self.sig, "params": params}, default=repr), option="--out")
+            except OutputError:  # nothing was stored: leave no half-made store behind
+                shutil.rmtree(self.dir, ignore_errors=True)
+                raise
 
     def _chunk(self, i: int) -> Path:
         return self.dir / f"chunk_{i:05d}.json"

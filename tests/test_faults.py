@@ -13,9 +13,7 @@
 
 from __future__ import annotations
 
-import contextlib
 import errno
-import io
 import json
 import os
 import signal
@@ -30,14 +28,8 @@ import pytest
 
 from nullspot import atomic
 from nullspot.atomic import FolderLockedError, OutputError, folder_lock, write_atomic
-from nullspot.cli import main
 
-
-def run_main(args) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main([str(a) for a in args])
-    return code, out.getvalue(), err.getvalue()
+from .test_fuzz_cli import run_main
 
 
 def one_error(code: int, err: str, *words: str) -> str:

@@ -10,10 +10,6 @@ about two minutes; examples are derandomised so CI is reproducible.
 
 from __future__ import annotations
 
-import contextlib
-import io
-import itertools
-import json
 import os
 
 import pytest
@@ -23,119 +19,37 @@ from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from nullspot import cli_kit as kit  # noqa: E402
-from nullspot.cli import app, main  # noqa: E402
 
 
-def run_main(args: list[str]) -> tuple[int, str, str]:
-    """``main(args)`` in-process with captured output; an escaping exception is a test failure."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main([str(a) for a in args])
-    return code, out.getvalue(), err.getvalue()
+def _harness():
+    """The battery's harness (benchmarks/hostile.py): one home for the runner, the contract check,
+    the small base arguments and the hostile value pools."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "hostile.py"
+    spec = importlib.util.spec_from_file_location("nullspot_hostile_battery", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
-def _no_nan(text: str):
-    def bad(c):
-        raise ValueError(f"not JSON: {c}")
-    return json.loads(text, parse_constant=bad)
-
-
-def check_outcome(args, code: int, out: str, err: str) -> None:
-    """The contract of every command, whatever it was given."""
-    assert "Traceback" not in out + err, (args, err)
-    if code == 0:
-        if "--json" in args:
-            _no_nan(out.strip().splitlines()[-1] if out.strip() else "")
-    else:
-        lines = [ln for ln in err.splitlines() if ln.strip()]
-        errors = [ln for ln in lines if ln.startswith("error: ")]
-        assert len(errors) == 1, (args, err)
-        assert lines[-1] == errors[0], (args, err)  # nothing after the error line
-
-
-def _commands():
-    import typer.main
-
-    group = typer.main.get_command(app)
-    return group.commands
-
-
-COMMANDS = _commands()
+H = _harness()
+run_main, check_outcome, base_args, values_for, fuzzable = H.run_main, H.check_outcome, H.base_args, H.values_for, \
+    H.fuzzable
+_no_nan = H.strict_json
+COMMANDS = H.commands()
 
 
 @pytest.fixture(scope="module")
 def world(tmp_path_factory):
     """A 3-position, one-load virtual run and a scratch folder, made once."""
-    root = tmp_path_factory.mktemp("fuzz")
-    run = root / "run"
-    code, _, err = run_main(["acquire", "--out", run, "--positions", "0:3:1", "--loads", "500", "--quiet"])
-    assert code == 0, err
-    (root / "a_folder").mkdir()
-    (root / "text.txt").write_text("not a data file")
-    return {"root": root, "run": run, "sweep": run / "L500nN"}
-
-
-_counter = itertools.count()
-
-
-def base_args(name: str, w: dict) -> list[str]:
-    """Small, valid arguments for each command (heavy ones kept tiny)."""
-    r = w["root"]
-    fresh = r / f"out{next(_counter)}"
-    return {
-        "sweep": ["--k1-range", "1e3:1e5:3", "--no-refine", "--workers", "1", "--quiet"],
-        "map": ["--n-frequencies", "8"],
-        "benchmark-models": ["--k1-range", "1e3:1e5:2"],
-        "design": ["--vary", "tilt_deg=5:10:2", "--workers", "1", "--quiet"],
-        "dc-ramp": ["--bias-range", "-1:1:3"],
-        "budget": ["--samples", "2", "--workers", "1", "--quiet"],
-        "figures": ["--only", "fig1", "--out", fresh, "--workers", "1", "--quiet"],
-        "acquire": ["--out", fresh, "--positions", "0:2:1", "--loads", "500", "--quiet"],
-        "analyze-sweep": [w["sweep"]],
-        "analyze-contrast": [w["sweep"]],
-        "analyze-load": [w["run"]],
-        "report": [w["run"], "--out", r / f"r{next(_counter)}.html", "--no-fit", "--quiet"],
-        "fit-sweep": [w["sweep"]],
-        "calibrate": ["--f1-khz", "75"],
-        "fem3d": ["--kstar", "1e5", "--mesh", "coarse"],
-        "sem-measure": [r / "missing.tif"],
-    }.get(name, [])
-
-
-NUMBERS = ["nan", "inf", "-inf", "-1", "0", "1e308", "-1e308", "abc", "", " ", "1", "0.5", "1e-300", "75"]
-INTEGERS = ["0", "-1", "1", "2", "2.5", "abc", "", "100000000", "99999999999999999999", "nan"]
-TEXTS = ["", " ", "x", "nan", "1:2:3", "1e3:1e4:2", "1:2:1000000000", "-inf:1:3", "0:1:1e-12", "2:1:3", "1,2",
-         "nan,1", "tilt_deg=nan", "tilt_deg=0:1:2", "1e3:1e5", "0.8:1", "piezo", "slope", "virtual", "fig1",
-         "kcone", "m7", "tcp://127.0.0.1:1"]
-
-
-def path_values(w: dict) -> list[str]:
-    r = w["root"]
-    return ["", ".", str(r / "a_folder"), str(r / "missing" / "x.nc"), str(r / "x.nc"), str(r / "x.png"),
-            str(r / "text.txt"), str(r / "x.toml"), str(r / "x.html"), str(w["run"])]
-
-
-def values_for(param, w: dict) -> list[str]:
-    t = param.type.name
-    if t == "float":
-        return NUMBERS
-    if t == "integer":
-        return INTEGERS
-    if t == "path":
-        return path_values(w)
-    if t == "choice":
-        return [*map(str, getattr(param.type, "choices", [])), "m9", ""]
-    return TEXTS
-
-
-def fuzzable(cmd) -> list:
-    return [p for p in cmd.params if getattr(p, "opts", None) and p.opts[0].startswith("--")
-            and p.name not in ("help", "scheduler") and not getattr(p, "hidden", False)]
+    return H.make_world(tmp_path_factory.mktemp("fuzz"))
 
 
 #: Examples per command: cheap commands many, those whose valid runs take seconds few.
-EXAMPLES = {"fem3d": 3, "figures": 4, "fit-sweep": 4, "report": 4, "acquire": 6, "calibrate-cone": 5, "benchmark-models": 6,
-            "analyze-contrast": 8, "analyze-load": 6, "budget": 8, "design": 8}
+EXAMPLES = {"fem3d": 3, "figures": 4, "fit-sweep": 4, "report": 4, "acquire": 6, "calibrate-cone": 5,
+            "benchmark-models": 6, "analyze-contrast": 8, "analyze-load": 6, "budget": 8, "design": 8}
 
 
 @pytest.mark.parametrize("name", sorted(COMMANDS))
@@ -155,12 +69,7 @@ def test_fuzz_command(name, world, monkeypatch):
             if getattr(p, "is_flag", False):
                 args.append(draw(st.sampled_from(list(p.opts) + list(getattr(p, "secondary_opts", [])))))
                 continue
-            value = draw(st.sampled_from(values_for(p, world)))
-            if opt in args and not getattr(p, "multiple", False):  # replace the base value
-                i = args.index(opt)
-                args[i + 1] = value
-            else:
-                args += [opt, value]
+            args = H.with_option(args, opt, draw(st.sampled_from(values_for(p, world))), getattr(p, "multiple", False))
         if any(p.name == "as_json" for p in cmd.params) and draw(st.booleans()):
             args.append("--json")
         return [name, *map(str, args)]

@@ -224,22 +224,21 @@ class Rule:
     """How one option's value is checked as it is parsed (see :data:`OPTION_RULES`).
 
     ``kind`` is ``"number"`` (finite float; ``positive``/``low``/``high`` bounds), ``"int"``
-    (integer in [``low``, ``high``]), ``"text"`` (non-empty; one of ``choices`` when given;
-    ``allow_empty`` lets an explicit ``""`` through), ``"file"`` (an output file:
+    (integer in [``low``, ``high``]), ``"text"`` (non-empty; one of ``choices`` when given),
+    ``"file"`` (an output file:
     :func:`output_path` with ``suffixes``), ``"folder"`` (an output folder: not a file) or
     ``"any"`` (flags, choices typer checks). Input files are checked by their readers.
     """
 
     __slots__ = ("kind", "unit", "positive", "low", "high", "low_inclusive", "high_inclusive", "suffixes",
-                 "choices", "allow_empty")
+                 "choices")
 
     def __init__(self, kind: str = "number", *, unit: str = "", positive: bool = False,
                  low: Optional[float] = None, high: Optional[float] = None, low_inclusive: bool = True,
-                 high_inclusive: bool = True, suffixes: tuple[str, ...] = (), choices: tuple[str, ...] = (),
-                 allow_empty: bool = False) -> None:
+                 high_inclusive: bool = True, suffixes: tuple[str, ...] = (), choices: tuple[str, ...] = ()) -> None:
         self.kind, self.unit, self.positive, self.low, self.high = kind, unit, positive, low, high
         self.low_inclusive, self.high_inclusive = low_inclusive, high_inclusive
-        self.suffixes, self.choices, self.allow_empty = suffixes, choices, allow_empty
+        self.suffixes, self.choices = suffixes, choices
 
     def check(self, value: Any, option: str) -> Any:
         """``value`` checked (one :class:`ParameterError` naming ``option`` otherwise)."""
@@ -252,7 +251,7 @@ class Rule:
         text = str(value)
         if isinstance(value, Enum):
             return value
-        if not text.strip() and not (k == "text" and self.allow_empty and text == ""):
+        if not text.strip():
             raise _fail(option, "must not be empty", text)
         if k == "text" and self.choices and text not in self.choices:
             raise _fail(option, f"must be one of {', '.join(self.choices)}", text)
@@ -323,7 +322,6 @@ OPTION_RULES: dict[str, Rule] = {
     "--projection": Rule("text", choices=("axis", "cos")),
     "--drive": Rule("text", choices=("piezo", "electrostatic", "combined")),
     "calibrate-cone --vary": Rule("text", choices=("kcone", "k2")),
-    "fit-sweep --free": Rule("text", allow_empty=True),
     "--out": _OUT_NC,
     "--png": Rule("file", suffixes=(".png",)),
     "acquire --out": Rule("folder"),
@@ -409,10 +407,7 @@ def reject_empty(command: str, params: list, args: list[str]) -> None:
             i += 1
             continue
         if value is not None and not value.strip():
-            shown, param = takes_value[opt]
-            rule = option_rule(command, shown, param.type.name)
-            if not (rule.kind == "text" and rule.allow_empty and value == ""):
-                raise _fail(shown, "must not be empty", value)
+            raise _fail(takes_value[opt][0], "must not be empty", value)
 
 
 def _checked(name: str, cmd: Any) -> None:
@@ -552,15 +547,20 @@ def split_assignment(text: str, option: str, *, metavar: str = "FIELD=VALUE", ex
 # probe and contact selection shared by commands
 # --------------------------------------------------------------------------------------------
 
-def select_probe(name: Optional[str], path: Optional[Path], *, default: str = DEFAULT_PROBE) -> "Probe":
-    """The probe of ``--probe NAME`` or ``--probe-file PATH`` (not both; neither → ``default``)."""
+def select_probe(name: Optional[str], path: Optional[Path], *, default: str = DEFAULT_PROBE,
+                 option: str = "--probe") -> "Probe":
+    """The probe of ``--probe NAME`` or ``--probe-file PATH`` (not both; neither → ``default``);
+    ``option`` is how the name option was typed (``--base-probe`` for sem-measure)."""
     from .probe import load_probe, preset
 
     if name is not None and path is not None:
-        raise ParameterError("give --probe or --probe-file, not both")
+        raise ParameterError(f"give {option} or --probe-file, not both")
     if path is not None:
         return load_probe(path)
-    return preset(name or default)
+    try:
+        return preset(name or default)
+    except ParameterError as exc:
+        raise ParameterError(f"{option}: {exc}") from None
 
 
 def default_k2_ratio(model: str, k2_ratio: Optional[float]) -> float:

@@ -188,7 +188,11 @@ def register(app: typer.Typer) -> None:
         if log is None and len(paths) == 1 and paths[0].is_dir():
             log = find_log(paths[0])
         spec, _ = spectrogram_from_files([str(p) for p in paths], log=log)
+        from .fit import OPTIONAL
+
         names = tuple(n.strip() for n in free.split(",") if n.strip())
+        if any(n not in OPTIONAL for n in names):
+            raise ParameterError(f"--free must list some of {', '.join(OPTIONAL)}, got {free!r}")
         res = fit_sweep(spec, pr, detection=detection, origin_from_end_um=origin_from_end_um, free=names,
                         spot_diameter_um=spot_um).to_dict()
         if as_json:

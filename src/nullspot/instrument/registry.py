@@ -115,7 +115,7 @@ def load_entrypoint(name: str) -> InstrumentEntrypoint:
     """Import the entry point registered as ``name`` (cached by importlib)."""
     eps = _entry_points()
     if name not in eps:
-        raise ParameterError(f"unknown instrument {name!r}: registered are {', '.join(sorted(eps))} "
+        raise ParameterError(f"--instrument: unknown instrument {name!r}: registered are {', '.join(sorted(eps))} "
                              "(see `nullspot instruments`)")
     ep, dist = eps[name]
     try:

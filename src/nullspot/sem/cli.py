@@ -58,7 +58,7 @@ def run_sem_measure(
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        base = kit.select_probe(None if probe_file is not None else base_probe, probe_file)
+        base = kit.select_probe(None if probe_file is not None else base_probe, probe_file, option="--base-probe")
         top_img = load_image(top, scale_um_per_px)
         tv = measure_top_view(top_img, apex_px=apex)
         side_img = sv = None

@@ -174,6 +174,9 @@ def _type(param) -> str:
     return t if t in ("float", "integer", "path") else "text"
 
 
+_BASE_ERRORS: dict[str, str] = {}
+
+
 def _judge(args, code, out, err, must_refuse: bool, option: str) -> bool:
     try:
         check_outcome(args, code, out, err)
@@ -181,7 +184,11 @@ def _judge(args, code, out, err, must_refuse: bool, option: str) -> bool:
         return False
     if code == 0:
         return not must_refuse
-    return option in err
+    if option in err:
+        return True
+    # a value that may be valid, refused for a reason the base arguments already have (e.g. the
+    # missing SEM image of sem-measure's base arguments): not this option's fault
+    return not must_refuse and err == _BASE_ERRORS.get(args[0])
 
 
 def battery(w: dict, every: int = 1):
@@ -190,6 +197,8 @@ def battery(w: dict, every: int = 1):
     names = sorted(cmds)[::every]
     for name in names:
         cmd = cmds[name]
+        code, _, err = run_main([name, *base_args(name, w)])
+        _BASE_ERRORS[name] = err if code else ""
         for p in fuzzable(cmd):
             if getattr(p, "is_flag", False):
                 continue

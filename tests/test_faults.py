@@ -85,7 +85,7 @@ def test_acquire_killed_then_resumed_equals_an_uninterrupted_run(tmp_path):
             proc.kill()
     assert len(list(cut.glob("L500nN/Tune_*.txt"))) < 8  # really interrupted
     # a temporary left mid-write (as a kill during a write would) is cleaned by the next start
-    (cut / "L500nN" / f".Tune_x.txt.0123456789ab{atomic.TEMP_SUFFIX}.txt").write_text("partial")
+    (cut / "L500nN" / f".Tune_x.txt.99999999-0123456789ab{atomic.TEMP_SUFFIX}.txt").write_text("partial")
     code, _, err = run_main([*ACQUIRE, "--out", cut, "--resume"])
     assert code == 0, err
     assert temporaries(cut) == []
@@ -296,7 +296,7 @@ def test_temporary_is_never_opened_through_a_link(tmp_path, monkeypatch):
     victim.write_text("precious")
     names = iter(["aaaaaaaaaaaa", "bbbbbbbbbbbb"])
     monkeypatch.setattr(atomic.secrets, "token_hex", lambda n: next(names))
-    (tmp_path / f".out.txt.aaaaaaaaaaaa{atomic.TEMP_SUFFIX}.txt").symlink_to(victim)
+    (tmp_path / f".out.txt.{os.getpid()}-aaaaaaaaaaaa{atomic.TEMP_SUFFIX}.txt").symlink_to(victim)
     write_atomic(tmp_path / "out.txt", "new")
     assert victim.read_text() == "precious" and (tmp_path / "out.txt").read_text() == "new"
 
@@ -379,3 +379,17 @@ def test_no_nan_sneaks_through(tmp_path):
     ds = xr.Dataset({"v": ("i", np.array([1.0, np.nan]))})
     write_netcdf(ds, tmp_path / "n.nc")
     assert np.isnan(read_netcdf(tmp_path / "n.nc").v.values[1])
+
+
+def test_a_killed_writers_temporary_is_cleaned_at_the_next_write(tmp_path):
+    """A temporary whose writer died goes at the next write of that file; a live writer's stays
+    (each temporary's name carries its writer's pid)."""
+    dead_pid = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                              text=True).stdout.strip()
+    dead = tmp_path / f".m.nc.{dead_pid}-0123456789ab{atomic.TEMP_SUFFIX}.nc"
+    dead.write_bytes(b"half a netCDF")
+    live = tmp_path / f".m.nc.{os.getppid()}-ba9876543210{atomic.TEMP_SUFFIX}.nc"
+    live.write_bytes(b"being written")
+    write_atomic(tmp_path / "m.nc", b"whole")
+    assert not dead.exists() and live.exists()
+    assert (tmp_path / "m.nc").read_bytes() == b"whole"

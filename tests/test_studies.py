@@ -179,7 +179,7 @@ def test_study_cli_json(capsys, cmd, tmp_path):
 @pytest.mark.parametrize("cmd,words", [
     (["design", "--vary", "colour=1:2:3"], "not a probe parameter"), (["design", "--vary", "tilt_deg=1:2"], "design axis"), (["design", "--vary", "colour_um=1:2:3"], "not a probe parameter"),
     (["map", "--f-range-khz", "500:100"], "MIN < MAX"), (["dc-ramp", "--bias-range", "6:-6:5"], "MIN < MAX"),
-    (["calibrate-cone", "--target-rebound", "1.5"], "target rebound"), (["figures", "--out", "/tmp/x", "--only", "fig99"], "unknown figure"),
+    (["calibrate-cone", "--target-rebound", "1.5"], "--target-rebound"), (["figures", "--out", "/tmp/x", "--only", "fig99"], "unknown figure"),
     (["benchmark-models", "--k1-range", "1e9:1e2:5"], "inverted"),
 ])
 def test_study_cli_bad_input(capsys, cmd, words):

@@ -3,7 +3,7 @@
 One home for three ideas every writer shares:
 
 * :func:`atomic_output` / :func:`write_atomic` — a temporary file is created *exclusively*
-  (``O_CREAT | O_EXCL | O_NOFOLLOW``, an unpredictable name ``.NAME.<random>.nstmp.SUFFIX``) in the
+  (``O_CREAT | O_EXCL | O_NOFOLLOW``, an unpredictable name ``.NAME.<pid>-<random>.nstmp.SUFFIX``) in the
   destination's folder, written, fsynced, given the user's normal file mode (``0o666 & ~umask``,
   not mkstemp's 0600) and renamed over the destination (the rename replaces a planted symlink
   instead of following it); the folder is fsynced so the rename survives a crash. Any
@@ -64,11 +64,34 @@ def _reason(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's live process
+        return True
+    return True
+
+
+def _clean_stale(path: Path) -> None:
+    """Remove the temporaries of ``path`` left by writers that died (kill -9 mid-write): each
+    temporary's name carries its writer's pid, and only those of dead writers are removed (no lock
+    on the file itself: HDF5 locks the files it writes)."""
+    import glob
+
+    for p in path.parent.glob(f".{glob.escape(path.name)}.*{TEMP_SUFFIX}*"):
+        pid = p.name[len(path.name) + 2:].split("-", 1)[0]
+        if p.is_symlink() or not pid.isdigit() or not _alive(int(pid)):
+            with contextlib.suppress(OSError):
+                p.unlink()
+
+
 def _create_temp(path: Path) -> tuple[int, Path]:
     """An exclusively created, never-followed temporary file beside ``path`` (fd, path)."""
     for _ in range(100):
         # the destination's suffix is kept last, for writers that choose a format by it (matplotlib)
-        tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}{TEMP_SUFFIX}{path.suffix}")
+        tmp = path.with_name(f".{path.name}.{os.getpid()}-{secrets.token_hex(6)}{TEMP_SUFFIX}{path.suffix}")
         try:
             fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW | _CLOEXEC, 0o600)
         except FileExistsError:
@@ -97,6 +120,7 @@ def atomic_output(path: str | os.PathLike, *, option: str = "--out") -> Iterator
     path = Path(path)
     folder = path.parent
     try:
+        _clean_stale(path)
         fd, tmp = _create_temp(path)
     except OSError as exc:
         raise OutputError(f"{option} {path}: cannot write in {folder} ({_reason(exc)})") from None

@@ -511,6 +511,10 @@ def main(argv: Optional[list[str]] = None) -> int:
     except _click_exc.ClickException as exc:
         typer.echo(f"error: {' '.join(exc.format_message().split())}", err=True)
         return 2
+    except OSError as exc:  # a file the command could not read or write: one line, not a traceback
+        where = f"{exc.filename}: " if exc.filename else ""
+        typer.echo(f"error: {where}{exc.strerror or exc}", err=True)
+        return 1
     except (KeyboardInterrupt, getattr(_click_exc, "Abort", KeyboardInterrupt)):
         typer.echo("aborted", err=True)
         return 130

@@ -57,7 +57,7 @@ def _chosen(only: list[str] | None) -> list[str]:
     chosen = list(only) if only else names()
     unknown = [n for n in chosen if n not in names()]
     if unknown:
-        raise ParameterError(f"unknown figure name(s) {', '.join(unknown)}; choose from {', '.join(names())}")
+        raise ParameterError(f"--only: unknown figure name(s) {', '.join(unknown)}; choose from {', '.join(names())}")
     return chosen
 
 

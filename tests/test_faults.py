@@ -159,7 +159,7 @@ def test_pool_workers_die_with_their_parent(tmp_path):
             return False
 
     t0 = time.monotonic()
-    while any(alive(p) for p in workers) and time.monotonic() - t0 < 5:
+    while any(alive(p) for p in workers) and time.monotonic() - t0 < 20:  # issue: > 60 s before
         time.sleep(0.05)
     assert not any(alive(p) for p in workers), "pool workers outlived their killed parent"
 

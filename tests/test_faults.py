@@ -59,6 +59,18 @@ def _wait_for(predicate, timeout: float, proc=None) -> None:
         time.sleep(0.05)
 
 
+def _kill_when(args: list[str], progressed) -> None:
+    """Run the CLI with ``args`` in a subprocess and SIGKILL it once ``progressed()`` holds."""
+    proc = subprocess.Popen(_cli(*map(str, args)), stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for(progressed, 120, proc)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
 def _tree(folder: Path) -> dict[str, bytes]:
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
             if p.is_file() and p.name != atomic.LOCK_NAME and p.name != "truth.json"}
@@ -75,14 +87,7 @@ def test_acquire_killed_then_resumed_equals_an_uninterrupted_run(tmp_path):
     whole, cut = tmp_path / "whole", tmp_path / "cut"
     code, _, err = run_main([*ACQUIRE, "--out", whole])
     assert code == 0, err
-    proc = subprocess.Popen(_cli(*ACQUIRE, "--out", str(cut)), stderr=subprocess.PIPE, text=True)
-    try:
-        _wait_for(lambda: len(list(cut.glob("L500nN/Tune_*.txt"))) >= 3, 120, proc)
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    _kill_when([*ACQUIRE, "--out", cut], lambda: len(list(cut.glob("L500nN/Tune_*.txt"))) >= 3)
     assert len(list(cut.glob("L500nN/Tune_*.txt"))) < 8  # really interrupted
     # a temporary left mid-write (as a kill during a write would) is cleaned by the next start
     (cut / "L500nN" / f".Tune_x.txt.99999999-0123456789ab{atomic.TEMP_SUFFIX}.txt").write_text("partial")
@@ -107,14 +112,7 @@ def test_sweep_killed_then_resumed_equals_an_uninterrupted_run(tmp_path):
     code, _, err = run_main([*SWEEP, "--out", whole])
     assert code == 0, err
     partial = tmp_path / "cut.nc.partial"
-    proc = subprocess.Popen(_cli(*SWEEP, "--out", str(cut)), stderr=subprocess.PIPE, text=True)
-    try:
-        _wait_for(lambda: len(list(partial.glob("chunk_*.json"))) >= 1, 120, proc)
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    _kill_when([*SWEEP, "--out", cut], lambda: len(list(partial.glob("chunk_*.json"))) >= 1)
     assert not cut.exists() and partial.is_dir()
     code, _, err = run_main([*SWEEP, "--out", cut])
     one_error(code, err, "--resume")  # an interrupted run is never silently restarted

@@ -293,7 +293,9 @@ def test_temporary_is_never_opened_through_a_link(tmp_path, monkeypatch):
     victim = tmp_path / "victim.txt"
     victim.write_text("precious")
     names = iter(["aaaaaaaaaaaa", "bbbbbbbbbbbb"])
-    monkeypatch.setattr(atomic.secrets, "token_hex", lambda n: next(names))
+    import secrets
+
+    monkeypatch.setattr(secrets, "token_hex", lambda n: next(names))
     (tmp_path / f".out.txt.{os.getpid()}-aaaaaaaaaaaa{atomic.TEMP_SUFFIX}.txt").symlink_to(victim)
     write_atomic(tmp_path / "out.txt", "new")
     assert victim.read_text() == "precious" and (tmp_path / "out.txt").read_text() == "new"

@@ -23,7 +23,6 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
-import secrets
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -89,6 +88,8 @@ def _clean_stale(path: Path) -> None:
 
 def _create_temp(path: Path) -> tuple[int, Path]:
     """An exclusively created, never-followed temporary file beside ``path`` (fd, path)."""
+    import secrets
+
     for _ in range(100):
         # the destination's suffix is kept last, for writers that choose a format by it (matplotlib)
         tmp = path.with_name(f".{path.name}.{os.getpid()}-{secrets.token_hex(6)}{TEMP_SUFFIX}{path.suffix}")

@@ -27,6 +27,13 @@ What is here
   the same helpers. Scalar options already converted by typer go through :func:`check_number`
   or the short forms :func:`positive`, :func:`fraction`, :func:`count`; output paths through
   :func:`output_path`.
+* Every option checked where it is parsed: :data:`OPTION_RULES` states the rule of each option
+  (finite, bounds with units, integer sizes with their upper bounds :data:`MAX_SWEEP_POINTS` …,
+  choices, output file suffixes) and :class:`CheckedGroup` — the click group of the app — applies
+  it to every value the user typed before the command body runs (:func:`check_parameters`), and
+  refuses an empty value (:func:`reject_empty`). A new option gets "finite" (floats) or
+  "not empty" (text, paths) for free; give it a rule here when it has a range. Writing files is
+  :mod:`nullspot.atomic` (one atomic writer, folder locks).
 * :func:`select_probe` (``--probe`` / ``--probe-file``), :func:`default_k2_ratio`.
 * Output: :func:`fmt` (``—`` for a missing value), :func:`echo_points` (the table of the four
   operating points), :func:`json_clean` / :func:`json_dumps` / :func:`echo_json` (always valid
@@ -630,7 +637,7 @@ def echo_json(obj: Any, **kwargs: Any) -> None:
 
 __all__ = [
     "CheckedGroup", "MAX_BOOTSTRAP", "MAX_FREQUENCIES", "MAX_POSITIONS", "MAX_SAMPLES", "MAX_SWEEP_POINTS",
-    "MAX_WORKERS", "OPTION_RULES", "Rule", "check_parameters", "option_rule",
+    "MAX_WORKERS", "OPTION_RULES", "Rule", "check_parameters", "option_rule", "reject_empty",
     "DEFAULT_PROBE", "MAX_POINTS", "POINT_LABELS", "ConeModel", "ConeModelOpt", "JsonOpt", "ModelName",
     "ModelOpt", "OutOpt", "PngOpt", "ProbeFileOpt", "ProbeOpt", "QuietOpt", "SchedulerOpt", "WorkersOpt",
     "check_number", "count", "default_k2_ratio", "echo_json", "echo_points", "fmt", "fraction", "json_clean",

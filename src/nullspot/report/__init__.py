@@ -6,7 +6,7 @@ Flow (an edge of the package: it imports the analyses, nothing imports it)::
     adapter  (the one place that calls experiment / instrument: analyze-sweep, analyze-contrast,
               analyze-load, fit-sweep and their figures)
       -> build   (answer per load, figures, per-position table, warnings, provenance)
-      -> render  (Jinja2 template templates/report.html.j2 -> HTML, written by atomic.write_atomic)
+      -> render  (Jinja2 template templates/report.html.j2 -> HTML, written by nullspot.atomic.write_atomic)
     cli: ``nullspot report PATH --out report.html``; ``nullspot acquire ... --report``
 """
 

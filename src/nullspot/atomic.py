@@ -73,6 +73,18 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def _abandoned(p: Path) -> bool:
+    """A temporary no live writer owns: a symlink, an old-style ``.NAME.tmp``, or a
+    ``.NAME.<pid>-<random>.nstmp*`` whose writer (pid) is gone."""
+    if p.is_symlink():
+        return True
+    name = p.name
+    if TEMP_SUFFIX not in name:
+        return name.startswith(".") and name.endswith(".tmp")
+    pid = name[:name.index(TEMP_SUFFIX)].rsplit(".", 1)[-1].split("-", 1)[0]
+    return not pid.isdigit() or not _alive(int(pid))
+
+
 def _clean_stale(path: Path) -> None:
     """Remove the temporaries of ``path`` left by writers that died (kill -9 mid-write): each
     temporary's name carries its writer's pid, and only those of dead writers are removed (no lock
@@ -80,8 +92,7 @@ def _clean_stale(path: Path) -> None:
     import glob
 
     for p in path.parent.glob(f".{glob.escape(path.name)}.*{TEMP_SUFFIX}*"):
-        pid = p.name[len(path.name) + 2:].split("-", 1)[0]
-        if p.is_symlink() or not pid.isdigit() or not _alive(int(pid)):
+        if _abandoned(p):
             with contextlib.suppress(OSError):
                 p.unlink()
 
@@ -169,20 +180,18 @@ def write_with(path: str | os.PathLike, writer: Callable[[Path], object], *, opt
 
 
 def clean_leftovers(folder: str | os.PathLike, *, recursive: bool = True) -> list[Path]:
-    """Remove the temporary files (``.*.nstmp*``, and the ``.NAME.tmp`` of older versions) a killed
-    writer left in ``folder``; call it only while holding the folder's :func:`folder_lock`."""
+    """Remove the temporary files (``.*.nstmp*`` of dead writers, and the ``.NAME.tmp`` of older
+    versions) killed writers left in ``folder``; called while holding the folder's :func:`folder_lock`."""
     folder = Path(folder)
     removed = []
     if not folder.is_dir():
         return removed
     pattern = "**/.*" if recursive else ".*"
     for p in folder.glob(pattern):
-        name = p.name
-        if TEMP_SUFFIX in name or name.endswith(".tmp"):
+        if (TEMP_SUFFIX in p.name or p.name.endswith(".tmp")) and (p.is_symlink() or p.is_file()) and _abandoned(p):
             with contextlib.suppress(OSError):
-                if p.is_symlink() or p.is_file():
-                    p.unlink()
-                    removed.append(p)
+                p.unlink()
+                removed.append(p)
     return removed
 
 

@@ -295,7 +295,7 @@ OPTION_RULES: dict[str, Rule] = {
     "--k2-ratio": Rule(low=0.0, high=1e3),
     "--c1": Rule(unit="N·s/m", low=0.0, high=1e3),
     "--c2": Rule(unit="N·s/m", low=0.0, high=1e3),
-    "--psi-deg": Rule(unit="degrees", low=-90.0, high=90.0),
+    "--psi-deg": Rule(unit="degrees", low=-90.0, high=90.0, low_inclusive=False, high_inclusive=False),
     "--tilt-deg": Rule(unit="degrees", low=-90.0, high=90.0, low_inclusive=False, high_inclusive=False),
     "--quasistatic-hz": Rule(unit="Hz", positive=True, high=1e9),
     "--overhang-width-ratio": Rule(low=0.0, high=100.0),

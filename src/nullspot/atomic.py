@@ -203,18 +203,19 @@ def folder_lock(folder: str | os.PathLike, *, what: str = "run folder") -> Itera
     """Hold an exclusive lock on ``folder`` (created if needed) while the block runs.
 
     A second holder gets :class:`FolderLockedError` naming the first one's pid. The lock file is
-    opened without following symlinks; the kernel releases the lock when the holder exits.
+    opened without following symlinks and removed on release; the kernel releases the lock when
+    the holder exits, so the file a killed holder leaves behind blocks nothing.
     """
     import fcntl
 
     folder = Path(folder)
     lock_path = folder / LOCK_NAME
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | _NOFOLLOW | _CLOEXEC, file_mode())
-    except OSError as exc:
-        raise OutputError(f"cannot lock the {what} {folder} ({_reason(exc)})") from None
-    try:
+    while True:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | _NOFOLLOW | _CLOEXEC, file_mode())
+        except OSError as exc:
+            raise OutputError(f"cannot lock the {what} {folder} ({_reason(exc)})") from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -222,14 +223,21 @@ def folder_lock(folder: str | os.PathLike, *, what: str = "run folder") -> Itera
                 holder = os.pread(fd, 64, 0).decode("ascii", "replace").strip() or "unknown"
             except OSError:
                 holder = "unknown"
+            os.close(fd)
             raise FolderLockedError(f"the {what} {folder} is being written by another nullspot run (pid {holder}); "
                                     "wait for it to finish or stop it") from None
+        try:  # the file we locked must still be the lock file (its previous holder removes it)
+            same = os.fstat(fd).st_ino == os.stat(lock_path, follow_symlinks=False).st_ino
+        except OSError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    try:
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-        try:
-            yield folder
-        finally:
-            with contextlib.suppress(OSError):
-                os.ftruncate(fd, 0)
+        yield folder
     finally:
+        with contextlib.suppress(OSError):
+            os.unlink(lock_path)  # removed while still held: the folder holds only the run's files
         os.close(fd)

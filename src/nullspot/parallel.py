@@ -10,6 +10,8 @@ finishes (used to append finished points to an output store).
 from __future__ import annotations
 
 import os
+import sys
+import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
@@ -22,8 +24,9 @@ class SchedulerError(NullspotError, ConnectionError):
 
 
 def _die_with_parent(parent_pid: int) -> None:
-    """Pool-worker initializer: the worker is killed when the process that started it dies
-    (``prctl(PR_SET_PDEATHSIG, SIGKILL)`` on Linux), so a killed run leaves no orphans."""
+    """Pool-worker initializer: the worker is killed when its parent dies
+    (``prctl(PR_SET_PDEATHSIG, SIGKILL)`` on Linux), so a killed run leaves no orphans. With the
+    forkserver start method the parent is the fork server, which exits when the run dies."""
     import signal
     import sys
 
@@ -35,8 +38,12 @@ def _die_with_parent(parent_pid: int) -> None:
             libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
         except (OSError, AttributeError):  # pragma: no cover - no prctl
             pass
-    if os.getppid() != parent_pid:  # the parent died before the signal was armed
+    try:  # the run died before the signal was armed (the direct parent may be a forkserver)
+        os.kill(parent_pid, 0)
+    except ProcessLookupError:
         os._exit(1)
+    except PermissionError:  # pragma: no cover - alive, another user
+        pass
 
 
 def default_workers() -> int:
@@ -82,7 +89,8 @@ def run_tasks(
                 for i, t in enumerate(tasks):
                     done(i, func(t))
             else:
-                pool = ProcessPoolExecutor(max_workers=w, initializer=_die_with_parent, initargs=(os.getpid(),))
+                pool = ProcessPoolExecutor(max_workers=w, mp_context=_pool_context(), initializer=_die_with_parent,
+                                           initargs=(os.getpid(),))
                 try:
                     futures = {pool.submit(func, t): i for i, t in enumerate(tasks)}
                     for fut in as_completed(futures):
@@ -95,6 +103,24 @@ def run_tasks(
         if bar is not None:
             bar.close()
     return results
+
+
+#: modules whose native state (mesher/solver threads and locks) does not survive a fork
+_FORK_UNSAFE_MODULES = ("netgen", "ngsolve")
+
+
+def _pool_context():
+    """The start method of the local pool: fork (fast, the default on Linux) unless forking is
+    unsafe in this process — other threads are running, or a native library that keeps threads
+    and locks (NGSolve/Netgen) is loaded: a forked child then hangs at its first mesh. Then
+    forkserver: children fork from a clean single-threaded server process."""
+    import multiprocessing as mp
+
+    if sys.platform == "win32" or "fork" not in mp.get_all_start_methods():
+        return None
+    if threading.active_count() > 1 or any(m in sys.modules for m in _FORK_UNSAFE_MODULES):
+        return mp.get_context("forkserver")
+    return mp.get_context("fork")
 
 
 def _progress(total: int, desc: str):

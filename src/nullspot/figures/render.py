@@ -26,7 +26,9 @@ def save_png(fig, path: Path) -> Path:
     from ..atomic import write_with
 
     try:
-        return write_with(path, lambda tmp: fig.savefig(tmp, format="png"), option="--out")
+        # zlib level 1: the same pixels (PNG is lossless), ~10 % less save time, ~25 % larger files
+        return write_with(path, lambda tmp: fig.savefig(tmp, format="png", pil_kwargs={"compress_level": 1}),
+                          option="--out")
     finally:
         plt.close(fig)
 

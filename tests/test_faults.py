@@ -136,12 +136,13 @@ def test_pool_workers_die_with_their_parent(tmp_path):
             run_tasks(slow, list(range(2)), workers=2)
     """)
     (tmp_path / "pool.py").write_text(script)
-    proc = subprocess.Popen([sys.executable, str(tmp_path / "pool.py")], stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, str(tmp_path / "pool.py")], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
     try:
         workers = []
         while len(workers) < 2:
             line = proc.stdout.readline()
-            assert line, "the pool script ended early"
+            assert line, f"the pool script ended early: {proc.stderr.read()}"
             workers += [int(w) for w in line.split()]
         proc.send_signal(signal.SIGKILL)
         proc.wait(10)

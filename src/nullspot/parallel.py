@@ -23,6 +23,29 @@ class SchedulerError(NullspotError, ConnectionError):
     """The dask scheduler could not be reached or failed."""
 
 
+def _die_with_parent(parent_pid: int) -> None:
+    """Pool-worker initializer: the worker is killed when its parent dies
+    (``prctl(PR_SET_PDEATHSIG, SIGKILL)`` on Linux), so a killed run leaves no orphans. With the
+    forkserver start method the parent is the fork server, which exits when the run dies."""
+    import signal
+    import sys
+
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):  # pragma: no cover - no prctl
+            pass
+    try:  # the run died before the signal was armed (the direct parent may be a forkserver)
+        os.kill(parent_pid, 0)
+    except ProcessLookupError:
+        os._exit(1)
+    except PermissionError:  # pragma: no cover - alive, another user
+        pass
+
+
 def default_workers() -> int:
     """Worker processes for the local pool: the CPUs this process may use."""
     try:
@@ -66,10 +89,16 @@ def run_tasks(
                 for i, t in enumerate(tasks):
                     done(i, func(t))
             else:
-                with ProcessPoolExecutor(max_workers=w, mp_context=_pool_context()) as pool:
+                pool = ProcessPoolExecutor(max_workers=w, mp_context=_pool_context(), initializer=_die_with_parent,
+                                           initargs=(os.getpid(),))
+                try:
                     futures = {pool.submit(func, t): i for i, t in enumerate(tasks)}
                     for fut in as_completed(futures):
                         done(futures[fut], fut.result())
+                except BaseException:  # an error or Ctrl-C: drop the queued tasks, do not wait for them
+                    pool.shutdown(wait=False, cancel_futures=True)
+                    raise
+                pool.shutdown()
     finally:
         if bar is not None:
             bar.close()

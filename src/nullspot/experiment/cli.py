@@ -76,9 +76,10 @@ def register(app: typer.Typer) -> None:
         if out is not None:
             to_netcdf(res, out)
         if png is not None:
+            from ..atomic import write_with
             from .figures import plot_sweep
 
-            plot_sweep(res, png)
+            write_with(png, lambda tmp: plot_sweep(res, tmp), option="--png")
         d = _report(msgs, res.to_dict())
         if as_json:
             kit.echo_json(d)
@@ -116,9 +117,10 @@ def register(app: typer.Typer) -> None:
                                             spot_um=spot, projection=projection,
                                             positions_from=_source(positions_from))
         if png is not None:
+            from ..atomic import write_with
             from .figures import plot_contrast
 
-            plot_contrast(res, png)
+            write_with(png, lambda tmp: plot_contrast(res, tmp), option="--png")
         d = res.to_dict()
         d["skipped"] = skipped
         _report(msgs, d)
@@ -151,9 +153,10 @@ def register(app: typer.Typer) -> None:
         with recorded_data_warnings() as msgs:
             series = analyze_load(run_dir, slope_fraction=slope_fraction)
         if png is not None:
+            from ..atomic import write_with
             from .figures import plot_load
 
-            plot_load(series, png)
+            write_with(png, lambda tmp: plot_load(series, tmp), option="--png")
         d = _report(msgs, series.to_dict())
         if as_json:
             kit.echo_json(d)

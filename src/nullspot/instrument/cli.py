@@ -21,7 +21,7 @@ def _loads(text: str) -> list[float]:
 
 
 def _positions(text: str):
-    return kit.parse_range(text, "--positions", "step", unit="µm")
+    return kit.parse_range(text, "--positions", "step", unit="µm", max_points=kit.MAX_POSITIONS)
 
 
 def _write_report(out: Path, cfg, quiet: bool) -> Path:
@@ -187,7 +187,9 @@ def register(app: typer.Typer) -> None:
             se = calibration_uncertainty(run, inputs, errors, outputs, base=result)
             result.update({f"{k}_se": v for k, v in se.items() if k in result})
         if out is not None:
-            out.write_text(dump_probe(cal.replace(name=f"{cal.name}-calibrated")))
+            from ..atomic import write_atomic
+
+            write_atomic(out, dump_probe(cal.replace(name=f"{cal.name}-calibrated")), option="--out")
             result["probe_file"] = str(out)
         if as_json:
             kit.echo_json(result)
@@ -229,7 +231,9 @@ def register(app: typer.Typer) -> None:
             typer.echo(f"k* = {res['k_star_n_per_m']:.4g} N/m, c1 = {res['c1_n_s_per_m']:.3g} N·s/m, "
                        f"f_free = {res['f_free_hz'] / 1e3:.3f} kHz, stage origin {res['origin_from_end_um']:.2f} µm "
                        "from the free end")
-            typer.echo(f"model f_CR = {res['f_cr_hz'] / 1e3:.3f} kHz, Q = {res['q']:.1f}; χ²ᵣ = {res['chi2_reduced']:.3g} "
+            f_cr = res["f_cr_hz"]
+            typer.echo(f"model f_CR = {kit.fmt(f_cr and f_cr / 1e3, '.3f')} kHz, Q = {kit.fmt(res['q'], '.1f')}; "
+                       f"χ²ᵣ = {kit.fmt(res['chi2_reduced'], '.3g')} "
                        f"(noise σ {kit.fmt(float(np.median(res['noise_sigma'])), '.3g')} per component)")
             for key in ("d_ns", "s_ns", "d_esbs", "s_esbs"):
                 v, ci = res[f"{key}_um"], res[f"{key}_ci_um"]
@@ -244,19 +248,20 @@ def _adaptive(inst, loads: list[float], span, tol_um: float, out: Path, as_json:
     """``acquire --adaptive-tol-um``: the adaptive D-NS search per load (tunes only)."""
     import numpy as np
 
+    from ..atomic import folder_lock
     from .adaptive import adaptive_d_ns
 
-    out.mkdir(parents=True, exist_ok=True)
     lo, hi = float(np.min(span)), float(np.max(span))
     runs = []
-    for load in loads:
-        folder = out / f"L{int(round(load))}nN"
-        folder.mkdir(exist_ok=True)
-        r = adaptive_d_ns(inst, load, (lo, hi), tol_um=tol_um, max_points=max(len(span), 5), folder=folder)
-        if hasattr(inst, "truth"):
-            r["truth_ns_um"] = inst.truth(load, (lo, hi))["ns_um"]
-        r["dense_positions"] = len(span)
-        runs.append(r)
+    with folder_lock(out):  # a second writer of the same folder gets an error naming this pid
+        for load in loads:
+            folder = out / f"L{int(round(load))}nN"
+            folder.mkdir(exist_ok=True)
+            r = adaptive_d_ns(inst, load, (lo, hi), tol_um=tol_um, max_points=max(len(span), 5), folder=folder)
+            if hasattr(inst, "truth"):
+                r["truth_ns_um"] = inst.truth(load, (lo, hi))["ns_um"]
+            r["dense_positions"] = len(span)
+            runs.append(r)
     written = report() if report is not None else None
     if as_json:
         kit.echo_json({"adaptive": runs, **({"report": str(written)} if written else {})})

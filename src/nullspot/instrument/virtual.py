@@ -125,8 +125,8 @@ def realistic_config(**changes: Any) -> VirtualConfig:
 class VirtualInstrument:
     """Implements :class:`nullspot.instrument.Instrument` with the two-segment beam model.
 
-    Noise is drawn from a stream keyed by (seed, kind, load, position, window, repeat), not from one
-    stream restarted at the seed, so a resumed run writes the files of the uninterrupted one.
+    Noise is drawn from a stream keyed by (seed, load, position, what is acquired, repeat), not from
+    one stream restarted at the seed, so a resumed run writes the files of the uninterrupted one.
     """
 
     stage_resolution_um: float = DEFAULT_STAGE_RESOLUTION_UM
@@ -137,7 +137,6 @@ class VirtualInstrument:
         self.position_um: float | None = None
         self.clock_s = 0.0
         self.steps = 0
-        self._repeats: dict[tuple, int] = {}
 
     @property
     def tune_window_hz(self) -> tuple[float, float] | None:
@@ -147,14 +146,6 @@ class VirtualInstrument:
     @property
     def tune_points(self) -> int | None:
         return self.config.tune_points
-
-    def _rng(self, kind: int, *window: float) -> np.random.Generator:
-        """The noise stream of one acquisition: keyed by what is acquired, where and how often."""
-        key = (kind, int(round((self.load_nn or 0.0) * 1e3)), int(round((self.position_um or 0.0) * 1e3)) + 2**40,
-               *(int(round(w)) for w in window))
-        n = self._repeats.get(key, 0)
-        self._repeats[key] = n + 1
-        return np.random.default_rng([self.config.seed, *key, n])
 
     # -- physics knobs -------------------------------------------------------------------------
     def stiffness(self, load_nn: float) -> float:
@@ -221,9 +212,25 @@ class VirtualInstrument:
         if self.load_nn is None or self.position_um is None:
             raise InstrumentError("set_load and move_laser before acquiring")
 
-    def _noise(self, n: int, bandwidth: float, rng: np.random.Generator) -> np.ndarray:
+    def _noise(self, n: int, bandwidth: float) -> np.ndarray:
         s = self.config.noise_pm_per_rthz * 1e-12 * math.sqrt(bandwidth) / math.sqrt(2)
+        rng = self._stream(n, bandwidth)
         return s * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+
+    def _stream(self, *what) -> np.random.Generator:
+        """The noise stream of one acquisition: a function of the seed, the load, the position,
+        what is acquired and how often it was acquired before — not of the acquisitions that came
+        before it, so a resumed run draws exactly the noise an uninterrupted run draws."""
+        import hashlib
+
+        # 9 significant digits: a load that reached the instrument through another unit chain
+        # (e.g. setpoint volts × k × InvOLS) differs in the last bit only and gets the same stream
+        key = ",".join(format(float(v), ".9g") for v in (self.load_nn, self.position_um, *what))
+        self._repeats = getattr(self, "_repeats", {})
+        k = self._repeats[key] = self._repeats.get(key, -1) + 1
+        digest = hashlib.sha256(f"{key}#{k}".encode()).digest()
+        self.rng = np.random.default_rng([self.config.seed, int.from_bytes(digest[:8], "little")])
+        return self.rng
 
     def invols(self) -> float:
         """InvOLS (m/V) at the current laser position (drifting along the sweep)."""
@@ -239,8 +246,7 @@ class VirtualInstrument:
         c = self.config
         f = np.linspace(f_start_hz, f_stop_hz, int(points))
         d = self.detected(self.contact(self.load_nn), f, [self.x_of(self.position_um)])
-        rng = self._rng(0, f_start_hz, f_stop_hz, points)
-        z = d["piezo"][:, 0] + d["es"][:, 0] + self._noise(f.size, c.tune_bandwidth_hz, rng)
+        z = d["piezo"][:, 0] + d["es"][:, 0] + self._noise(f.size, c.tune_bandwidth_hz)
         inv = self.invols()
         v = c.detector_gain * z / inv
         self.clock_s += points * c.seconds_per_tune_point
@@ -266,8 +272,7 @@ class VirtualInstrument:
         layers = {}
         for scan, sgn in (("Trace", 1.0), ("Retrace", -1.0)):
             sig = dom[None, :] * piezo + es + sgn * fr
-            rng = self._rng(1 if sgn > 0 else 2, scan_size_m * 1e9, lines, points)
-            sig = np.broadcast_to(sig, (lines, points)) + self._noise(lines * points, c.image_bandwidth_hz, rng).reshape(lines, points)
+            sig = np.broadcast_to(sig, (lines, points)) + self._noise(lines * points, c.image_bandwidth_hz).reshape(lines, points)
             layers[f"Amplitude{scan}"] = np.abs(sig)
             layers[f"Phase{scan}"] = np.degrees(np.angle(sig))
         self.clock_s += lines * 2 * c.seconds_per_image_line

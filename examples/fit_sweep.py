@@ -47,4 +47,5 @@ print(f"ok = {result['ok']} {result['reasons']}; chi2_r = {result['chi2_reduced'
 print(f"fitted origin {result['origin_from_end_um']:.2f} µm from the end; "
       f"virtual instrument's k* {truth['k_star_n_per_m']:.0f} N/m")
 plot_fit(fit, spec, out / "fit.png")
+print(f"ln k* standard error: {result['stderr']['ln_k_0']:.4g}")
 print(f"fitted k* (N/m): {result['k_star_n_per_m']:.1f}")

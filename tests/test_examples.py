@@ -125,9 +125,12 @@ def test_fit_sweep(tmp_path):
     if value is None:
         pytest.xfail("fit_sweep did not produce a number (the fit is being reworked): "
                      + out.strip().splitlines()[-1])
-    # the model fitted is the data's own model: k* is recovered to the noise (≪ 1 %)
+    # the model fitted is the data's own model, with the lever's free resonance fitted too (issue #10):
+    # k* is recovered within its own standard error along the (k*, f_free) valley (3σ)
     truth = json.loads((tmp_path / "run" / "truth.json").read_text())["per_load"][0]
-    assert value == pytest.approx(truth["k_star_n_per_m"], rel=0.01)
+    se = float(re.search(r"ln k\* standard error: ([0-9.eE+-]+)", out).group(1))
+    assert 0 < se < 0.05
+    assert abs(math.log(value / truth["k_star_n_per_m"])) <= 3 * se
 
 
 @needs("ngsolve")

@@ -131,7 +131,7 @@ class FakeIgor:
         # the InvOLS variable as calibrated at the current spot position (an optical lever's
         # sensitivity moves with the spot): a function of the laser position, the virtual
         # instrument's own one when it has it, else constant
-        self.invols_along_lever = invols_along_lever or (None if invols is not None else getattr(self.virtual, "invols", None))
+        self.invols_along_lever = invols_along_lever or (None if invols is not None else getattr(self.virtual, "invols_at", None))
         self.variables: dict[str, float] = {
             "SpringConstant": cfg.probe.spring_constant if spring_constant is None else spring_constant,
             "InvOLS": cfg.invols_m_per_v if invols is None else invols,

@@ -234,8 +234,12 @@ class VirtualInstrument:
 
     def invols(self) -> float:
         """InvOLS (m/V) at the current laser position (drifting along the sweep)."""
+        return self.invols_at(self.position_um or 0.0)
+
+    def invols_at(self, position_um: float) -> float:
+        """InvOLS (m/V) with the laser at stage position ``position_um``."""
         c = self.config
-        return c.invols_m_per_v * (1 + c.invols_drift_per_um * (self.position_um or 0.0))
+        return c.invols_m_per_v * (1 + c.invols_drift_per_um * float(position_um))
 
     def acquire_tune(self, f_start_hz: float, f_stop_hz: float, points: int, drive_v: float | None = None) -> TuneData:
         """A frequency sweep of the detected response at the current load and laser position (with noise)."""

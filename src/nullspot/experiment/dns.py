@@ -3,9 +3,13 @@
 Two estimates, both from smooth fits versus position so the answer does not sit on a grid point:
 
 * **signed resonant response** (primary): the resonant peak R(x) of every position projected on
-  its dominant phase axis (θ = ½ arg Σ R², the axis the mode keeps up to its sign flip), so the
-  resonant amplitude collapses and changes sign at the null; the D-NS is the zero of a
-  weighted polynomial fit of this signed response. Uses every position, including those where the
+  a phase axis, so the resonant amplitude collapses and changes sign at the null; the D-NS is the
+  zero of a weighted polynomial fit of this signed response. The axis is first the dominant one
+  (θ = ½ arg Σ R²), then the direction of dR/dx at the null. A damped contact mode is complex:
+  its phase turns along the lever, so R(x) ≈ A·(x − x_n) + iB near the null with a quadrature
+  residue B; the projection on the global axis vanishes where that axis meets B, which at a low
+  load (Q ≈ 90) is 0.05 µm from the minimum of |R|. On the axis of A it vanishes at the
+  minimum of |R| itself (d|R|²/dx = 2 Re(R* dR/dx) = 0), the modal zero the paper calls the NS. Uses every position, including those where the
   resonance has vanished, and extrapolates beyond the span when the null lies outside it.
 * **branch crossing**: where a smooth fit of the antiresonance branch meets the one of the
   resonance branch (their difference is fitted, so the interval includes both).
@@ -25,16 +29,16 @@ from .roots import PolyFit, ZeroCrossing, fit_poly, zero_crossing
 __all__ = ["DNSResult", "d_ns", "signed_response"]
 
 
-def signed_response(branches: xr.Dataset) -> tuple[np.ndarray, np.ndarray, float]:
+def signed_response(branches: xr.Dataset, axis_rad: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
     """Signed resonant response s(x), its standard error and the phase axis θ (deg).
 
-    s = Re(R e^{−iθ}), positive at the first position.
+    s = Re(R e^{−iθ}), positive at the first position; θ = ``axis_rad`` or the dominant axis.
     """
     R = branches["peak_re"].values + 1j * branches["peak_im"].values
     cov = branches["peak_cov"].values
     if R.size == 0:
         raise AnalysisError("no positions")
-    theta = dominant_phase_axis(R)
+    theta = dominant_phase_axis(R) if axis_rad is None else float(axis_rad)
     s = signed_projection(R, theta)
     first = np.flatnonzero(np.abs(s) > 0)
     if first.size and s[first[0]] < 0:
@@ -42,6 +46,24 @@ def signed_response(branches: xr.Dataset) -> tuple[np.ndarray, np.ndarray, float
     u = np.array([np.cos(theta), np.sin(theta)])
     se = np.sqrt(np.maximum(np.einsum("i,kij,j->k", u, cov, u), 0.0))
     return s, se, float(np.degrees(theta))
+
+
+def _null_axis(branches: xr.Dataset, x0: float | None, se: np.ndarray) -> float | None:
+    """arg dR/dx at ``x0`` from weighted fits of Re R and Im R over the positions nearest to it
+    (as many as the local zero fit uses), or None when there is no zero or too few positions."""
+    pos = branches["position"].values.astype(float)
+    if x0 is None or pos.size < 4:
+        return None
+    R = branches["peak_re"].values + 1j * branches["peak_im"].values
+    m = max(8, pos.size // 3) if pos.size >= 12 else pos.size
+    near = np.sort(np.argsort(np.abs(pos - min(max(x0, pos.min()), pos.max())), kind="stable")[:m])
+    try:
+        d = [fit_poly(pos[near], part[near], se[near], degree="auto", max_degree=2).derivative(x0)
+             for part in (R.real, R.imag)]
+    except AnalysisError:
+        return None
+    slope = complex(d[0], d[1])
+    return float(np.angle(slope)) if np.isfinite(slope) and slope != 0 else None
 
 
 @dataclass
@@ -87,6 +109,13 @@ def d_ns(
     s, se, theta = signed_response(branches)
     zc, sfit = zero_crossing(pos, s, se, degree=degree, max_degree=max_degree, level=level,
                              extrapolate=extrapolate, bootstrap=bootstrap)
+    for _ in range(2):  # re-project on the direction of dR/dx at the null (module doc)
+        axis = _null_axis(branches, zc.position, se)
+        if axis is None:
+            break
+        s, se, theta = signed_response(branches, axis)
+        zc, sfit = zero_crossing(pos, s, se, degree=degree, max_degree=max_degree, level=level,
+                                 extrapolate=extrapolate, bootstrap=bootstrap)
     notes = []
     # branch crossing: fit f_ar − f_r where both exist, f_r smooth over valid positions
     fr = branches["resonance_hz"].values

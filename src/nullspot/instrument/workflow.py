@@ -52,6 +52,35 @@ def locate_resonance(inst: Instrument, f_lo: float, f_hi: float, points: int = 4
     return float(t.frequency_hz[i])
 
 
+def model_positions_um(inst: object, loads_nn: Sequence[float], *, step_um: float = 1.0, count: int = 30,
+                       margin_um: float = 5.0) -> list[float] | None:
+    """Default laser positions of a run on an instrument with a model (a ``truth`` method and a
+    ``position_of`` stage map, i.e. the virtual instrument): ``count`` positions ``step_um`` apart that
+    cover, with ``margin_um`` to spare, every operating point the model predicts for the loads — the
+    null spot and the blind spots of trace, retrace and average — and end no closer than 1 µm to the
+    free end (a spot centred beyond it is not a position on the lever). None for other instruments."""
+    truth, position_of = getattr(inst, "truth", None), getattr(inst, "position_of", None)
+    probe = getattr(getattr(inst, "config", None), "probe", None)
+    if truth is None or position_of is None or probe is None:
+        return None
+    clamp, free_end = position_of(0.0), position_of(probe.length)
+    points = []
+    for load in loads_nn:
+        near_end = (free_end - 10.0, free_end - 10.0)  # the model's points do not depend on the span
+        t = truth(float(load), near_end)
+        model = [v for v in (t.get("model_point_ns_um"), t.get("model_point_esbs_um")) if v is not None]
+        if model:  # the spot-averaged points, searched around the model's (truth widens by 10 µm)
+            t = truth(float(load), (max(min(model), clamp + 10.0), min(max(model), free_end - 10.0)))
+        points += [t.get("ns_um"), *t.get("esbs_um", {}).values(), *model]
+    points = [p for p in points if p is not None and math.isfinite(p)]
+    if not points:
+        return None
+    hi = step_um * math.floor(min(max(points) + margin_um, free_end - 1.0) / step_um + 1e-9)
+    lo = max(min(hi - (count - 1) * step_um, step_um * math.floor((min(points) - margin_um) / step_um)),
+             step_um * math.ceil(clamp / step_um))
+    return [float(v) for v in np.arange(lo, hi + step_um / 2, step_um)]
+
+
 def acquire(
     inst: Instrument,
     loads_nn: Sequence[float],

@@ -85,8 +85,11 @@ def d_esbs(
     for k in kinds:
         y = table[f"contrast_{k}"].values
         se = table[f"contrast_{k}_se"].values if f"contrast_{k}_se" in table else None
+        # the domain means' pixel-scatter errors include structure within the domains that is the
+        # same at every position (20× the position-to-position scatter on clean data): weights
+        # only, the scale from the residual scatter of the contrast fit
         zc, fit = zero_crossing(pos, y, se, degree=degree, max_degree=max_degree, level=level,
-                                extrapolate=extrapolate, bootstrap=bootstrap)
+                                extrapolate=extrapolate, bootstrap=bootstrap, relative_errors=True)
         crossings[k], fits[k] = zc, fit
         if zc.position is None:
             grad[k] = grad_se[k] = sig[k] = pct[k] = var[k] = resid[k] = None

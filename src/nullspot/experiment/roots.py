@@ -99,17 +99,23 @@ def _usable(x, y, sigma=None, *, positive_sigma: bool = False):
     return x[ok], y[ok], None if sigma is None else sigma[ok]
 
 
-def fit_poly(x, y, sigma=None, degree: int | str = "auto", max_degree: int = 3) -> PolyFit:
-    """Weighted polynomial fit of y(x); ``degree="auto"`` picks by BIC (needs ≥ degree+3 points)."""
+def fit_poly(x, y, sigma=None, degree: int | str = "auto", max_degree: int = 3, *,
+             relative_errors: bool = False) -> PolyFit:
+    """Weighted polynomial fit of y(x); ``degree="auto"`` picks by BIC (needs ≥ degree+3 points).
+
+    The covariance uses the stated ``sigma``, inflated by the reduced χ² when the residual scatter
+    exceeds them; ``relative_errors=True`` takes ``sigma`` as relative weights only and the scale
+    from the residual scatter (the reduced χ², up or down), for errors whose absolute size is not
+    known (e.g. a pixel scatter that includes structure within the domains)."""
     x, y, sigma = _usable(x, y, sigma, positive_sigma=True)
     n = x.size
     if n < 2:
         raise AnalysisError(f"need at least 2 usable points for a fit, have {n}")
     if sigma is None:
         w = np.ones(n)
-    else:
-        floor = 0.01 * np.median(np.abs(y)) if np.any(y != 0) else 0.0
-        w = 1.0 / np.maximum(sigma, max(floor, 1e-300))
+    else:  # the stated errors as they are: a floor (it was 1 % of the median |y|) would replace
+        # them by a fixed per-point error and make the interval independent of the noise
+        w = 1.0 / np.maximum(sigma, 1e-300)
     x_mid = 0.5 * (x.min() + x.max())
     x_scale = max(0.5 * (x.max() - x.min()), 1e-12)
     u = (x - x_mid) / x_scale
@@ -134,7 +140,7 @@ def fit_poly(x, y, sigma=None, degree: int | str = "auto", max_degree: int = 3) 
     except np.linalg.LinAlgError:
         raise AnalysisError("the fit is singular (positions repeated?)") from None
     red = rss / dof if dof > 0 else float("nan")
-    if sigma is None:
+    if sigma is None or relative_errors:
         scale = red if dof > 0 else float("inf")
     else:
         scale = max(red, 1.0) if dof > 0 else 1.0
@@ -184,6 +190,7 @@ def _pick_root(fit: PolyFit, x: np.ndarray, y: np.ndarray, lo: float, hi: float)
 def zero_crossing(
     x, y, sigma=None, *, degree: int | str = "auto", max_degree: int = 3, level: float = 0.95,
     extrapolate: float = 1.0, bootstrap: int = 0, seed: int = 0, local: int | str | None = "auto",
+    relative_errors: bool = False,
 ) -> tuple[ZeroCrossing, PolyFit]:
     """Zero of a smooth fit of y(x) with a ``level`` confidence interval.
 
@@ -193,14 +200,15 @@ def zero_crossing(
 
     ``extrapolate``: how far beyond the measured span (in units of the span length) a root is
     accepted. ``bootstrap`` > 0 replaces the delta-method interval by percentiles of that many
-    pairs-bootstrap refits (same degree).
+    pairs-bootstrap refits (same degree). ``relative_errors``: see :func:`fit_poly` (the interval
+    then uses the Student-t quantile of the residual degrees of freedom).
     """
     from scipy import stats
 
     xs, ys, sg = _usable(x, y, sigma)
     if xs.size < 2:
         raise AnalysisError(f"need at least 2 positions with a value, have {xs.size}")
-    fit = fit_poly(xs, ys, sg, degree=degree, max_degree=max_degree)
+    fit = fit_poly(xs, ys, sg, degree=degree, max_degree=max_degree, relative_errors=relative_errors)
     span = (float(xs.min()), float(xs.max()))
     width = span[1] - span[0]
     lo, hi = span[0] - extrapolate * width, span[1] + extrapolate * width
@@ -220,7 +228,8 @@ def zero_crossing(
         near = np.sort(np.argsort(np.abs(xs - centre), kind="stable")[:m])
         xs_l, ys_l = xs[near], ys[near]
         sg_l = None if sg is None else sg[near]
-        fit = fit_poly(xs_l, ys_l, sg_l, degree=degree, max_degree=min(max_degree, 2))
+        fit = fit_poly(xs_l, ys_l, sg_l, degree=degree, max_degree=min(max_degree, 2),
+                       relative_errors=relative_errors)
         x0 = _pick_root(fit, xs_l, ys_l, lo, hi)
         xs, ys, sg = xs_l, ys_l, sg_l
     method = "delta" if bootstrap <= 0 else f"bootstrap({bootstrap})"
@@ -231,6 +240,21 @@ def zero_crossing(
     slope = float(fit.derivative(x0))
     se = float(fit.std(x0) / abs(slope)) if slope != 0 else float("inf")
     inside = span[0] <= x0 <= span[1]
+    model_se = None
+    if not inside and xs.size >= fit.degree + 3:
+        # an extrapolated root depends on the degree more than on the noise: the largest change
+        # of the root with one degree less or more is added to its error (model uncertainty)
+        shifts = []
+        for d in (fit.degree - 1, fit.degree + 1):
+            if d < 1:
+                continue
+            try:
+                alt = _roots(fit_poly(xs, ys, sg, degree=d, relative_errors=relative_errors), lo, hi)
+            except AnalysisError:
+                continue
+            shifts.append(float(np.min(np.abs(alt - x0))) if alt.size else float("inf"))
+        model_se = max(shifts) if shifts else float("inf")
+        se = math.hypot(se, model_se)
     if bootstrap > 0 and xs.size >= fit.degree + 3:
         rng = np.random.default_rng(seed)
         vals = []
@@ -239,7 +263,8 @@ def zero_crossing(
             if np.unique(xs[idx]).size < fit.degree + 1:
                 continue
             try:
-                f2 = fit_poly(xs[idx], ys[idx], None if sg is None else sg[idx], degree=fit.degree)
+                f2 = fit_poly(xs[idx], ys[idx], None if sg is None else sg[idx], degree=fit.degree,
+                              relative_errors=relative_errors)
             except AnalysisError:
                 continue
             r = _roots(f2, lo, hi)
@@ -256,7 +281,7 @@ def zero_crossing(
         ci = None
     if ci is None:
         if math.isfinite(se) and fit.dof > 0:
-            q = stats.t.ppf(0.5 + level / 2, fit.dof) if sigma is None or fit.red_chi2 > 1 else \
+            q = stats.t.ppf(0.5 + level / 2, fit.dof) if sigma is None or relative_errors or fit.red_chi2 > 1 else \
                 stats.norm.ppf(0.5 + level / 2)
         else:
             q = stats.norm.ppf(0.5 + level / 2)
@@ -268,6 +293,8 @@ def zero_crossing(
         side = "below" if x0 < span[0] else "above"
         note = (f"outside the measured span ({side} {span[0]:.4g}–{span[1]:.4g}); "
                 f"extrapolated with the degree-{fit.degree} fit")
+        if model_se is not None:
+            note += f"; the error includes the change of the root with one degree less or more ({model_se:.3g})"
     if fit.dof == 0:
         note += "; exact fit (no residual degrees of freedom): interval from the stated errors only"
     return ZeroCrossing(float(x0), (float(ci[0]), float(ci[1])), se, inside, span, slope,

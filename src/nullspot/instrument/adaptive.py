@@ -3,8 +3,11 @@
 Start from a few positions spread over the span; after each tune, re-fit the branches and the
 D-NS. The next position goes where the signed resonant response is least constrained near the
 current estimate — alternately just inside either end of the current confidence interval (the
-zero crossing is pinned best by points that straddle it). Stop when the interval is narrower than
-``tol_um`` or the position budget is spent.
+zero crossing is pinned best by points that straddle it). Every position lies on the stage grid
+(``lo + k·stage_resolution_um`` of the instrument) and none is measured twice, so the search never
+asks for a step finer than the stage resolves and spreads outward on that grid instead of piling
+points on one spot. Stop when the interval is narrower than ``tol_um``, the position budget is
+spent or every grid position near the estimate has been measured.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from ..experiment.dns import d_ns
 from ..experiment.errors import AnalysisError
 from ..experiment.io import read_tune, write_tune
 from ..experiment.spectrogram import spectrogram
-from .protocol import Instrument, reachable_position
+from .protocol import DEFAULT_STAGE_RESOLUTION_UM, Instrument, reachable_position
 from .workflow import locate_resonance
 
 
@@ -53,8 +56,29 @@ def adaptive_d_ns(inst: Instrument, load_nn: float, span_um: tuple[float, float]
                                     coords={"frequency": t.frequency_hz}))
         pos.append(float(p))
 
+    res_um = float(getattr(inst, "stage_resolution_um", DEFAULT_STAGE_RESOLUTION_UM))
+    if not (math.isfinite(res_um) and res_um > 0):
+        raise ParameterError(f"the instrument's stage_resolution_um must be a positive number, got {res_um!r}")
+    n_grid = int(math.floor((hi - lo) / res_um + 1e-9))
+
+    def free_grid_point(p: float, side: int) -> float | None:
+        """The stage-grid position (lo + k·resolution) nearest to p not yet measured, searching
+        toward ``side`` first: no step finer than the stage resolves, no position twice."""
+        k0 = min(max(int(round((p - lo) / res_um)), 0), n_grid)
+        for j in range(n_grid + 1):
+            for k in ((k0 + side * j, k0 - side * j) if j else (k0,)):
+                q = lo + k * res_um
+                if 0 <= k <= n_grid and all(abs(q - t) > 0.5 * res_um for t in pos):
+                    return float(q)
+        return None
+
+    def place(p: float, side: int = 1) -> float | None:
+        q = free_grid_point(p, side)
+        # a replay offers only its recorded positions
+        return None if q is None else reachable_position(inst, q, pos, (lo, hi))
+
     for p in np.linspace(lo, hi, start_points):
-        p = reachable_position(inst, p, pos, (lo, hi))  # a replay offers only its recorded positions
+        p = place(float(p))
         if p is not None:
             measure(p)
     history = []
@@ -80,9 +104,7 @@ def adaptive_d_ns(inst: Instrument, load_nn: float, span_um: tuple[float, float]
             half = 0.5 * (width if width is not None else (hi - lo) / 4)
             nxt = float(np.clip(est + side * max(0.5 * half, 0.25), lo, hi))
             side = -side
-        if any(abs(nxt - q) < 1e-6 for q in pos):
-            nxt = float(np.clip(nxt + 0.37 * side, lo, hi))
-        nxt = reachable_position(inst, nxt, pos, (lo, hi))
+        nxt = place(nxt, -side)
         if nxt is None:
             break  # every position the instrument offers in the span has been measured
         measure(nxt)

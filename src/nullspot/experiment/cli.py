@@ -26,6 +26,10 @@ def _positions(text: Optional[str]) -> Optional[list[float]]:
     return kit.parse_list(text, "--positions", unit="µm", separators=",;")
 
 
+def _free_end(value: Optional[float]) -> Optional[float]:
+    return None if value is None else kit.check_number(value, "--free-end-um", unit="µm")
+
+
 def register(app: typer.Typer) -> None:
     """Add the experiment commands to ``app``."""
 
@@ -39,6 +43,8 @@ def register(app: typer.Typer) -> None:
         out: Optional[Path] = typer.Option(None, "--out", help="write spectrogram + branches to netCDF"),
         metres: bool = typer.Option(False, "--metres", help="amplitude in metres via InvOLS"),
         bootstrap: int = typer.Option(0, "--bootstrap", help="bootstrap resamples for the interval (0: fit covariance)"),
+        free_end: Optional[float] = typer.Option(None, "--free-end-um", help="stage position of the free end, µm: "
+                                                 "a zero beyond it is reported as beyond_free_end"),
     ) -> None:
         """Resonance/antiresonance branches of a laser sweep and the D-NS with its interval."""
         from .pipeline import analyze_sweep, to_netcdf
@@ -46,7 +52,7 @@ def register(app: typer.Typer) -> None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DataWarning)  # skips are reported in the output
             res = analyze_sweep(paths, log=log, positions_um=_positions(positions),
-                                to_metres=metres, bootstrap=bootstrap)
+                                to_metres=metres, bootstrap=bootstrap, free_end_um=_free_end(free_end))
         if out is not None:
             to_netcdf(res, out)
         if png is not None:
@@ -80,6 +86,8 @@ def register(app: typer.Typer) -> None:
         png: Optional[Path] = typer.Option(None, "--png", help="write the contrast figure"),
         spot: float = typer.Option(4.0, "--spot-um", help="laser spot 1/e² diameter (µm)"),
         projection: str = typer.Option("axis", "--projection", help="axis (dominant phase axis) or cos (amplitude·cos phase)"),
+        free_end: Optional[float] = typer.Option(None, "--free-end-um", help="stage position of the free end, µm: "
+                                                 "a zero beyond it is reported as beyond_free_end"),
     ) -> None:
         """D-ESBS (trace, retrace, average) from domain contrast, with gradient and spot variation."""
         from .pipeline import analyze_contrast
@@ -87,7 +95,7 @@ def register(app: typer.Typer) -> None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DataWarning)
             res, skipped = analyze_contrast(paths, positions_um=_positions(positions), log=log,
-                                            spot_um=spot, projection=projection)
+                                            spot_um=spot, projection=projection, free_end_um=_free_end(free_end))
         if png is not None:
             from .figures import plot_contrast
 
@@ -114,13 +122,15 @@ def register(app: typer.Typer) -> None:
         as_json: JsonOpt = False,
         png: Optional[Path] = typer.Option(None, "--png", help="write the load-dependence figure"),
         slope_fraction: float = typer.Option(0.2, "--slope-fraction", help="saturation: slope below this fraction of the steepest"),
+        free_end: Optional[float] = typer.Option(None, "--free-end-um", help="stage position of the free end, µm: "
+                                                 "a zero beyond it is reported as beyond_free_end"),
     ) -> None:
         """D-NS and D-ESBS versus load, contact resonance versus load with saturation onset."""
         from .load import analyze_load
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DataWarning)
-            series = analyze_load(run_dir, slope_fraction=slope_fraction)
+            series = analyze_load(run_dir, slope_fraction=slope_fraction, free_end_um=_free_end(free_end))
         if png is not None:
             from .figures import plot_load
 

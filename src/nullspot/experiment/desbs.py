@@ -16,7 +16,7 @@ import numpy as np
 
 from .contrast import read_contrast_table
 from .jsonable import finite_or_none
-from .roots import PolyFit, ZeroCrossing, fit_poly, zero_crossing
+from .roots import PolyFit, ZeroCrossing, beyond_free_end, fit_poly, zero_crossing
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -39,13 +39,25 @@ class DESBSResult:
     spot_um: float
     table: xr.Dataset
     notes: list[str] = field(default_factory=list)
+    free_end_um: float | None = None  # stage position of the free end, when known
+
+    def beyond_free_end(self, scan: str) -> dict:
+        """:func:`nullspot.experiment.roots.beyond_free_end` of one scan's zero."""
+        zc = self.crossings[scan]
+        return beyond_free_end(zc.position, zc.ci, self.free_end_um)
+
+    def _on_lever(self, scan: str) -> tuple[float | None, list[float] | None]:
+        zc = self.crossings[scan]
+        if self.beyond_free_end(scan)["beyond_free_end"] or zc.position is None:
+            return None, None  # a zero beyond the free end is no position on the lever
+        return zc.position, None if zc.ci is None else [float(v) for v in zc.ci]
 
     def to_dict(self) -> dict:
         d_um: dict = {}
         for k, zc in self.crossings.items():
-            d_um[k] = zc.position
-            d_um[f"{k}_ci_um"] = None if zc.ci is None else [float(v) for v in zc.ci]
+            d_um[k], d_um[f"{k}_ci_um"] = self._on_lever(k)
             d_um[f"{k}_inside_span"] = bool(zc.inside_span)
+            d_um[f"{k}_beyond_free_end"] = self.beyond_free_end(k)["beyond_free_end"]
         avg = "average"
         return {
             "d_esbs_um": d_um,
@@ -54,8 +66,9 @@ class DESBSResult:
             "signal_pm": self.signal_pm.get(avg),
             "spot_diameter_um": self.spot_um,
             "spot_variation_pct": self.spot_variation_pct.get(avg),
-            "per_scan": {k: {"d_esbs_um": zc.position,
-                             "ci_um": None if zc.ci is None else [float(v) for v in zc.ci],
+            "free_end_um": self.free_end_um,
+            "per_scan": {k: {"d_esbs_um": self._on_lever(k)[0], "ci_um": self._on_lever(k)[1],
+                             **self.beyond_free_end(k),
                              "inside_span": bool(zc.inside_span), "note": zc.note,
                              "gradient_pm_per_um": self.gradient_pm_per_um[k],
                              "gradient_se_pm_per_um": self.gradient_se_pm_per_um[k],
@@ -74,9 +87,11 @@ class DESBSResult:
 
 def d_esbs(
     table: xr.Dataset, *, spot_um: float = 4.0, degree: int | str = "auto", max_degree: int = 3,
-    level: float = 0.95, extrapolate: float = 0.5, bootstrap: int = 0,
+    level: float = 0.95, extrapolate: float = 0.5, bootstrap: int = 0, free_end_um: float | None = None,
 ) -> DESBSResult:
-    """D-ESBS (trace, retrace, average) from a :func:`contrast_table` (or a table of means)."""
+    """D-ESBS (trace, retrace, average) from a :func:`contrast_table` (or a table of means).
+    ``free_end_um``: stage position of the free end; a zero beyond it is reported as
+    ``beyond_free_end`` with its extrapolated distance, not as a position."""
     pos = table["position"].values.astype(float)
     kinds = [k for k in ("trace", "retrace", "average") if f"contrast_{k}" in table]
     crossings, fits, grad, grad_se, sig, pct, var, resid = {}, {}, {}, {}, {}, {}, {}, {}
@@ -109,7 +124,11 @@ def d_esbs(
         resid[k] = float(np.sum(w * cs) / np.sum(w))
         if not zc.inside_span:
             notes.append(f"{k}: D-ESBS outside the measured span, extrapolated")
-    return DESBSResult(crossings, fits, grad, grad_se, sig, pct, var, resid, spot_um, table, notes)
+        if beyond_free_end(x0, zc.ci, free_end_um)["beyond_free_end"]:
+            notes.append(f"{k}: the zero lies {x0 - free_end_um:.3g} µm beyond the free end "
+                         f"({free_end_um:g} µm): no blind spot on the lever")
+    return DESBSResult(crossings, fits, grad, grad_se, sig, pct, var, resid, spot_um, table, notes,
+                       free_end_um)
 
 
 def d_esbs_from_table(source, **kw) -> DESBSResult:

@@ -24,7 +24,7 @@ import xarray as xr
 
 from .errors import AnalysisError
 from .phase_axis import dominant_phase_axis, signed_projection
-from .roots import PolyFit, ZeroCrossing, fit_poly, zero_crossing
+from .roots import PolyFit, ZeroCrossing, beyond_free_end, fit_poly, zero_crossing
 
 __all__ = ["DNSResult", "d_ns", "signed_response"]
 
@@ -84,11 +84,21 @@ class DNSResult:
     signed_response_se: np.ndarray
     phase_axis_deg: float
     notes: list[str] = field(default_factory=list)
+    free_end_um: float | None = None  # stage position of the free end, when known
+
+    @property
+    def beyond_free_end(self) -> bool | None:
+        """The zero lies beyond the free end (None: free end or zero unknown)."""
+        return beyond_free_end(self.position_um, self.ci_um, self.free_end_um)["beyond_free_end"]
 
     def to_dict(self) -> dict:
+        beyond = beyond_free_end(self.position_um, self.ci_um, self.free_end_um)
+        on_lever = not beyond["beyond_free_end"]  # a zero beyond the free end is no position on it
         return {
-            "d_ns_um": self.position_um,
-            "d_ns_ci_um": None if self.ci_um is None else [float(v) for v in self.ci_um],
+            "d_ns_um": self.position_um if on_lever else None,
+            "d_ns_ci_um": None if self.ci_um is None or not on_lever else [float(v) for v in self.ci_um],
+            **beyond,
+            "free_end_um": self.free_end_um,
             "d_ns_inside_span": bool(self.inside_span),
             "d_ns_method": self.method,
             "d_ns_signed_response": self.signed.to_dict(),
@@ -99,10 +109,12 @@ class DNSResult:
 
 def d_ns(
     branches: xr.Dataset, *, degree: int | str = "auto", max_degree: int = 3,
-    level: float = 0.95, extrapolate: float = 1.0, bootstrap: int = 0,
+    level: float = 0.95, extrapolate: float = 1.0, bootstrap: int = 0, free_end_um: float | None = None,
 ) -> DNSResult:
     """D-NS from fitted branches (see module doc). ``extrapolate``: accepted distance beyond the
-    measured span in span lengths; ``bootstrap`` > 0: bootstrap interval instead of the delta method."""
+    measured span in span lengths; ``bootstrap`` > 0: bootstrap interval instead of the delta method;
+    ``free_end_um``: stage position of the free end — a zero beyond it is reported as
+    ``beyond_free_end`` with its extrapolated distance, not as a position."""
     pos = branches["position"].values.astype(float)
     if pos.size < 2:
         raise AnalysisError(f"the D-NS needs at least 2 positions, have {pos.size}")
@@ -149,10 +161,13 @@ def d_ns(
                          f"signed-response estimate {zc.position:.3g} µm (intervals do not overlap)")
     if main.position is not None and not main.inside_span:
         notes.append("D-NS outside the measured span: extrapolated")
+    if beyond_free_end(main.position, main.ci, free_end_um)["beyond_free_end"]:
+        notes.append(f"the zero lies {main.position - free_end_um:.3g} µm beyond the free end "
+                     f"({free_end_um:g} µm): no null spot on the lever")
     return DNSResult(
         position_um=main.position, ci_um=main.ci, inside_span=main.inside_span, method=method,
         signed=zc, branches=bz, signed_fit=sfit, gap_fit=gfit, resonance_fit=rfit,
         antiresonance_fit=afit, signed_response=s, signed_response_se=se, phase_axis_deg=theta,
-        notes=notes,
+        notes=notes, free_end_um=free_end_um,
     )
 

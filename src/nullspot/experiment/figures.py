@@ -29,8 +29,22 @@ def _save(fig, path, dpi: int) -> Path:
     return path
 
 
+def _beyond_free_end(ax, free_end_um: float, distance_um: float, label: str, color: str, y: float = 0.92):
+    """A zero beyond the free end is no position on the lever: the free end as a solid grey line,
+    the region beyond it hatched, and an arrow at the end naming the extrapolated distance."""
+    ax.axvline(free_end_um, color="0.35", lw=1.6)
+    ax.axvspan(free_end_um, ax.get_xlim()[1] if ax.get_xlim()[1] > free_end_um else free_end_um + 1.0,
+               color="0.85", hatch="//", alpha=0.5, lw=0)
+    ax.annotate(f"{label} beyond the free end (+{distance_um:.1f} µm)", xy=(free_end_um, y),
+                xycoords=("data", "axes fraction"), xytext=(-8, 0), textcoords="offset points", ha="right",
+                va="center", fontsize=7, color=color, arrowprops={"arrowstyle": "->", "color": color})
+
+
 def _dns_line(ax, dns):
     if dns.position_um is None:
+        return
+    if getattr(dns, "beyond_free_end", None):
+        _beyond_free_end(ax, dns.free_end_um, dns.position_um - dns.free_end_um, "D-NS", "red")
         return
     ax.axvline(dns.position_um, color="red", ls=":", lw=2,
                label=f"D-NS {dns.position_um:.1f} µm" + ("" if dns.inside_span else " (extrap.)"))
@@ -50,10 +64,14 @@ def _contrast_bars(ax, res, legend=True):
                alpha=0.75, label=f"{lbl} contrast")
     ax.plot(pos, t["contrast_average"].values, "k-", lw=1, label="average")
     ax.axhline(0, color="0.5", lw=0.8)
-    for s, zc in res.crossings.items():
+    for i, (s, zc) in enumerate(res.crossings.items()):
         if zc.position is None:
             continue
         m, c, lbl = _SCAN_STYLE[s]
+        if res.beyond_free_end(s)["beyond_free_end"]:
+            _beyond_free_end(ax, res.free_end_um, zc.position - res.free_end_um, f"D-ESBS {lbl}",
+                             c, y=0.92 - 0.08 * i)
+            continue
         ls = "--" if s == "average" else ":"
         ax.axvline(zc.position, color=c if s != "average" else "k", ls=ls, lw=1.6 if s == "average" else 1.1,
                    label=f"D-ESBS {lbl} {zc.position:.1f} µm")
@@ -144,11 +162,13 @@ def plot_contrast(result, path, *, title: str | None = None) -> Path:
         a2.plot(pos, t[f"{s}_amp_a"].values, m + "-", color=c, ms=4, label=f"domain A, {lbl}")
         a2.plot(pos, t[f"{s}_amp_b"].values, m + "--", color=c, ms=4, mfc="none",
                 label=f"domain B, {lbl}")
+    on_lever = {s: zc.position is not None and not result.beyond_free_end(s)["beyond_free_end"]
+                for s, zc in result.crossings.items()}
     for s, zc in result.crossings.items():
-        if zc.position is not None and s != "average":
+        if on_lever[s] and s != "average":
             a2.axvline(zc.position, color=_SCAN_STYLE[s][1], ls=":", lw=1)
     za = result.crossings.get("average")
-    if za is not None and za.position is not None:
+    if za is not None and on_lever.get("average"):
         a2.axvline(za.position, color="k", ls="--", lw=1.5, label="D-ESBS (average)")
     a2.set_ylabel(f"domain-averaged amplitude ({t.attrs.get('units', 'pm')})")
     a2.set_xlabel("detection position (µm)")
@@ -163,14 +183,23 @@ def plot_load(series, path) -> Path:
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.3))
     ax = axes[0]
     dn = [sw.dns if sw is not None else None for sw in series.sweeps]
+    beyond = np.array([bool(d is not None and d.beyond_free_end) for d in dn])
     y = np.array([d.position_um if d is not None and d.position_um is not None else np.nan for d in dn])
     lo = np.array([d.ci_um[0] if d is not None and d.ci_um else np.nan for d in dn])
     hi = np.array([d.ci_um[1] if d is not None and d.ci_um else np.nan for d in dn])
+    y[beyond] = lo[beyond] = hi[beyond] = np.nan  # not a position on the lever: drawn at the end
     ax.errorbar(L, y, yerr=[y - lo, hi - y], fmt="o-", color="red", capsize=3, label="D-NS")
+    if beyond.any():
+        ends = np.array([dn[k].free_end_um for k in np.flatnonzero(beyond)])
+        ax.plot(L[beyond], ends, "^", color="red", mfc="none", ms=9, ls="none",
+                label="D-NS beyond the free end (at the end)")
     for s, (m, c, lbl) in _SCAN_STYLE.items():
         ys, los, his = [], [], []
         for ct in series.contrasts:
             zc = ct.crossings.get(s) if ct is not None else None
+            if zc is not None and ct.beyond_free_end(s)["beyond_free_end"]:
+                ax.plot(L[len(ys)], ct.free_end_um, "^", color=c, mfc="none", ms=9)
+                zc = None  # not a position on the lever: an open triangle at the free end
             ys.append(zc.position if zc is not None and zc.position is not None else np.nan)
             los.append(zc.ci[0] if zc is not None and zc.ci else np.nan)
             his.append(zc.ci[1] if zc is not None and zc.ci else np.nan)

@@ -2,6 +2,12 @@
 frequency saturation (the paper's criterion for the hard-indentation regime, Fig. S4), and the
 domain-averaged amplitude versus position per load (Figs. 3e, 4e).
 
+The contact resonance f_CR of a load is the oscillator fit's f0 (:mod:`nullspot.dho`) averaged over
+positions: the modulus |f*| of the damped mode's complex eigenfrequency, a property of the contact
+alone. It is not the frequency of the largest |z|, which lies f0/(4Q²) lower and moves with the
+detection position and the background (≈ 5 Hz at Q ≈ 90): compare it with |f*| of a model
+(``Resonance.complex_frequency``), not with ``Resonance.frequency``.
+
 A run folder holds one sub-folder per load (``…1000nN…``) with the tunes, their log and
 optionally the PFM images; a flat folder whose file names carry ``_L<load>nN`` works too.
 """
@@ -93,11 +99,10 @@ class LoadSeries:
             row = {"load_nN": n(L), "folder": self.folders[k], "f_cr_hz": n(self.f_cr_hz[k]),
                    "f_cr_se_hz": n(self.f_cr_se_hz[k])}
             if sw is not None:
-                d = sw.dns
-                row.update({"d_ns_um": d.position_um,
-                            "d_ns_ci_um": None if d.ci_um is None else list(d.ci_um),
-                            "d_ns_inside_span": bool(d.inside_span),
-                            "n_positions": int(sw.branches.sizes["position"])})
+                d = sw.dns.to_dict()
+                row.update({k: d[k] for k in ("d_ns_um", "d_ns_ci_um", "d_ns_inside_span", "beyond_free_end",
+                                              "beyond_free_end_um", "beyond_free_end_ci_um")})
+                row["n_positions"] = int(sw.branches.sizes["position"])
             if ct is not None:
                 cd = ct.to_dict()
                 row["d_esbs_um"] = cd["d_esbs_um"]
@@ -135,8 +140,10 @@ def _load_of(folder: Path) -> float | None:
     return v
 
 
-def analyze_load(run_dir: str | Path, *, slope_fraction: float = 0.2) -> LoadSeries:
-    """Analyse every load folder of a run (see module doc)."""
+def analyze_load(run_dir: str | Path, *, slope_fraction: float = 0.2,
+                 free_end_um: float | None = None) -> LoadSeries:
+    """Analyse every load folder of a run (see module doc); ``free_end_um``: stage position of the
+    free end (zeros beyond it are reported as ``beyond_free_end``)."""
     run = Path(run_dir)
     if not run.is_dir():
         raise DataFormatError("not a folder", run)
@@ -166,14 +173,15 @@ def analyze_load(run_dir: str | Path, *, slope_fraction: float = 0.2) -> LoadSer
     for L, folder, inputs in groups:
         sw = ct = None
         try:
-            sw = analyze_sweep(inputs, log=find_log(folder) if inputs == [folder] else None)
+            sw = analyze_sweep(inputs, log=find_log(folder) if inputs == [folder] else None,
+                               free_end_um=free_end_um)
             skipped.extend(sw.skipped)
         except (DataFormatError, AnalysisError) as exc:
             warnings.warn(f"load {L:g} nN: sweep not analysed ({exc})", DataWarning, stacklevel=2)
             skipped.append({"file": str(folder), "reason": f"sweep: {exc}"})
         if inputs == [folder] and any(folder.glob("*.ibw")):
             try:
-                ct, sk = analyze_contrast([folder], log=find_log(folder))
+                ct, sk = analyze_contrast([folder], log=find_log(folder), free_end_um=free_end_um)
                 skipped.extend(sk)
             except (DataFormatError, AnalysisError) as exc:
                 skipped.append({"file": str(folder), "reason": f"contrast: {exc}"})

@@ -53,27 +53,29 @@ def analyze_sweep(
     paths: Sequence[str | Path], *, log: str | Path | None = None,
     positions_um: Sequence[float] | None = None, to_metres: bool = False,
     invols_m_per_v: float | None = None, bootstrap: int = 0, extrapolate: float = 1.0,
+    free_end_um: float | None = None,
 ) -> SweepResult:
-    """Read tunes, build the spectrogram, fit the branches, locate the D-NS."""
+    """Read tunes, build the spectrogram, fit the branches, locate the D-NS (``free_end_um``: stage
+    position of the free end, see :func:`nullspot.experiment.dns.d_ns`)."""
     spec, sf = spectrogram_from_files(paths, log=log, positions_um=positions_um,
                                       to_metres=to_metres, invols_m_per_v=invols_m_per_v)
     br = fit_branches(spec)
-    res = d_ns(br, bootstrap=bootstrap, extrapolate=extrapolate)
+    res = d_ns(br, bootstrap=bootstrap, extrapolate=extrapolate, free_end_um=free_end_um)
     return SweepResult(spec, br, res, sf.skipped, spec.attrs.get("load_nN", math.nan))
 
 
 def analyze_contrast(
     paths: Sequence[str | Path], *, positions_um: Sequence[float] | None = None,
     log: str | Path | None = None, mask: np.ndarray | None = None, spot_um: float = 4.0,
-    projection: str = "axis", bootstrap: int = 0,
+    projection: str = "axis", bootstrap: int = 0, free_end_um: float | None = None,
 ) -> tuple[DESBSResult, list[dict]]:
     """.ibw images (or one CSV table of per-domain means) → D-ESBS; returns (result, skipped)."""
     ps = [Path(p) for p in paths]
     if len(ps) == 1 and ps[0].suffix.lower() in (".csv", ".tsv", ".txt") and ps[0].is_file():
-        return d_esbs_from_table(ps[0], spot_um=spot_um, bootstrap=bootstrap), []
+        return d_esbs_from_table(ps[0], spot_um=spot_um, bootstrap=bootstrap, free_end_um=free_end_um), []
     images, pos, skipped = load_images(ps, positions_um=positions_um, log=log)
     tab = contrast_table(images, pos, mask=mask, projection=projection)
-    return d_esbs(tab, spot_um=spot_um, bootstrap=bootstrap), skipped
+    return d_esbs(tab, spot_um=spot_um, bootstrap=bootstrap, free_end_um=free_end_um), skipped
 
 
 def to_netcdf(result: SweepResult, path: str | Path) -> Path:

@@ -19,7 +19,8 @@ import numpy as np
 
 from .errors import AnalysisError
 
-__all__ = ["PolyFit", "ZeroCrossing", "first_zero", "fit_poly", "sign_changes", "zero_crossing"]
+__all__ = ["PolyFit", "ZeroCrossing", "beyond_free_end", "first_zero", "fit_poly", "sign_changes",
+           "zero_crossing"]
 
 
 def sign_changes(y, *, include_zeros: bool = False) -> np.ndarray:
@@ -299,3 +300,16 @@ def zero_crossing(
         note += "; exact fit (no residual degrees of freedom): interval from the stated errors only"
     return ZeroCrossing(float(x0), (float(ci[0]), float(ci[1])), se, inside, span, slope,
                         fit.degree, method, note), fit
+
+
+def beyond_free_end(position: float | None, ci, free_end_um: float | None) -> dict:
+    """Whether a zero lies beyond the free end of the lever, at stage position ``free_end_um``
+    (positions run toward the free end): ``{"beyond_free_end": bool or None (free end or zero
+    unknown), "beyond_free_end_um": extrapolated distance beyond the end or None,
+    "beyond_free_end_ci_um": its interval or None}``. Such a zero is not a position on the lever."""
+    if position is None or free_end_um is None or not math.isfinite(free_end_um):
+        return {"beyond_free_end": None, "beyond_free_end_um": None, "beyond_free_end_ci_um": None}
+    if position <= free_end_um:
+        return {"beyond_free_end": False, "beyond_free_end_um": None, "beyond_free_end_ci_um": None}
+    return {"beyond_free_end": True, "beyond_free_end_um": float(position - free_end_um),
+            "beyond_free_end_ci_um": None if ci is None else [float(ci[0] - free_end_um), float(ci[1] - free_end_um)]}

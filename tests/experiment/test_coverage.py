@@ -1,0 +1,97 @@
+"""The coverage study of benchmarks/coverage.py at small N: every nominal-95 % interval the package
+reports (analyze-sweep D-NS, analyze-load f_CR, analyze-contrast D-ESBS of trace, retrace and
+average) contains the virtual instrument's truth in at least 80 % of seeded runs.
+
+With 20 runs a case whose true coverage is 0.95 falls below 0.8 (≥ 5 misses) with probability
+≈ 0.003, so a failure here means an interval that does not mean 95 %, not bad luck. The seeds are
+fixed: the test is deterministic.
+"""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "coverage.py"
+
+
+@pytest.fixture(scope="module")
+def coverage_module():
+    sys.path.insert(0, str(BENCH.parent))
+    try:
+        spec = importlib.util.spec_from_file_location("nullspot_coverage_study", BENCH)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = mod  # the study's worker processes (fork) find its functions here
+        spec.loader.exec_module(mod)
+        yield mod
+    finally:
+        sys.modules.pop("nullspot_coverage_study", None)
+        sys.path.remove(str(BENCH.parent))
+
+
+@pytest.fixture(scope="module")
+def study(coverage_module):
+    return coverage_module.run(20, jobs=2, kinds=("sweep", "contrast"), loads=(250.0, 1750.0),
+                               noises=("noise1x",), fit_cases=False)
+
+
+def test_every_interval_holds_its_coverage(study):
+    scored = {k: v for k, v in study.items() if v["coverage"] is not None}
+    assert len(scored) >= 16  # d_ns, f_cr × 2 detections × 2 loads + the D-ESBS on the lever
+    low = {k: v["coverage"] for k, v in scored.items() if v["coverage"] < 0.8}
+    assert not low, f"intervals below 80 % coverage: {low}"
+
+
+def test_intervals_are_not_inflated(study):
+    """Coverage 1.0 everywhere could hide intervals many times too wide (the fixed per-point error of
+    the D-ESBS made them 10–20× the scatter of the estimates): the mean half-width stays within 5 ×
+    what the runs show, 1.96 × spread + |bias|."""
+    for k, v in study.items():
+        if v["coverage"] is None or v["spread"] is None:
+            continue
+        assert v["half_width"] <= 5 * (1.96 * v["spread"] + abs(v["bias"])), (k, v)
+
+
+def test_low_load_null_is_not_biased(study):
+    """The D-NS at 250 nN (displacement) was 0.05 µm off against a ±0.02 µm interval: the projection
+    axis of the complex mode; now the bias is a small part of the interval."""
+    v = study["d_ns/displacement/250nN/noise1x"]
+    assert abs(v["bias"]) < 0.5 * v["half_width"], v
+
+
+def test_zero_beyond_the_free_end_is_not_a_position(tmp_path):
+    """A null extrapolated beyond the free end is reported as beyond_free_end with its distance
+    (the NCLPt case of the paper), never as a D-NS on the lever; the plots draw it at the end."""
+    import numpy as np
+
+    import nullspot as ns
+    from nullspot.experiment.figures import plot_contrast, plot_sweep
+    from nullspot.experiment.pipeline import analyze_sweep
+    from nullspot.experiment.desbs import d_esbs_from_table
+    from nullspot.experiment.synthetic import synthetic_sweep
+
+    L = ns.preset("multi75e-g").length
+    sw = synthetic_sweep(tmp_path / "s", positions_um=np.arange(0.0, 12.0), x0_m=L - 30e-6, noise=0.02, seed=1)
+    free_end = 14.0  # the null (≈ 19.9 µm) lies ≈ 6 µm beyond it
+    res = analyze_sweep(sw.paths, log=sw.log, free_end_um=free_end)
+    d = res.to_dict()
+    assert d["d_ns_um"] is None and d["d_ns_ci_um"] is None
+    assert d["beyond_free_end"] is True
+    assert abs(d["beyond_free_end_um"] - (sw.d_ns_um - free_end)) < 1.0
+    lo, hi = d["beyond_free_end_ci_um"]
+    assert lo <= sw.d_ns_um - free_end <= hi
+    assert any("beyond the free end" in n for n in d["notes"])
+    assert plot_sweep(res, tmp_path / "sweep.png").stat().st_size > 0
+    # a free end beyond the null: an ordinary D-NS
+    d2 = analyze_sweep(sw.paths, log=sw.log, free_end_um=30.0).to_dict()
+    assert d2["beyond_free_end"] is False and d2["d_ns_um"] is not None
+    # D-ESBS: contrast C = s_A + s_B crossing zero at 12 µm, positions 0…10, free end at 11 µm
+    x = np.arange(0.0, 11.0)
+    c = 0.4 * (12.0 - x) + 0.01 * np.cos(3 * x)
+    table = {"position_um": x, "trace_a": 5 + 0.5 * c, "trace_b": -5 + 0.5 * c}
+    r = d_esbs_from_table(table, free_end_um=11.0)
+    out = r.to_dict()
+    assert out["d_esbs_um"]["trace"] is None and out["d_esbs_um"]["trace_beyond_free_end"] is True
+    assert abs(out["per_scan"]["trace"]["beyond_free_end_um"] - 1.0) < 0.3
+    assert plot_contrast(r, tmp_path / "contrast.png").stat().st_size > 0

@@ -47,7 +47,10 @@ def register(app: typer.Typer) -> None:
         loads: Optional[str] = typer.Option(None, "--loads", help="Comma-separated loads, nN (default 250,750,1250,1750; "
                                                                "a replay: the recorded loads)."),
         positions: Optional[str] = typer.Option(None, "--positions", help="Laser stage positions START:STOP:STEP, µm "
-                                                                       "(default 0:30:1; a replay: the recorded ones)."),
+                                                                       "(default: the virtual instrument's 30 positions, "
+                                                                       "1 µm apart, covering its model's NS and ESBS at "
+                                                                       "the loads; a replay: the recorded ones; others "
+                                                                       "0:30:1)."),
         out: Path = typer.Option(..., "--out", help="Run folder."),
         seed: int = typer.Option(0, "--seed", help="Noise seed of the virtual instrument."),
         detection: str = typer.Option("displacement", "--detection", help="displacement (interferometer) | slope (OBD)."),
@@ -94,8 +97,14 @@ def register(app: typer.Typer) -> None:
             load_list = _loads(loads) if loads is not None else list(getattr(inst, "loads_nn", None)
                                                                      or [250.0, 750.0, 1250.0, 1750.0])
             recorded = getattr(inst, "positions_um", None)
-            span = _positions(positions) if positions is not None else (
-                recorded if recorded is not None else _positions("0:30:1"))
+            if positions is not None:
+                span = _positions(positions)
+            elif recorded is not None:
+                span = recorded
+            else:  # an instrument with a model: 30 positions covering its predicted NS and ESBS
+                from .workflow import model_positions_um
+
+                span = model_positions_um(inst, load_list) or _positions("0:30:1")
             if adaptive_tol_um is not None:
                 _adaptive(inst, load_list, span, adaptive_tol_um, out, as_json,
                           report=(lambda: _write_report(out, options.get("config"), quiet or as_json)) if report else None)

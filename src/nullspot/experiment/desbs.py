@@ -88,10 +88,12 @@ class DESBSResult:
 def d_esbs(
     table: xr.Dataset, *, spot_um: float = 4.0, degree: int | str = "auto", max_degree: int = 3,
     level: float = 0.95, extrapolate: float = 0.5, bootstrap: int = 0, free_end_um: float | None = None,
+    relative_errors: bool = False,
 ) -> DESBSResult:
     """D-ESBS (trace, retrace, average) from a :func:`contrast_table` (or a table of means).
     ``free_end_um``: stage position of the free end; a zero beyond it is reported as
-    ``beyond_free_end`` with its extrapolated distance, not as a position."""
+    ``beyond_free_end`` with its extrapolated distance, not as a position. ``relative_errors``: the
+    contrast errors as weights, the scale from the residual scatter (see the comment below)."""
     pos = table["position"].values.astype(float)
     kinds = [k for k in ("trace", "retrace", "average") if f"contrast_{k}" in table]
     crossings, fits, grad, grad_se, sig, pct, var, resid = {}, {}, {}, {}, {}, {}, {}, {}
@@ -100,11 +102,15 @@ def d_esbs(
     for k in kinds:
         y = table[f"contrast_{k}"].values
         se = table[f"contrast_{k}_se"].values if f"contrast_{k}_se" in table else None
-        # the domain means' pixel-scatter errors include structure within the domains that is the
-        # same at every position (20× the position-to-position scatter on clean data): weights
-        # only, the scale from the residual scatter of the contrast fit
+        # ``relative_errors``: the domain means' pixel-scatter errors include structure within the
+        # domains that is the same at every position (10–20× the position-to-position scatter on
+        # clean data); taken as weights only, with the scale from the residual scatter and the
+        # degree's effect on the root added, the interval is ~20× narrower and covers ≈ 0.92 at 1 µm
+        # steps, but under-covers (7 of 9) at 2 µm steps, where the local quadratic's misfit is not
+        # random — so the stated errors remain the default.
         zc, fit = zero_crossing(pos, y, se, degree=degree, max_degree=max_degree, level=level,
-                                extrapolate=extrapolate, bootstrap=bootstrap, relative_errors=True)
+                                extrapolate=extrapolate, bootstrap=bootstrap, relative_errors=relative_errors,
+                                model_error=relative_errors)
         crossings[k], fits[k] = zc, fit
         if zc.position is None:
             grad[k] = grad_se[k] = sig[k] = pct[k] = var[k] = resid[k] = None

@@ -191,7 +191,7 @@ def _pick_root(fit: PolyFit, x: np.ndarray, y: np.ndarray, lo: float, hi: float)
 def zero_crossing(
     x, y, sigma=None, *, degree: int | str = "auto", max_degree: int = 3, level: float = 0.95,
     extrapolate: float = 1.0, bootstrap: int = 0, seed: int = 0, local: int | str | None = "auto",
-    relative_errors: bool = False,
+    relative_errors: bool = False, model_error: bool = False,
 ) -> tuple[ZeroCrossing, PolyFit]:
     """Zero of a smooth fit of y(x) with a ``level`` confidence interval.
 
@@ -202,7 +202,9 @@ def zero_crossing(
     ``extrapolate``: how far beyond the measured span (in units of the span length) a root is
     accepted. ``bootstrap`` > 0 replaces the delta-method interval by percentiles of that many
     pairs-bootstrap refits (same degree). ``relative_errors``: see :func:`fit_poly` (the interval
-    then uses the Student-t quantile of the residual degrees of freedom).
+    then uses the Student-t quantile of the residual degrees of freedom). ``model_error``: add the
+    change of the root with one degree more to its error also inside the span (for curves whose
+    shape the polynomial follows only approximately, e.g. a contrast bending near the free end).
     """
     from scipy import stats
 
@@ -242,18 +244,29 @@ def zero_crossing(
     se = float(fit.std(x0) / abs(slope)) if slope != 0 else float("inf")
     inside = span[0] <= x0 <= span[1]
     model_se = None
-    if not inside and xs.size >= fit.degree + 3:
+    if (not inside or model_error) and xs.size >= fit.degree + 3:
         # an extrapolated root depends on the degree more than on the noise: the largest change
-        # of the root with one degree less or more is added to its error (model uncertainty)
+        # of the root with one degree less or more is added to its error (model uncertainty);
+        # inside the span (``model_error``) the change with one degree more
         shifts = []
         for d in (fit.degree - 1, fit.degree + 1):
-            if d < 1:
+            if d < 1 or (inside and d < fit.degree):
                 continue
             try:
                 alt = _roots(fit_poly(xs, ys, sg, degree=d, relative_errors=relative_errors), lo, hi)
             except AnalysisError:
                 continue
             shifts.append(float(np.min(np.abs(alt - x0))) if alt.size else float("inf"))
+        if model_error and xs.size > fit.degree + 4:
+            # and the change when the two positions farthest from the root are left out (a
+            # polynomial that follows the curve only approximately moves its root with the window)
+            keep = np.sort(np.argsort(np.abs(xs - x0), kind="stable")[:xs.size - 2])
+            try:
+                alt = _roots(fit_poly(xs[keep], ys[keep], None if sg is None else sg[keep], degree=fit.degree,
+                                      relative_errors=relative_errors), lo, hi)
+                shifts.append(float(np.min(np.abs(alt - x0))) if alt.size else float("inf"))
+            except AnalysisError:
+                pass
         model_se = max(shifts) if shifts else float("inf")
         se = math.hypot(se, model_se)
     if bootstrap > 0 and xs.size >= fit.degree + 3:
@@ -294,8 +307,8 @@ def zero_crossing(
         side = "below" if x0 < span[0] else "above"
         note = (f"outside the measured span ({side} {span[0]:.4g}–{span[1]:.4g}); "
                 f"extrapolated with the degree-{fit.degree} fit")
-        if model_se is not None:
-            note += f"; the error includes the change of the root with one degree less or more ({model_se:.3g})"
+    if model_se is not None:
+        note += f"; the error includes the change of the root with the degree ({model_se:.3g})"
     if fit.dof == 0:
         note += "; exact fit (no residual degrees of freedom): interval from the stated errors only"
     return ZeroCrossing(float(x0), (float(ci[0]), float(ci[1])), se, inside, span, slope,

@@ -92,6 +92,8 @@ class DNSResult:
         return beyond_free_end(self.position_um, self.ci_um, self.free_end_um)["beyond_free_end"]
 
     def to_dict(self) -> dict:
+        """JSON-ready dict of the D-NS: position (µm), 95 % interval, inside-span flag and method
+        (a zero beyond the free end: ``beyond_free_end`` with its distance, no position)."""
         beyond = beyond_free_end(self.position_um, self.ci_um, self.free_end_um)
         on_lever = not beyond["beyond_free_end"]  # a zero beyond the free end is no position on it
         return {

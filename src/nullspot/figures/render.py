@@ -6,8 +6,6 @@ slow ones first so that two workers finish together.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 from ..errors import ParameterError
@@ -25,17 +23,14 @@ def save_png(fig, path: Path) -> Path:
     """Save and close ``fig`` as ``path`` atomically."""
     import matplotlib.pyplot as plt
 
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".png", dir=path.parent)
-    os.close(fd)
+    from ..atomic import write_with
+
     try:
         # zlib level 1: the same pixels (PNG is lossless), ~10 % less save time, ~25 % larger files
-        fig.savefig(tmp, format="png", pil_kwargs={"compress_level": 1})
-        os.replace(tmp, path)
+        return write_with(path, lambda tmp: fig.savefig(tmp, format="png", pil_kwargs={"compress_level": 1}),
+                          option="--out")
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
 
 
 def _render(args: tuple[str, str]) -> tuple[str, str, str]:
@@ -64,7 +59,7 @@ def _chosen(only: list[str] | None) -> list[str]:
     chosen = list(only) if only else names()
     unknown = [n for n in chosen if n not in names()]
     if unknown:
-        raise ParameterError(f"unknown figure name(s) {', '.join(unknown)}; choose from {', '.join(names())}")
+        raise ParameterError(f"--only: unknown figure name(s) {', '.join(unknown)}; choose from {', '.join(names())}")
     return chosen
 
 

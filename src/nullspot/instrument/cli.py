@@ -21,7 +21,7 @@ def _loads(text: str) -> list[float]:
 
 
 def _positions(text: str):
-    return kit.parse_range(text, "--positions", "step", unit="µm")
+    return kit.parse_range(text, "--positions", "step", unit="µm", max_points=kit.MAX_POSITIONS)
 
 
 def _write_report(out: Path, cfg, quiet: bool) -> Path:
@@ -165,7 +165,9 @@ def register(app: typer.Typer) -> None:
             c = calibrate_contact(cal, fcr_khz * 1e3, qcr, k2_ratio)
             result.update({k: v for k, v in c.items() if k != "residual"})
         if out is not None:
-            out.write_text(dump_probe(cal.replace(name=f"{cal.name}-calibrated")))
+            from ..atomic import write_atomic
+
+            write_atomic(out, dump_probe(cal.replace(name=f"{cal.name}-calibrated")), option="--out")
             result["probe_file"] = str(out)
         if as_json:
             kit.echo_json(result)
@@ -195,37 +197,44 @@ def register(app: typer.Typer) -> None:
         if log is None and len(paths) == 1 and paths[0].is_dir():
             log = find_log(paths[0])
         spec, _ = spectrogram_from_files([str(p) for p in paths], log=log)
+        from .fit import OPTIONAL
+
         names = tuple(n.strip() for n in free.split(",") if n.strip())
+        if any(n not in OPTIONAL for n in names):
+            raise ParameterError(f"--free must list some of {', '.join(OPTIONAL)}, got {free!r}")
         res = fit_sweep(spec, pr, detection=detection, origin_from_end_um=origin_from_end_um, free=names,
                         spot_diameter_um=spot_um).to_dict()
         if as_json:
             kit.echo_json(res)
             return
         for n, v in res["parameters"].items():
-            typer.echo(f"{n:8s} {v['value']:.6g} ± {v['stderr']:.2g}")
-        typer.echo(f"k* = {res['k_star_n_per_m']:.4g} N/m, f_CR = {res['f_cr_hz'] / 1e3:.3f} kHz")
+            typer.echo(f"{n:8s} {kit.fmt(v['value'], '.6g')} ± {kit.fmt(v['stderr'], '.2g')}")
+        f_cr = res["f_cr_hz"]
+        typer.echo(f"k* = {kit.fmt(res['k_star_n_per_m'], '.4g')} N/m, f_CR = {kit.fmt(f_cr and f_cr / 1e3, '.3f')} kHz")
         for key, lab in (("ns", "null spot"), ("esbs", "blind spot")):
             ci = res[f"{key}_ci_um"]
-            typer.echo(f"{lab:10s} {res[f'{key}_um']:.3f} µm" + (f"  95% CI [{ci[0]:.3f}, {ci[1]:.3f}]" if ci else ""))
+            typer.echo(f"{lab:10s} {kit.fmt(res[f'{key}_um'], '.3f')} µm"
+                       + (f"  95% CI [{kit.fmt(ci[0], '.3f')}, {kit.fmt(ci[1], '.3f')}]" if ci else ""))
 
 
 def _adaptive(inst, loads: list[float], span, tol_um: float, out: Path, as_json: bool, report=None) -> None:
     """``acquire --adaptive-tol-um``: the adaptive D-NS search per load (tunes only)."""
     import numpy as np
 
+    from ..atomic import folder_lock
     from .adaptive import adaptive_d_ns
 
-    out.mkdir(parents=True, exist_ok=True)
     lo, hi = float(np.min(span)), float(np.max(span))
     runs = []
-    for load in loads:
-        folder = out / f"L{int(round(load))}nN"
-        folder.mkdir(exist_ok=True)
-        r = adaptive_d_ns(inst, load, (lo, hi), tol_um=tol_um, max_points=max(len(span), 5), folder=folder)
-        if hasattr(inst, "truth"):
-            r["truth_ns_um"] = inst.truth(load, (lo, hi))["ns_um"]
-        r["dense_positions"] = len(span)
-        runs.append(r)
+    with folder_lock(out):  # a second writer of the same folder gets an error naming this pid
+        for load in loads:
+            folder = out / f"L{int(round(load))}nN"
+            folder.mkdir(exist_ok=True)
+            r = adaptive_d_ns(inst, load, (lo, hi), tol_um=tol_um, max_points=max(len(span), 5), folder=folder)
+            if hasattr(inst, "truth"):
+                r["truth_ns_um"] = inst.truth(load, (lo, hi))["ns_um"]
+            r["dense_positions"] = len(span)
+            runs.append(r)
     written = report() if report is not None else None
     if as_json:
         kit.echo_json({"adaptive": runs, **({"report": str(written)} if written else {})})

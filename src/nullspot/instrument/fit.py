@@ -46,6 +46,7 @@ from ..drive import Drive
 from ..errors import NullspotError, ParameterError
 from ..probe import Probe
 from .detection import DETECTIONS, detect
+from .stage import lever_position_m, stage_position_um
 
 __all__ = ["CHI2_MAX", "FitError", "SweepFit", "fit_sweep", "noise_sigma", "plot_fit"]
 
@@ -216,7 +217,7 @@ _DRIVES = {"p": Drive(sample_normal=1e-12), "e": Drive.body_electrostatic(1.0, 1
 
 def _basis(probe, contact, model, detection, spot_um, origin_um, pos_um, f, k_per_position=None):
     """(Z_piezo, Z_es), each (position, frequency); ``k_per_position``: k* at each tune."""
-    x = probe.length - origin_um * 1e-6 + pos_um * 1e-6
+    x = lever_position_m(probe.length, origin_um, pos_um)
     d = detect(probe, contact, model, detection, spot_um, f, x, _DRIVES, normal_stiffness=k_per_position)
     return d["p"].T, d["e"].T
 
@@ -342,7 +343,7 @@ def _lab(name: str, v: float) -> str:
 
 
 def _stage(x_over_l: float, probe: Probe, origin_um: float) -> float:
-    return float(x_over_l * probe.length * 1e6 - probe.length * 1e6 + origin_um)
+    return float(stage_position_um(probe.length, origin_um, x_over_l * probe.length))
 
 
 def _points(pr: _Problem, theta, quasistatic_hz):

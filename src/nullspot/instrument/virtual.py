@@ -31,6 +31,7 @@ from ..probe import Probe, preset
 from ..resonance import resonances
 from ..solver import BeamModel
 from .detection import DETECTIONS, detect, refined_min, refined_zero
+from .stage import lever_position_m
 from .protocol import DEFAULT_STAGE_RESOLUTION_UM, ImageData, InstrumentError, TuneData
 
 
@@ -168,8 +169,7 @@ class VirtualInstrument:
 
     def x_of(self, position_um: np.ndarray | float) -> np.ndarray:
         """Position along the lever (m from the clamp) of a stage position (µm)."""
-        p = self.config.probe
-        return p.length - self.config.origin_from_end_um * 1e-6 + np.asarray(position_um, float) * 1e-6
+        return lever_position_m(self.config.probe.length, self.config.origin_from_end_um, position_um)
 
     def position_of(self, x_m: float) -> float:
         """Laser stage position (µm) of the lever coordinate ``x_m`` (m from the clamp)."""

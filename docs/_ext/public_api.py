@@ -22,7 +22,8 @@ PACKAGES = ("nullspot", "nullspot.experiment", "nullspot.instrument", "nullspot.
 #: modules documented in full because the tutorials and theory pages send readers there
 MODULES = ("nullspot.instrument.registry", "nullspot.instrument.asylum", "nullspot.instrument.replay",
            "nullspot.instrument.calibrate", "nullspot.contact", "nullspot.solver",
-           "nullspot.nulls", "nullspot.minima", "nullspot.dho", "nullspot.resonance", "nullspot.drive")
+           "nullspot.nulls", "nullspot.minima", "nullspot.dho", "nullspot.resonance", "nullspot.drive",
+           "nullspot.instrument.fit", "nullspot.instrument.stage", "nullspot.spot")
 
 
 class PublicName(NamedTuple):

@@ -168,6 +168,7 @@ class SweepFit:
 
     @property
     def origin_from_end_um(self) -> float:
+        """Fitted stage origin: distance of stage position 0 from the free end (µm)."""
         return self.values["origin_um"]
 
     def response(self, positions_um, frequencies) -> np.ndarray:
@@ -181,6 +182,8 @@ class SweepFit:
         return np.conj(m) if self.conjugate else m
 
     def to_dict(self) -> dict[str, Any]:
+        """The ``fit-sweep --json`` object: ``ok``, ``reasons``, the fitted parameters and the predicted
+        points in the stage coordinate with their 95 % intervals (``*_ci_um``); NaN → None."""
         def num(v):
             return None if v is None or not math.isfinite(v) else float(v)
 

@@ -146,6 +146,7 @@ class VirtualInstrument:
 
     @property
     def tune_points(self) -> int | None:
+        """Points per tune of the realistic preset (992, as the shared files); None: the workflow's own."""
         return self.config.tune_points
 
     # -- physics knobs -------------------------------------------------------------------------

@@ -644,3 +644,24 @@ __all__ = [
     "json_dumps", "output_path", "parse_list", "parse_range", "parse_span", "positive", "select_probe",
     "split_assignment",
 ]
+
+
+# ------------------------------------------------------------------------------------------------
+# run finishers: what a sub-CLI offers to do with a finished run folder (``acquire --report``),
+# registered by the module that owns it so the acquiring CLI never imports it
+
+
+#: name → ``finisher(run_dir, *, probe, detection, spot_um, progress) -> Path``
+RUN_FINISHERS: dict[str, Any] = {}
+
+
+def register_run_finisher(name: str, finisher: Any) -> None:
+    """Offer ``finisher`` under ``name`` (e.g. ``report``) to commands that end with a run folder."""
+    RUN_FINISHERS[name] = finisher
+
+
+def run_finisher(name: str, run_dir: Path, **kw: Any) -> Path:
+    """Apply the registered finisher ``name`` to ``run_dir``; a clear error when none is registered."""
+    if name not in RUN_FINISHERS:
+        raise ParameterError(f"--{name}: no '{name}' command is registered in this nullspot")
+    return RUN_FINISHERS[name](run_dir, **kw)

@@ -10,7 +10,7 @@ import shutil
 import pytest
 
 from nullspot.report import ReportWriteError
-from nullspot.report.atomic import write_atomic
+from nullspot.atomic import write_atomic
 
 from .conftest import run_cli
 

@@ -27,10 +27,8 @@ def _positions(text: str):
 def _write_report(out: Path, cfg, quiet: bool) -> Path:
     """``acquire --report``: the run report OUT/report.html (probe, detection, spot of a virtual
     instrument's config; the report's defaults for other instruments)."""
-    from ..report.cli import write_run_report
-
     kw = {} if cfg is None else {"probe": cfg.probe, "detection": cfg.detection, "spot_um": cfg.spot_diameter_um}
-    return write_run_report(out, out / "report.html", progress=not quiet, **kw)[0]
+    return kit.run_finisher("report", out, progress=not quiet, **kw)
 
 
 def register(app: typer.Typer) -> None:

@@ -630,7 +630,7 @@ def plot_fit(fit: SweepFit, spectrogram: xr.Dataset, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..report.atomic import write_atomic
+    from ..atomic import write_atomic
 
     pos = spectrogram["position"].values.astype(float)
     f = spectrogram["frequency"].values.astype(float)

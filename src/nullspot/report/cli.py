@@ -38,8 +38,14 @@ def write_run_report(path: Path, out: Path, *, probe=None, detection: Optional[s
     return write_report(rep, out), rep
 
 
+def _finish_run(run_dir: Path, **kw):
+    """``acquire --report``: the run report RUN_DIR/report.html."""
+    return write_run_report(run_dir, run_dir / "report.html", **kw)[0]
+
+
 def register(app: typer.Typer) -> None:
-    """Add ``report`` to ``app``."""
+    """Add ``report`` to ``app``, and offer it to ``acquire --report`` as a run finisher."""
+    kit.register_run_finisher("report", _finish_run)
 
     @app.command("report")
     def report_cmd(

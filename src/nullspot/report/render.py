@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .atomic import write_atomic
+from ..atomic import write_atomic
 from .build import Report
 
 __all__ = ["render_report", "write_report"]

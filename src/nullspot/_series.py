@@ -81,12 +81,7 @@ def krylov(lam: np.ndarray, x: np.ndarray, alpha: np.ndarray | None = None) -> n
     small = np.abs(s) < SERIES_BELOW
     if np.any(small):
         xs = x[small]
-        mu = lam[small] * xs**4
-        mu_pows = np.empty(mu.shape + (_SMALL_TERMS,), complex)
-        mu_pows[..., 0] = 1.0
-        mu_pows[..., 1:] = mu[..., None]
-        np.cumprod(mu_pows, axis=-1, out=mu_pows)
-        sums = mu_pows @ _INV_FACT.T  # (n_small, 4): Σ μⁿ/(4n+i−1)!
+        sums = lambda_powers(lam[small] * xs**4, _SMALL_TERMS) @ _INV_FACT.T  # (n_small, 4): Σ μⁿ/(4n+i−1)!
         xp = np.stack([np.ones_like(xs), xs, xs * xs, xs**3], axis=-1)
         out[:, small] = (sums * xp).T
     return out

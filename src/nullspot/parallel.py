@@ -28,7 +28,6 @@ def _die_with_parent(parent_pid: int) -> None:
     (``prctl(PR_SET_PDEATHSIG, SIGKILL)`` on Linux), so a killed run leaves no orphans. With the
     forkserver start method the parent is the fork server, which exits when the run dies."""
     import signal
-    import sys
 
     if sys.platform.startswith("linux"):
         try:

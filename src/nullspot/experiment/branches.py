@@ -162,9 +162,11 @@ def fit_branches(
     ratio = np.nanmax(amp, axis=1) / np.maximum(np.nanmedian(amp, axis=1), 1e-300)
     candidates = np.argsort(-ratio, kind="stable")[:_VOTERS]
     free = {int(k): _fit(f, H[k], pos[k]) for k in candidates}
-    measured = {k: ft.snr >= snr_min and f[0] <= ft.frequency <= f[-1] and ft.q > 1
-                for k, ft in free.items()}
-    voters = [k for k in free if measured[k]] or list(free)
+
+    def measured(ft) -> bool:  # a resonance resolved inside the window
+        return ft.snr >= snr_min and f[0] <= ft.frequency <= f[-1] and ft.q > 1
+
+    voters = [k for k, ft in free.items() if measured(ft)] or list(free)
     rise = [k for k in voters if free[k].conjugate]
     fall = [k for k in voters if not free[k].conjugate]
     n_rise, n_fall = len(rise), len(fall)
@@ -181,8 +183,7 @@ def fit_branches(
     fits: list[DampedOscillatorFit] = [
         free[k] if k in free and free[k].conjugate == conj else _fit(f, H[k], pos[k], conjugate=conj)
         for k in range(n)]
-    valid = np.array([ft.snr >= snr_min and f[0] <= ft.frequency <= f[-1] and ft.q > 1
-                      for ft in fits])
+    valid = np.array([measured(ft) for ft in fits])
     fixed = np.zeros(n, bool)
     if valid.sum() >= 1 and (~valid).any():
         fv = np.array([ft.frequency for ft in fits])[valid]

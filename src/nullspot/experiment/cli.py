@@ -82,10 +82,9 @@ def register(app: typer.Typer) -> None:
         if out is not None:
             to_netcdf(res, out)
         if png is not None:
-            from ..atomic import write_with
             from .figures import plot_sweep
 
-            write_with(png, lambda tmp: plot_sweep(res, tmp), option="--png")
+            plot_sweep(res, png)
         d = _report(msgs, res.to_dict())
         if as_json:
             kit.echo_json(d)
@@ -125,10 +124,9 @@ def register(app: typer.Typer) -> None:
                                             spot_um=spot, projection=projection,
                                             positions_from=_source(positions_from), free_end_um=_free_end(free_end))
         if png is not None:
-            from ..atomic import write_with
             from .figures import plot_contrast
 
-            write_with(png, lambda tmp: plot_contrast(res, tmp), option="--png")
+            plot_contrast(res, png)
         d = res.to_dict()
         d["skipped"] = skipped
         _report(msgs, d)
@@ -163,10 +161,9 @@ def register(app: typer.Typer) -> None:
         with recorded_data_warnings() as msgs:
             series = analyze_load(run_dir, slope_fraction=slope_fraction, free_end_um=_free_end(free_end))
         if png is not None:
-            from ..atomic import write_with
             from .figures import plot_load
 
-            write_with(png, lambda tmp: plot_load(series, tmp), option="--png")
+            plot_load(series, png)
         d = _report(msgs, series.to_dict())
         if as_json:
             kit.echo_json(d)

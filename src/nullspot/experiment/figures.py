@@ -21,12 +21,15 @@ _SCAN_STYLE = {"trace": ("s", "#1f77b4", "trace"), "retrace": ("^", "#ff7f0e", "
 
 
 def _save(fig, path, dpi: int) -> Path:
-    """Lay out, write and close ``fig``; the one place these figures reach the disk."""
+    """Lay out, write (atomically: :func:`nullspot.atomic.write_with`) and close ``fig``; the one
+    place these figures reach the disk. A failed write is one ``--png`` error and leaves no file."""
+    from ..atomic import write_with
+
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
-    return path
+    try:
+        return write_with(Path(path), lambda tmp: fig.savefig(tmp, dpi=dpi), option="--png")
+    finally:
+        plt.close(fig)
 
 
 def _beyond_free_end(ax, free_end_um: float, distance_um: float, label: str, color: str, y: float = 0.92):

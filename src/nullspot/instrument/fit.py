@@ -75,7 +75,7 @@ def load_sweep(paths, log=None) -> xr.Dataset:
     from pathlib import Path
 
     from ..experiment import spectrogram
-    from ..experiment.io import find_log, load_tunes
+    from ..experiment.io import load_tunes
 
     paths = [Path(p) for p in paths]
     for p in paths:
@@ -83,8 +83,6 @@ def load_sweep(paths, log=None) -> xr.Dataset:
             raise FitError(f"{p} does not exist")
     if log is not None and not Path(log).is_file():
         raise FitError(f"--log {log}: no such file")
-    if log is None and len(paths) == 1 and paths[0].is_dir():
-        log = find_log(paths[0])
     sf = load_tunes([str(p) for p in paths], log=None if log is None else str(log), strict=True)
     n = len(sf.tunes)
     if n < 3:
@@ -364,6 +362,8 @@ def _points(pr: _Problem, theta, quasistatic_hz):
 def _start_origin(branches, null, pos, default):
     """Stage origin that puts the model's null (a :class:`nullspot.nulls.NullPoint`) on the measured
     crossing of the antiresonance and resonance branches (the measured null, paper Fig. 2a)."""
+    from ..experiment.roots import first_zero
+
     fa = branches["antiresonance_hz"].values
     fr = branches["model_hz"].values
     ok = np.isfinite(fa) & np.isfinite(fr)
@@ -371,11 +371,8 @@ def _start_origin(branches, null, pos, default):
         return default
     g = fa[ok] - fr[ok]
     p = pos[ok]
-    s = np.flatnonzero(np.sign(g[:-1]) * np.sign(g[1:]) <= 0)
-    if s.size:
-        i = s[0]
-        p_ns = p[i] - g[i] * (p[i + 1] - p[i]) / (g[i + 1] - g[i])
-    else:  # extrapolate the (linear) branch difference
+    p_ns = first_zero(p, g)
+    if p_ns is None:  # extrapolate the (linear) branch difference
         slope, icpt = np.polyfit(p, g, 1)
         p_ns = -icpt / slope if slope != 0 else default
     return float(p_ns + null.from_end_um)
@@ -630,7 +627,7 @@ def plot_fit(fit: SweepFit, spectrogram: xr.Dataset, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..atomic import write_atomic
+    from ..atomic import write_with
 
     pos = spectrogram["position"].values.astype(float)
     f = spectrogram["frequency"].values.astype(float)
@@ -670,9 +667,7 @@ def plot_fit(fit: SweepFit, spectrogram: xr.Dataset, path) -> None:
     ax[2].set(xlabel="frequency (kHz)", ylabel="stage position (µm)",
               title=f"log10 |H|; χ²ᵣ = {fit.chi2_reduced:.2f}" + ("" if fit.ok else " — FIT FAILED"))
     ax[2].legend(fontsize=7, loc="lower right")
-    import io
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    write_atomic(path, buf.getvalue())
+    try:
+        write_with(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110), option="--png")
+    finally:
+        plt.close(fig)

@@ -103,11 +103,6 @@ def _entry_points() -> dict[str, tuple[EntryPoint, str]]:
     return found
 
 
-def names() -> list[str]:
-    """Registered instrument names."""
-    return sorted(_entry_points())
-
-
 def parse_spec(spec: str) -> tuple[str, str | None]:
     """``"replay:C:\\runs\\a"`` → ``("replay", "C:\\runs\\a")``; ``"virtual"`` → ``("virtual", None)``."""
     name, sep, target = spec.partition(":")

@@ -52,7 +52,6 @@ def _threads() -> int:
             continue
         if n >= 1:
             return n
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover
-        return max(1, os.cpu_count() or 1)
+    from ..parallel import default_workers
+
+    return default_workers()

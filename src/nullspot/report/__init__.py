@@ -10,8 +10,11 @@ Flow (an edge of the package: it imports the analyses, nothing imports it)::
     cli: ``nullspot report PATH --out report.html``; ``nullspot acquire ... --report``
 """
 
-from .build import Report, build_report
-from .errors import ReportError, ReportWriteError
-from .render import render_report, write_report
+from .._lazy import lazy_exports
+
+# loaded on first use: `nullspot --help` imports report.cli, which must not pull in the builder
+_LAZY = {"Report": "build", "build_report": "build", "ReportError": "errors", "ReportWriteError": "errors",
+         "render_report": "render", "write_report": "render"}
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)
 
 __all__ = ["Report", "ReportError", "ReportWriteError", "build_report", "render_report", "write_report"]

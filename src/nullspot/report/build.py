@@ -20,6 +20,7 @@ from typing import Any, Optional
 
 from . import adapter
 from .errors import ReportError
+from .figures import amplitude_units
 
 __all__ = ["Report", "build_report", "rules"]
 
@@ -116,11 +117,6 @@ def _uri(png: Optional[bytes]) -> Optional[str]:
     return None if png is None else "data:image/png;base64," + base64.b64encode(png).decode("ascii")
 
 
-def _amp_units(units: str) -> tuple[str, float]:
-    """Display unit and factor for a tune amplitude stored in ``units``."""
-    return {"V": ("mV", 1e3), "m": ("pm", 1e12)}.get(units, (units or "a.u.", 1.0))
-
-
 # --------------------------------------------------------------------------------------------
 # the answer
 
@@ -191,7 +187,7 @@ def _resonance_choice(a: adapter.SweepAnalysis) -> dict:
     if not rows:
         return _cell("recommend_resonance_um", None, note="no position with a resolved resonance")
     best = max(rows, key=lambda r: r["amplitude"])
-    unit, fac = _amp_units(best["amplitude_units"])
+    unit, fac = amplitude_units(best["amplitude_units"])
     note = f"largest resonant amplitude, {best['amplitude'] * fac:.3g} {unit}"
     measured = [float(v) for v in a.sweep.branches["position"].values]
     if best["position_um"] in (min(measured), max(measured)):
@@ -223,7 +219,7 @@ ANSWER_ROWS = [
 def _positions(a: adapter.SweepAnalysis, tune_pngs: list[bytes]) -> dict:
     rows = adapter.branch_table(a.sweep)
     inv = adapter.tune_invols(a.sweep)
-    unit, fac = _amp_units(rows[0]["amplitude_units"] if rows else "")
+    unit, fac = amplitude_units(rows[0]["amplitude_units"] if rows else "")
     dns = (a.sweep_json or {}).get("d_ns_um")
     default = min(range(len(rows)), key=lambda i: abs(rows[i]["position_um"] - dns)) if _finite(dns) and rows else 0
     out = []

@@ -15,7 +15,8 @@ import math
 __all__ = ["tune_pngs"]
 
 
-def _scale(units: str) -> tuple[str, float]:
+def amplitude_units(units: str) -> tuple[str, float]:
+    """Display unit and factor for a tune amplitude stored in ``units`` (V → mV, m → pm)."""
     return {"V": ("mV", 1e3), "m": ("pm", 1e12)}.get(units, (units or "a.u.", 1.0))
 
 
@@ -45,7 +46,7 @@ def tune_pngs(curves: list[dict], label: str = "", *, dpi: int = 90) -> list[byt
     import numpy as np
     from PIL import Image
 
-    unit, fac = _scale(curves[0]["units"])
+    unit, fac = amplitude_units(curves[0]["units"])
     (a_lo, a_hi), (p_lo, p_hi) = _limits(curves, fac)
     f_all = np.asarray(curves[0]["frequency_hz"], float) / 1e3
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(6.6, 4.4), sharex=True, gridspec_kw={"height_ratios": [3, 2]})

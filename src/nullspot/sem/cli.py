@@ -22,14 +22,6 @@ def _parse_xy(text: Optional[str], option: str) -> Optional[tuple[float, float]]
     return x, y
 
 
-def _atomic(path: Path, write, option: str) -> None:
-    """``write(tmp)`` to a temporary file beside ``path``, then rename it onto ``path``
-    (:func:`nullspot.atomic.write_with`)."""
-    from ..atomic import write_with
-
-    write_with(path, write, option=option)
-
-
 def _fmt(m, spec=".2f") -> str:
     if m is None:
         return "—"
@@ -84,16 +76,18 @@ def run_sem_measure(
         summary = (f"L {_fmt(geom.length)}   w {_fmt(geom.width)}   Δx {_fmt(geom.tip_setback)}   "
                    f"H {_fmt(geom.tip_height)}   tilt {geom.tilt_deg:.1f}° ({'given' if tilt_deg is not None else 'base probe'})")
         # every measurement succeeded: only now write the outputs, each atomically
+        from ..atomic import write_with
+
         if mesh is not None:
             from .mesh import write_stl
 
-            _atomic(stl, lambda tmp: write_stl(mesh, tmp), "--stl")
+            write_with(stl, lambda tmp: write_stl(mesh, tmp), option="--stl")
         if png is not None:
             from .overlay import write_overlay
 
-            _atomic(png, lambda tmp: write_overlay(tmp, top_img, tv, side_img, sv, summary=summary), "--png")
+            write_with(png, lambda tmp: write_overlay(tmp, top_img, tv, side_img, sv, summary=summary), option="--png")
             doc["overlay_png"] = str(png)
-        _atomic(out_path, lambda tmp: tmp.write_text(header + dump_probe(probe), encoding="utf-8"), "--out")
+        write_with(out_path, lambda tmp: tmp.write_text(header + dump_probe(probe), encoding="utf-8"), option="--out")
     doc["warnings"] = [str(w.message) for w in caught if issubclass(w.category, UserWarning)]
     for msg in doc["warnings"]:
         typer.echo(f"warning: {msg}", err=True)

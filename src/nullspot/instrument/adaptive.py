@@ -19,7 +19,7 @@ from ..errors import ParameterError
 from ..experiment.branches import fit_branches
 from ..experiment.dns import d_ns
 from ..experiment.errors import AnalysisError
-from ..experiment.io import read_tune, write_tune
+from ..experiment.io import read_tune
 from ..experiment.spectrogram import spectrogram
 from .protocol import DEFAULT_STAGE_RESOLUTION_UM, Instrument, reachable_position
 from .workflow import locate_resonance
@@ -47,9 +47,10 @@ def adaptive_d_ns(inst: Instrument, load_nn: float, span_um: tuple[float, float]
         t = inst.acquire_tune(f_lo, f_hi, tune_points, None)
         if folder is not None:
             from ..atomic import write_with
+            from .workflow import tune_file_writer
 
             path = write_with(folder / f"Tune_Adaptive_X{int(round(p * 1000)):03d}_L{int(load_nn)}nN_{len(pos):04d}.txt",
-                              lambda q: write_tune(q, t.frequency_hz, t.amplitude_v, t.phase_deg, note=t.metadata))
+                              tune_file_writer(t))
             tunes.append(read_tune(path))
         else:
             import xarray as xr

@@ -177,9 +177,7 @@ def _acquire_locked(inst, loads, pos, run: Path, bias_v: float, *, resume, locat
                 stem = f"LaserSweep_{xtag}_DC{_tag(bias_v)}V_L{int(round(load))}nN_{i:04d}"
                 tpath = folder / f"Tune_{stem}.txt"
                 ipath = folder / f"PFM_{stem}.ibw"
-                _atomic(tpath, _copy_from(tune.source_file) if tune.source_file is not None else
-                        lambda q: write_tune(q, tune.frequency_hz, tune.amplitude_v, tune.phase_deg,
-                                             note={**tune.metadata, "LaserPositionUm": p}))
+                _atomic(tpath, tune_file_writer(tune, {"LaserPositionUm": p}))
                 _atomic(ipath, _copy_from(image.source_file) if image.source_file is not None else
                         lambda q: write_ibw(q, image.layers, scan_size_m=image.scan_size_m,
                                             note=image.metadata, name=f"PFM{i:04d}"))
@@ -205,6 +203,16 @@ def _acquire_locked(inst, loads, pos, run: Path, bias_v: float, *, resume, locat
 def _copy_from(source: Path):
     """A writer for :func:`_atomic` that copies the instrument's own file."""
     return lambda q: shutil.copyfile(source, q)
+
+
+def tune_file_writer(tune, note: dict | None = None):
+    """The writer of one tune's file: a copy of the instrument's own file when it saved one
+    (``tune.source_file``, e.g. the Asylum Igor-text tune or a replayed recording), otherwise
+    the Igor-text file of its arrays with the instrument's metadata (plus ``note``)."""
+    if tune.source_file is not None:
+        return _copy_from(tune.source_file)
+    return lambda q: write_tune(q, tune.frequency_hz, tune.amplitude_v, tune.phase_deg,
+                                note={**tune.metadata, **(note or {})})
 
 
 def _rows(log_path: Path) -> list[dict]:

@@ -12,6 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
+import math
+
 import numpy as np
 
 from .contrast import read_contrast_table
@@ -90,28 +92,51 @@ class DESBSResult:
 def d_esbs(
     table: xr.Dataset, *, spot_um: float = 4.0, degree: int | str = "auto", max_degree: int = 3,
     level: float = 0.95, extrapolate: float = 0.5, bootstrap: int = 0, free_end_um: float | None = None,
-    relative_errors: bool = False,
+    relative_errors: bool = True, local_degree: int | str = 2, model_error: bool = False,
+    exclude_truncated: bool = True,
 ) -> DESBSResult:
     """D-ESBS (trace, retrace, average) from a :func:`contrast_table` (or a table of means).
-    ``free_end_um``: stage position of the free end; a zero beyond it is reported as
-    ``beyond_free_end`` with its extrapolated distance, not as a position. ``relative_errors``: the
-    contrast errors as weights, the scale from the residual scatter (see the comment below)."""
-    pos = table["position"].values.astype(float)
+
+    The zero of each contrast is :func:`~.roots.zero_crossing` with, by default:
+
+    * ``relative_errors=True`` — the contrast errors are weights only; the error scale is the
+      residual scatter of the fit (Student-t interval on its degrees of freedom). The domain means'
+      pixel-scatter errors include structure within the domains that is the same at every position
+      (walls at the image edge, topography): 10–15× the position-to-position scatter on the
+      virtual instrument, which made the interval that much too wide.
+    * ``local_degree=2`` — the local fit around the zero is always a quadratic. Choosing a line or a
+      quadratic from the same data (BIC) picks the line in the runs whose noise hides the
+      curvature, and their roots are then biased by it (~1–2 standard errors at 2 µm steps, where
+      the 8-point window spans 16 µm), while the interval ignores the choice.
+    * ``free_end_um`` (stage position of the free end) given: positions whose spot reaches past the
+      free end (within ``spot_um``'s 2.5 σ of it, the reach of :func:`nullspot.spot.spot_offsets`)
+      are left out of the fit (``exclude_truncated``): light beyond the end is not reflected, so
+      the contrast bends there and a quadratic through it moves the root (+0.1–0.15 µm, displacement
+      detection, a D-ESBS ≈ 3 µm from the end). A zero beyond the free end is reported as
+      ``beyond_free_end`` with its extrapolated distance, not as a position.
+
+    ``model_error``: add the change of the root with one degree more and with a narrower window to
+    its error (see :func:`~.roots.zero_crossing`)."""
+    pos_all = table["position"].values.astype(float)
     kinds = [k for k in ("trace", "retrace", "average") if f"contrast_{k}" in table]
     crossings, fits, grad, grad_se, sig, pct, var, resid = {}, {}, {}, {}, {}, {}, {}, {}
     notes = []
+    use = np.ones(pos_all.size, bool)
+    if exclude_truncated and free_end_um is not None and math.isfinite(free_end_um):
+        reach = float(spot_offsets(spot_um, 2)[-1])
+        use = pos_all <= free_end_um - reach
+        if (~use).any():
+            notes.append(f"{int((~use).sum())} position(s) within {reach:g} µm of the free end left out of the "
+                         "contrast fit (their spot reaches past the end: the contrast bends there)")
+        if use.sum() < 3:
+            use = np.ones(pos_all.size, bool)
+    pos = pos_all[use]
     for k in kinds:
-        y = table[f"contrast_{k}"].values
-        se = table[f"contrast_{k}_se"].values if f"contrast_{k}_se" in table else None
-        # ``relative_errors``: the domain means' pixel-scatter errors include structure within the
-        # domains that is the same at every position (10–20× the position-to-position scatter on
-        # clean data); taken as weights only, with the scale from the residual scatter and the
-        # degree's effect on the root added, the interval is ~20× narrower and covers ≈ 0.92 at 1 µm
-        # steps, but under-covers (7 of 9) at 2 µm steps, where the local quadratic's misfit is not
-        # random — so the stated errors remain the default.
+        y = table[f"contrast_{k}"].values[use]
+        se = table[f"contrast_{k}_se"].values[use] if f"contrast_{k}_se" in table else None
         zc, fit = zero_crossing(pos, y, se, degree=degree, max_degree=max_degree, level=level,
                                 extrapolate=extrapolate, bootstrap=bootstrap, relative_errors=relative_errors,
-                                model_error=relative_errors)
+                                local_degree=local_degree, model_error=model_error)
         crossings[k], fits[k] = zc, fit
         if zc.position is None:
             grad[k] = grad_se[k] = sig[k] = pct[k] = var[k] = resid[k] = None
@@ -120,7 +145,7 @@ def d_esbs(
         x0 = zc.position
         g = float(fit.derivative(x0))
         gse = float(fit.derivative_std(x0))
-        sfit = fit_poly(pos, table[f"signal_{k}"].values, None, degree="auto", max_degree=2)
+        sfit = fit_poly(pos, table[f"signal_{k}"].values[use], None, degree="auto", max_degree=2)
         a = float(sfit(x0))
         offs = spot_offsets(spot_um, 201)
         w = spot_weights(offs, spot_um)

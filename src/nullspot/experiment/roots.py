@@ -192,13 +192,17 @@ def _pick_root(fit: PolyFit, x: np.ndarray, y: np.ndarray, lo: float, hi: float)
 def zero_crossing(
     x, y, sigma=None, *, degree: int | str = "auto", max_degree: int = 3, level: float = 0.95,
     extrapolate: float = 1.0, bootstrap: int = 0, seed: int = 0, local: int | str | None = "auto",
-    relative_errors: bool = False, model_error: bool = False,
+    local_degree: int | str = "auto", relative_errors: bool = False, model_error: bool = False,
 ) -> tuple[ZeroCrossing, PolyFit]:
     """Zero of a smooth fit of y(x) with a ``level`` confidence interval.
 
     ``local``: fit only the ``local`` positions nearest to a first global estimate of the root
     (``"auto"``: max(8, n/3) of them when n ≥ 12, else all). A lever response has a kink at the
     tip contact, so one low-order polynomial over a long span is biased; the local fit is not.
+    ``local_degree``: the local fit's degree (``"auto"``: ``degree``, at most 2). A degree chosen
+    from the same data (BIC between a line and a quadratic) biases the root where the curvature is
+    near the detection threshold: the line is picked in the runs whose noise hides the curvature,
+    and its interval ignores that choice; a fixed quadratic has no such selection bias.
 
     ``extrapolate``: how far beyond the measured span (in units of the span length) a root is
     accepted. ``bootstrap`` > 0 replaces the delta-method interval by percentiles of that many
@@ -232,8 +236,8 @@ def zero_crossing(
         near = np.sort(np.argsort(np.abs(xs - centre), kind="stable")[:m])
         xs_l, ys_l = xs[near], ys[near]
         sg_l = None if sg is None else sg[near]
-        fit = fit_poly(xs_l, ys_l, sg_l, degree=degree, max_degree=min(max_degree, 2),
-                       relative_errors=relative_errors)
+        fit = fit_poly(xs_l, ys_l, sg_l, degree=degree if local_degree == "auto" else local_degree,
+                       max_degree=min(max_degree, 2), relative_errors=relative_errors)
         x0 = _pick_root(fit, xs_l, ys_l, lo, hi)
         xs, ys, sg = xs_l, ys_l, sg_l
     method = "delta" if bootstrap <= 0 else f"bootstrap({bootstrap})"

@@ -31,12 +31,43 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
+
+# one BLAS thread per process: the study runs one worker per core, and OpenBLAS's threads on the
+# small complex products of the oscillator fits cost ~4× the CPU time (measured: 1.0 → 0.22 s per sweep)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 
 import numpy as np
+
+
+def single_threaded_blas() -> None:
+    """Pool-worker initializer: one BLAS thread in this process, also when numpy was imported
+    before the environment variables were set (e.g. under pytest): the OpenBLAS libraries numpy
+    and scipy load are told directly (their ``*_set_num_threads`` entry points)."""
+    import ctypes
+
+    try:
+        with open("/proc/self/maps") as fh:
+            libs = {line.split()[-1] for line in fh if "openblas" in line and ".so" in line}
+    except OSError:  # not Linux: the environment variables are all there is
+        return
+    for path in libs:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for name in ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
+                     "openblas_set_num_threads64_", "openblas_set_num_threads"):
+            fn = getattr(lib, name, None)
+            if fn is not None:
+                fn(1)
+                break
+
 
 DETECTIONS = ("displacement", "slope")
 LOADS_NN = (250.0, 1000.0, 1750.0)
@@ -133,13 +164,15 @@ def modal_null_um(inst, load: float, guess_um: float) -> float:
 _POSITIONS: dict = {}
 
 
-def _positions(detection: str, load: float) -> np.ndarray:
-    """The positions ``acquire`` would use by default for this load (model-predicted span)."""
-    key = (detection, load)
+def _positions(detection: str, load: float, step_um: float = 1.0) -> np.ndarray:
+    """The positions ``acquire`` would use by default for this load (model-predicted span);
+    ``step_um`` ≠ 1: the same span (30 µm) at that step."""
+    key = (detection, load, step_um)
     if key not in _POSITIONS:
         from nullspot.instrument.workflow import model_positions_um
 
-        p = model_positions_um(_instrument(detection, "noise1x", 0), [load])
+        p = model_positions_um(_instrument(detection, "noise1x", 0), [load], step_um=step_um,
+                               count=max(3, round(30 / step_um)))
         _POSITIONS[key] = np.asarray(p if p is not None else np.arange(0.0, 30.5, 1.0))
     return _POSITIONS[key]
 
@@ -153,7 +186,7 @@ def _tune_window(inst, load: float, first_position: float) -> tuple[float, float
     return max(fc - 60e3, 1.0), fc + 60e3
 
 
-def _sweep_run(detection: str, load: float, noise: str, seed: int) -> dict:
+def _sweep_run(detection: str, load: float, noise: str, seed: int, step_um: float = 1.0) -> dict:
     """One dense laser sweep (the acquire defaults: 1000-point tunes ±60 kHz) → D-NS and f_CR."""
     import xarray as xr
 
@@ -162,7 +195,7 @@ def _sweep_run(detection: str, load: float, noise: str, seed: int) -> dict:
     from nullspot.experiment.load import sweep_mean
     from nullspot.experiment.spectrogram import spectrogram
 
-    pos = _positions(detection, load)
+    pos = _positions(detection, load, step_um)
     truth = _truth(detection, load, pos)
     inst = _instrument(detection, noise, seed)
     inst.prefetch_x = inst.x_of(pos)
@@ -186,14 +219,15 @@ def _sweep_run(detection: str, load: float, noise: str, seed: int) -> dict:
     return out
 
 
-def _contrast_run(detection: str, load: float, noise: str, seed: int) -> dict:
-    """PFM images (the acquire defaults: 16 × 128, 10 µm) at every position → D-ESBS."""
+def _contrast_run(detection: str, load: float, noise: str, seed: int, step_um: float = 1.0) -> dict:
+    """PFM images (the acquire defaults: 16 × 128, 10 µm) at every position → D-ESBS, the free end
+    given (``analyze-contrast --free-end-um``: the lever's geometry is known)."""
     import xarray as xr
 
     from nullspot.experiment.contrast import contrast_table
     from nullspot.experiment.desbs import d_esbs
 
-    pos = _positions(detection, load)
+    pos = _positions(detection, load, step_um)
     truth = _truth(detection, load, pos)
     inst = _instrument(detection, noise, seed)
     inst.prefetch_x = inst.x_of(pos)
@@ -203,7 +237,7 @@ def _contrast_run(detection: str, load: float, noise: str, seed: int) -> dict:
         inst.move_laser(p)
         im = inst.acquire_image(10e-6, 16, 128)
         images.append(xr.Dataset({k: (("y", "x"), v) for k, v in im.layers.items()}))
-    res = d_esbs(contrast_table(images, pos))
+    res = d_esbs(contrast_table(images, pos), free_end_um=truth["free_end_um"])  # as --free-end-um
     out = {}
     for k, zc in res.crossings.items():
         t = truth["esbs_um"].get(k)
@@ -234,22 +268,25 @@ RUNS = {"sweep": _sweep_run, "contrast": _contrast_run, "adaptive": _adaptive_ru
 
 
 def _task(args) -> list[tuple[str, tuple]]:
-    kind, detection, load, noise, seeds = args
+    kind, detection, load, noise, seeds, step_um = args
+    step = {} if step_um == 1.0 else {"step_um": step_um}  # the adaptive run chooses its own positions
+    tag = "" if step_um == 1.0 else f"/step{step_um:g}um"
     out = []
     for s in seeds:
-        for q, v in RUNS[kind](detection, load, noise, s).items():
-            out.append((f"{q}/{detection}/{load:g}nN/{noise}", v))
+        for q, v in RUNS[kind](detection, load, noise, s, **step).items():
+            out.append((f"{q}/{detection}/{load:g}nN/{noise}{tag}", v))
     return out
 
 
 def _fit_task(args) -> list[tuple[str, tuple]]:
-    name, seeds = args
+    names, seeds = args
     from coverage_fit import CASES  # noqa: PLC0415 (benchmarks/ is on sys.path when run as a script)
 
     out = []
-    for s in seeds:
-        lo, hi, truth = CASES[name](s)
-        out.append((f"fit/{name}", (lo, hi, truth, 0.5 * (lo + hi))))
+    for s in seeds:  # every case of one seed in turn: they share the seed's one fit (cached)
+        for name in names:
+            lo, hi, truth = CASES[name](s)
+            out.append((f"fit/{name}", (lo, hi, truth, 0.5 * (lo + hi))))
     return out
 
 
@@ -283,8 +320,9 @@ def summarise(rows: dict[str, list[tuple]]) -> dict[str, dict]:
 
 def run(n: int = 200, *, jobs: int = 2, select: list[str] | None = None, adaptive_n: int | None = None,
         kinds=("sweep", "contrast", "adaptive"), loads=LOADS_NN, detections=DETECTIONS,
-        noises=tuple(NOISE_FACTORS), fit_cases: bool = True) -> dict[str, dict]:
-    """Run the study; returns :func:`summarise` of every case (``select``: case-name substrings)."""
+        noises=tuple(NOISE_FACTORS), fit_cases: bool = True, step_um: float = 1.0) -> dict[str, dict]:
+    """Run the study; returns :func:`summarise` of every case (``select``: case-name substrings;
+    ``step_um``: the position step of the sweeps and images, 1 µm as ``acquire``'s default)."""
     adaptive_n = max(n // 10, 2) if adaptive_n is None else adaptive_n
     tasks = []
     chunk = max(1, math.ceil(n / 4))  # fit cases: split so both workers share them
@@ -300,16 +338,17 @@ def run(n: int = 200, *, jobs: int = 2, select: list[str] | None = None, adaptiv
                     if select and not any(s in nm for s in select for nm in names + [kind]):
                         continue
                     # one task per configuration: its noiseless response is computed once per process
-                    tasks.append((_task, (kind, det, load, noise, list(range(m)))))
+                    if kind == "adaptive" and step_um != 1.0:
+                        continue
+                    tasks.append((_task, (kind, det, load, noise, list(range(m)), step_um)))
     if fit_cases:
-        for name in _fit_cases():
-            if select and not any(s in f"fit/{name}" for s in select):
-                continue
+        names = [nm for nm in _fit_cases() if not select or any(s in f"fit/{nm}" for s in select)]
+        if names:
             for i in range(0, n, chunk):
-                tasks.append((_fit_task, (name, list(range(i, min(i + chunk, n))))))
+                tasks.append((_fit_task, (names, list(range(i, min(i + chunk, n))))))
     rows: dict[str, list] = {}
     if jobs > 1:
-        with ProcessPoolExecutor(jobs) as ex:
+        with ProcessPoolExecutor(jobs, initializer=single_threaded_blas) as ex:
             futs = [ex.submit(fn, a) for fn, a in tasks]
             results = [f.result() for f in futs]
     else:
@@ -327,13 +366,18 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     ap.add_argument("--cases", default="", help="comma-separated substrings selecting cases (e.g. d_ns,f_cr)")
     ap.add_argument("--adaptive-n", type=int, default=None, help="runs per adaptive case (default n/10)")
+    ap.add_argument("--step-um", type=float, default=1.0, help="position step of sweeps and images (default 1)")
     a = ap.parse_args(argv)
     if a.n < 1:
         print("error: --n must be ≥ 1", file=sys.stderr)
         return 2
     t0 = time.perf_counter()
     select = [s.strip() for s in a.cases.split(",") if s.strip()] or None
-    res = run(a.n, jobs=a.jobs, select=select, adaptive_n=a.adaptive_n)
+    if not (0 < a.step_um <= 10):
+        print("error: --step-um must be in (0, 10] µm", file=sys.stderr)
+        return 2
+    res = run(a.n, jobs=a.jobs, select=select, adaptive_n=a.adaptive_n, step_um=a.step_um,
+              fit_cases=a.step_um == 1.0)
     if a.json:
         print(json.dumps({k: {"coverage": v["coverage"], "bias": v["bias"], "n": v["n"]} for k, v in res.items()},
                          indent=1))

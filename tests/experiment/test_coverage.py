@@ -46,17 +46,31 @@ def test_every_interval_holds_its_coverage(study):
     assert not low, f"intervals below 80 % coverage: {low}"
 
 
-@pytest.mark.xfail(strict=True, reason="issue #10, not fixed: the D-ESBS intervals use the domain means' "
-                   "pixel-scatter errors, 10-20x the scatter of the estimates (the residual-scatter scale, "
-                   "d_esbs(relative_errors=True), under-covers at 2 um steps)")
-def test_intervals_are_not_inflated(study):
+@pytest.fixture(scope="module")
+def study_2um(coverage_module):
+    """The D-ESBS at 2 µm position steps (15 images over the same span), where the local quadratic's
+    window spans 16 µm: the BIC choice of a line there biased the root by 1–2 standard errors."""
+    return coverage_module.run(20, jobs=2, kinds=("contrast",), loads=(250.0, 1750.0),
+                               noises=("noise1x",), fit_cases=False, step_um=2.0)
+
+
+def test_d_esbs_holds_its_coverage_at_2um_steps(study_2um):
+    scored = {k: v for k, v in study_2um.items() if v["coverage"] is not None}
+    assert len(scored) >= 6  # trace, retrace, average (slope) + trace (displacement) at 250 and 1750 nN
+    low = {k: v["coverage"] for k, v in scored.items() if v["coverage"] < 0.8}
+    assert not low, f"intervals below 80 % coverage at 2 µm steps: {low}"
+
+
+def test_intervals_are_not_inflated(study, study_2um):
     """Coverage 1.0 everywhere could hide intervals many times too wide (the fixed per-point error of
-    the D-ESBS made them 10–20× the scatter of the estimates): the mean half-width stays within 5 ×
-    what the runs show, 1.96 × spread + |bias|."""
-    for k, v in study.items():
-        if v["coverage"] is None or v["spread"] is None:
+    the D-ESBS made them 10–20× the scatter of the estimates): the D-ESBS's mean half-width stays within
+    2.5 × what the runs show, 1.96 × spread + |bias| (20 runs: the spread is known to ±16 %, a
+    Student-t interval on 5–7 degrees of freedom is ~1.2× the normal one, a Fieller interval
+    is wider where the crossing is shallow)."""
+    for k, v in {**study, **study_2um}.items():
+        if not k.startswith("d_esbs") or v["coverage"] is None or v["spread"] is None:
             continue
-        assert v["half_width"] <= 5 * (1.96 * v["spread"] + abs(v["bias"])), (k, v)
+        assert v["half_width"] <= 2.5 * (1.96 * v["spread"] + abs(v["bias"])), (k, v)
 
 
 def test_low_load_null_is_not_biased(study):

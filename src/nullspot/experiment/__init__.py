@@ -28,7 +28,7 @@ module             concept                                     public names
                                                                ``PolyFit``
 ``dns``            D-NS from the branches                      ``d_ns``, ``signed_response``,
                                                                ``DNSResult``
-``segmentation``   PPLN domains from phase images              ``segment_domains``,
+``segmentation``   PPLN domains from phase images              ``segment_domains``, ``domain_labels``,
                                                                ``consensus_masks``, ``wall_band``
 ``domain_means``   signed means of the two domains             ``domain_means``
 ``contrast``       the domain-contrast table                   ``contrast_table``,

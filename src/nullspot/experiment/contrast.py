@@ -23,7 +23,7 @@ from ..errors import ParameterError
 from .domain_means import domain_means
 from .errors import AnalysisError, DataFormatError, DataWarning
 from .io.ibw import SCANS, find_layers
-from .segmentation import consensus_masks, segment_domains
+from .segmentation import consensus_masks, domain_labels, segment_domains
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -33,8 +33,12 @@ __all__ = ["contrast_table", "read_contrast_table", "screen_images"]
 
 def screen_images(
     images: Sequence[xr.Dataset], positions_um: Sequence[float],
-) -> tuple[list[xr.Dataset], np.ndarray, list[dict]]:
-    """Per-image quality checks before the contrast table: (images, positions, skipped).
+) -> tuple[list[xr.Dataset], np.ndarray, list[dict], dict]:
+    """Per-image quality checks before the contrast table: (images, positions, skipped, labels).
+
+    ``labels``: the domain labels (:func:`~.segmentation.domain_labels`) of the kept images,
+    ``{(index among the kept images, scan): bool image}``, for :func:`contrast_table`'s
+    ``labels`` (each image is segmented once).
 
     An image is skipped, named (its ``source``) with the reason in ``skipped`` and in a
     :class:`DataWarning`, when its position is not a finite number, when it lacks a scan
@@ -80,13 +84,16 @@ def screen_images(
         if common and next(iter(shapes[k])) != common[0][0]:
             why[k] = (f"shape {next(iter(shapes[k]))} differs from the other images' "
                       f"{common[0][0]}")
+    labels = {}
     for k in alive():
         for s in scans:
             ph = images[k][layers[k][s]["phase"]].values
             amp = images[k][layers[k][s]["amplitude"]].values
             if not np.all(np.isfinite(amp)):
                 why[k] = f"{int(np.sum(~np.isfinite(amp)))} non-finite {s} amplitude pixels"
-            elif not np.all(np.isfinite(ph)) or segment_domains(ph) is None:
+            elif np.all(np.isfinite(ph)):
+                labels[(k, s)] = segment_domains(ph)
+            if why[k] is None and labels.get((k, s)) is None:
                 why[k] = (f"the {s} phase does not show two domains"
                           + ("" if np.all(np.isfinite(ph)) else " (non-finite pixels)"))
             if why[k] is not None:
@@ -103,7 +110,8 @@ def screen_images(
         more = f" (and {len(skipped) - 3} more)" if len(skipped) > 3 else ""
         raise AnalysisError(f"the D-ESBS needs images at 2 or more positions, {len(keep)} usable"
                             + (f"; skipped {reasons}{more}" if skipped else ""))
-    return [images[k] for k in keep], pos[keep], skipped
+    kept = {(i, s): labels[(k, s)] for i, k in enumerate(keep) for s in scans}
+    return [images[k] for k in keep], pos[keep], skipped, kept
 
 
 def _table(pos: np.ndarray, scans: dict, attrs: dict) -> xr.Dataset:
@@ -144,7 +152,7 @@ def _table(pos: np.ndarray, scans: dict, attrs: dict) -> xr.Dataset:
 def contrast_table(
     images: Sequence[xr.Dataset], positions_um: Sequence[float], *, mask: np.ndarray | None = None,
     projection: str = "axis", wall_margin_px: int = 2, to_pm: float | None = None,
-    per_image_masks: bool = False,
+    per_image_masks: bool = False, labels: dict | None = None,
 ) -> xr.Dataset:
     """Per-position domain means (signed, amplitude, se) and contrasts for trace and retrace.
 
@@ -154,6 +162,8 @@ def contrast_table(
     images cover one area, so a pixel keeps its domain while the electrostatic part changes sign —
     otherwise wall pixels would change sides and bias the means); ``per_image_masks=True``
     segments each image alone (for drifting scans). A user ``mask`` (True = domain A) replaces it.
+    ``labels``: the images' domain labels ``{(image index, scan): bool image or None}`` when they
+    are already known (:func:`screen_images` returns them), else segmented here.
     """
     pos = np.asarray(positions_um, float)
     if len(images) != pos.size:
@@ -172,9 +182,10 @@ def contrast_table(
         masks = {(k, s): mask for k in range(len(images)) for s in scans}
         seg = "user mask"
     else:
-        masks = consensus_masks({(k, s): im[layers[k][s]["phase"]].values
-                                 for k, im in enumerate(images) for s in scans},
-                                per_image=per_image_masks)
+        keys = [(k, s) for k in range(len(images)) for s in scans]
+        if labels is None or any(key not in labels for key in keys):
+            labels = domain_labels({(k, s): images[k][layers[k][s]["phase"]].values for k, s in keys})
+        masks = consensus_masks({key: labels[key] for key in keys}, per_image=per_image_masks)
         seg = "phase (per image)" if per_image_masks else "phase (consensus of all images)"
     units = "pm"
     if to_pm is None:  # Asylum amplitude layers are in metres; anything larger is left as is

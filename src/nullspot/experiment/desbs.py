@@ -93,7 +93,7 @@ def d_esbs(
     table: xr.Dataset, *, spot_um: float = 4.0, degree: int | str = "auto", max_degree: int = 3,
     level: float = 0.95, extrapolate: float = 0.5, bootstrap: int = 0, free_end_um: float | None = None,
     relative_errors: bool = True, local_degree: int | str = 2, model_error: bool = False,
-    exclude_truncated: bool = True,
+    exclude_truncated: bool = True, truncation_reach: float = 2.5, interval: str = "fieller",
 ) -> DESBSResult:
     """D-ESBS (trace, retrace, average) from a :func:`contrast_table` (or a table of means).
 
@@ -109,11 +109,18 @@ def d_esbs(
       curvature, and their roots are then biased by it (~1–2 standard errors at 2 µm steps, where
       the 8-point window spans 16 µm), while the interval ignores the choice.
     * ``free_end_um`` (stage position of the free end) given: positions whose spot reaches past the
-      free end (within ``spot_um``'s 2.5 σ of it, the reach of :func:`nullspot.spot.spot_offsets`)
-      are left out of the fit (``exclude_truncated``): light beyond the end is not reflected, so
-      the contrast bends there and a quadratic through it moves the root (+0.1–0.15 µm, displacement
-      detection, a D-ESBS ≈ 3 µm from the end). A zero beyond the free end is reported as
-      ``beyond_free_end`` with its extrapolated distance, not as a position.
+      free end (within ``truncation_reach`` = 2.5 σ of ``spot_um`` of it, the reach of
+      :func:`nullspot.spot.spot_offsets`) are left out of the fit of a zero that lies on the
+      untruncated side (``exclude_truncated``): light beyond the end is not reflected, so the
+      contrast bends there and a quadratic through the bend moves the root (+0.1–0.15 µm,
+      displacement detection, a D-ESBS ≈ 3 µm from the end). A zero beyond the free end is reported
+      as ``beyond_free_end`` with its extrapolated distance, not as a position.
+
+    * ``interval="fieller"`` — the interval is the set of positions where the fitted contrast is
+      not significantly different from zero (:func:`~.roots.fieller_interval`), not x0 ± q·se:
+      where the contrast crosses zero shallowly (displacement detection near the free end, 4×
+      noise) the slope's own error makes the root's distribution skewed and the symmetric delta
+      interval under-covers.
 
     ``model_error``: add the change of the root with one degree more and with a narrower window to
     its error (see :func:`~.roots.zero_crossing`)."""
@@ -121,22 +128,28 @@ def d_esbs(
     kinds = [k for k in ("trace", "retrace", "average") if f"contrast_{k}" in table]
     crossings, fits, grad, grad_se, sig, pct, var, resid = {}, {}, {}, {}, {}, {}, {}, {}
     notes = []
-    use = np.ones(pos_all.size, bool)
+    reach = float(spot_offsets(spot_um, 2, truncation_reach)[-1])
+    truncated = np.zeros(pos_all.size, bool)
     if exclude_truncated and free_end_um is not None and math.isfinite(free_end_um):
-        reach = float(spot_offsets(spot_um, 2)[-1])
-        use = pos_all <= free_end_um - reach
-        if (~use).any():
-            notes.append(f"{int((~use).sum())} position(s) within {reach:g} µm of the free end left out of the "
-                         "contrast fit (their spot reaches past the end: the contrast bends there)")
-        if use.sum() < 3:
-            use = np.ones(pos_all.size, bool)
-    pos = pos_all[use]
+        truncated = pos_all > free_end_um - reach
+    measured = (float(np.nanmin(pos_all)), float(np.nanmax(pos_all)))
     for k in kinds:
-        y = table[f"contrast_{k}"].values[use]
-        se = table[f"contrast_{k}_se"].values[use] if f"contrast_{k}_se" in table else None
-        zc, fit = zero_crossing(pos, y, se, degree=degree, max_degree=max_degree, level=level,
-                                extrapolate=extrapolate, bootstrap=bootstrap, relative_errors=relative_errors,
-                                local_degree=local_degree, model_error=model_error)
+        y_all = table[f"contrast_{k}"].values
+        se_all = table[f"contrast_{k}_se"].values if f"contrast_{k}_se" in table else None
+        fit_kw = dict(degree=degree, max_degree=max_degree, level=level, extrapolate=extrapolate,
+                      bootstrap=bootstrap, relative_errors=relative_errors, local_degree=local_degree,
+                      model_error=model_error, span=measured, interval=interval)
+        use = np.ones(pos_all.size, bool)
+        zc, fit = zero_crossing(pos_all, y_all, se_all, **fit_kw)
+        if truncated.any() and (~truncated).sum() >= 4 and zc.position is not None \
+                and zc.position <= free_end_um - reach:
+            # a zero on the untruncated side: fitted without the positions whose spot reaches past
+            # the free end (a zero among them keeps them: the curve there is the truncated one)
+            use = ~truncated
+            zc, fit = zero_crossing(pos_all[use], y_all[use], None if se_all is None else se_all[use], **fit_kw)
+            notes.append(f"{k}: {int(truncated.sum())} position(s) within {reach:g} µm of the free end left out "
+                         "of the contrast fit (their spot reaches past the end, where the contrast bends)")
+        pos = pos_all[use]
         crossings[k], fits[k] = zc, fit
         if zc.position is None:
             grad[k] = grad_se[k] = sig[k] = pct[k] = var[k] = resid[k] = None

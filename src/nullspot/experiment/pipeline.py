@@ -85,8 +85,8 @@ def analyze_contrast(
         return d_esbs_from_table(ps[0], spot_um=spot_um, bootstrap=bootstrap, free_end_um=free_end_um), []
     images, pos, skipped = load_images(ps, positions_um=positions_um, log=log,
                                        positions_from=positions_from)
-    images, pos, rejected = screen_images(images, pos)
-    tab = contrast_table(images, pos, mask=mask, projection=projection)
+    images, pos, rejected, labels = screen_images(images, pos)
+    tab = contrast_table(images, pos, mask=mask, projection=projection, labels=labels)
     res = d_esbs(tab, spot_um=spot_um, bootstrap=bootstrap, free_end_um=free_end_um)
     if list(tab.attrs.get("scans", [])) != list(SCANS):
         only = ", ".join(tab.attrs.get("scans", []))

@@ -19,8 +19,8 @@ import numpy as np
 
 from .errors import AnalysisError
 
-__all__ = ["PolyFit", "ZeroCrossing", "beyond_free_end", "first_zero", "fit_poly", "sign_changes",
-           "zero_crossing"]
+__all__ = ["PolyFit", "ZeroCrossing", "beyond_free_end", "fieller_interval", "first_zero", "fit_poly",
+           "sign_changes", "zero_crossing"]
 
 
 def sign_changes(y, *, include_zeros: bool = False) -> np.ndarray:
@@ -193,6 +193,7 @@ def zero_crossing(
     x, y, sigma=None, *, degree: int | str = "auto", max_degree: int = 3, level: float = 0.95,
     extrapolate: float = 1.0, bootstrap: int = 0, seed: int = 0, local: int | str | None = "auto",
     local_degree: int | str = "auto", relative_errors: bool = False, model_error: bool = False,
+    span: tuple[float, float] | None = None, interval: str = "delta",
 ) -> tuple[ZeroCrossing, PolyFit]:
     """Zero of a smooth fit of y(x) with a ``level`` confidence interval.
 
@@ -210,6 +211,10 @@ def zero_crossing(
     then uses the Student-t quantile of the residual degrees of freedom). ``model_error``: add the
     change of the root with one degree more to its error also inside the span (for curves whose
     shape the polynomial follows only approximately, e.g. a contrast bending near the free end).
+    ``span``: the measured span (default: that of ``x``), when some measured positions are left out
+    of the fit; a root inside it is not an extrapolation.
+    ``interval="fieller"``: the interval is :func:`fieller_interval` (the positions where the fitted
+    curve is not significantly different from zero) instead of the delta method's x0 ± q·se.
     """
     from scipy import stats
 
@@ -217,7 +222,7 @@ def zero_crossing(
     if xs.size < 2:
         raise AnalysisError(f"need at least 2 positions with a value, have {xs.size}")
     fit = fit_poly(xs, ys, sg, degree=degree, max_degree=max_degree, relative_errors=relative_errors)
-    span = (float(xs.min()), float(xs.max()))
+    span = (float(xs.min()), float(xs.max())) if span is None else (float(span[0]), float(span[1]))
     width = span[1] - span[0]
     lo, hi = span[0] - extrapolate * width, span[1] + extrapolate * width
     x0 = _pick_root(fit, xs, ys, lo, hi)
@@ -306,6 +311,13 @@ def zero_crossing(
             q = stats.norm.ppf(0.5 + level / 2)
         half = q * se if math.isfinite(se) else float("inf")
         ci = (x0 - half, x0 + half)
+        if interval == "fieller" and math.isfinite(se):
+            fl = fieller_interval(fit, x0, q, (lo, hi))
+            if fl is not None:
+                # the model-error part (if any) widens each side as it widens the delta interval
+                extra = 0.0 if model_se is None else q * model_se
+                ci = (x0 - math.hypot(x0 - fl[0], extra), x0 + math.hypot(fl[1] - x0, extra))
+                method = "fieller"
     if inside:
         note = "inside the measured span"
     else:
@@ -318,6 +330,36 @@ def zero_crossing(
         note += "; exact fit (no residual degrees of freedom): interval from the stated errors only"
     return ZeroCrossing(float(x0), (float(ci[0]), float(ci[1])), se, inside, span, slope,
                         fit.degree, method, note), fit
+
+
+def fieller_interval(fit: PolyFit, x0: float, q: float, limits: tuple[float, float]) -> tuple[float, float] | None:
+    """Fieller-type confidence interval of the root x0 of a fitted polynomial: the connected set of
+    x around x0 where |ŷ(x)| ≤ q·sd(ŷ(x)), i.e. where the fit is not significantly different from
+    zero at the level of the quantile ``q`` (the inverted test, exact for a linear model with
+    Gaussian errors). Unlike the delta method x0 ± q·sd(ŷ(x0))/|ŷ'(x0)| it follows the
+    uncertainty of the slope: a shallow crossing gets a wide, asymmetric interval. The boundaries
+    are roots of the polynomial ŷ(u)² − q²·v(u)ᵀCv(u) (degree 2d) in the scaled variable; a side
+    without a boundary within ``limits`` (the range where a root is accepted) ends there. None
+    when x0 itself is not inside the set (a degenerate fit)."""
+    d = fit.degree
+    cov = fit.cov
+    # v(u)ᵀ C v(u) as a polynomial (highest power first): Σ_ij C_ij u^(d-i) u^(d-j)
+    var = np.zeros(2 * d + 1)
+    for i in range(d + 1):
+        for j in range(d + 1):
+            var[i + j] += cov[i, j]
+    poly = np.polysub(np.polymul(fit.coef, fit.coef), q * q * var)
+    u0 = float(fit._u(x0))
+    if np.polyval(poly, u0) > 0:
+        return None
+    r = np.roots(poly) if np.any(poly[:-1]) else np.array([])
+    if r.size:
+        r = r[np.abs(r.imag) < 1e-9 * max(1.0, float(np.max(np.abs(r))))].real
+    xs = fit.x_mid + fit.x_scale * np.sort(r)
+    below, above = xs[xs < x0], xs[xs > x0]
+    lo = float(below.max()) if below.size and below.max() > limits[0] else float(limits[0])
+    hi = float(above.min()) if above.size and above.min() < limits[1] else float(limits[1])
+    return lo, hi
 
 
 def beyond_free_end(position: float | None, ci, free_end_um: float | None) -> dict:

@@ -17,7 +17,7 @@ from scipy import ndimage
 from .errors import AnalysisError, DataWarning
 from .phase_axis import dominant_phase_axis
 
-__all__ = ["consensus_masks", "segment_domains", "wall_band"]
+__all__ = ["consensus_masks", "domain_labels", "segment_domains", "wall_band"]
 
 
 def segment_domains(phase_deg: np.ndarray, *, smooth_px: int = 3, min_fraction: float = 0.1):
@@ -49,14 +49,20 @@ def wall_band(mask: np.ndarray, px: int) -> np.ndarray:
     return ndimage.binary_dilation(edge, iterations=px - 1) if px > 1 else edge
 
 
-def consensus_masks(phases: dict, *, per_image: bool = False) -> dict:
-    """Domain masks ``{key: bool image}`` for phase images ``{key: phase_deg}`` of one area.
+def domain_labels(phases: dict) -> dict:
+    """:func:`segment_domains` of every phase image ``{key: phase_deg}`` → ``{key: labels or None}``:
+    the one segmentation of an image, shared by the screening and :func:`consensus_masks`."""
+    return {key: segment_domains(ph) for key, ph in phases.items()}
+
+
+def consensus_masks(labels: dict, *, per_image: bool = False) -> dict:
+    """Domain masks ``{key: bool image}`` from the :func:`domain_labels` of the images of one area.
 
     Labels are aligned to the most balanced one; every key gets the majority vote of the images
     that separate two domains, or (``per_image``) its own labels where it has them. No image
     with two domains → :class:`AnalysisError`; some without → a :class:`DataWarning`.
     """
-    labs = {key: segment_domains(ph) for key, ph in phases.items()}
+    labs = dict(labels)
     good = [key for key, v in labs.items() if v is not None]
     if not good:
         raise AnalysisError("the phase images do not separate two domains at any position; "

@@ -1,6 +1,6 @@
 """Coverage study: do the package's nominal-95 % intervals contain the virtual instrument's truth?
 
-``python benchmarks/coverage.py [--n N] [--json] [--jobs J] [--cases SUBSTRING,...]``
+``python benchmarks/coverage.py [--n N] [--json] [--jobs J] [--cases SUBSTRING,...] [--step-um S]``
 
 For every case, N seeded virtual runs (default 200). A case is one interval the package reports
 × detection (displacement, slope) × load (250, 1000, 1750 nN) × noise level (the instrument's
@@ -11,15 +11,19 @@ default noise floor and 4× it):
   ``truth.json``'s ``ns_um`` (minimum of |z| at f_CR, background included);
 * ``f_cr``        — analyze-load's contact resonance, ``sweep_mean`` ± 1.96 se, truth the model's
   natural frequency |f*| (what the oscillator fit's f0 measures);
-* ``d_esbs_trace``, ``d_esbs_retrace``, ``d_esbs_average`` — analyze-contrast's D-ESBS, truth
-  ``esbs_um`` (cases whose truth lies beyond the free end are listed as such, not scored);
-* ``adaptive``    — the adaptive acquisition's D-NS (N/10 runs; each is a whole adaptive search);
+* ``d_esbs_trace``, ``d_esbs_retrace``, ``d_esbs_average`` — analyze-contrast's D-ESBS with the free
+  end given (``--free-end-um``), truth ``esbs_um`` (cases whose truth lies beyond the free end are
+  listed as such, not scored); ``--step-um 2`` runs the sweeps and images at 2 µm steps over the
+  same span (case names end in ``/step2um``; no adaptive or fit-sweep cases);
+* ``adaptive``    — the adaptive acquisition's D-NS (each run is a whole adaptive search; ``--adaptive-n``
+  sets their number, default N);
 * the fit engineer's cases from ``benchmarks/coverage_fit.py`` (``CASES``) when present.
 
 The analysis inputs are simulated directly: a :class:`VirtualInstrument` whose noiseless detected
 response is computed once per detection × load and reused by every seed (the noise, the tune and
 image layouts are the instrument's own), stacked in memory as the readers would return them, then
-the package's analysis functions. Printed per case: coverage (fraction of intervals containing the
+the package's analysis functions. Each worker uses one BLAS thread (:func:`single_threaded_blas`).
+Printed per case: coverage (fraction of intervals containing the
 truth), its binomial standard error, the mean bias (estimate − truth), the mean half-width and the
 spread (standard deviation) of the estimates — a half-width far above 1.96 × spread + |bias| is an
 inflated interval even when its coverage looks fine.
@@ -323,7 +327,7 @@ def run(n: int = 200, *, jobs: int = 2, select: list[str] | None = None, adaptiv
         noises=tuple(NOISE_FACTORS), fit_cases: bool = True, step_um: float = 1.0) -> dict[str, dict]:
     """Run the study; returns :func:`summarise` of every case (``select``: case-name substrings;
     ``step_um``: the position step of the sweeps and images, 1 µm as ``acquire``'s default)."""
-    adaptive_n = max(n // 10, 2) if adaptive_n is None else adaptive_n
+    adaptive_n = n if adaptive_n is None else adaptive_n
     tasks = []
     chunk = max(1, math.ceil(n / 4))  # fit cases: split so both workers share them
     for kind in kinds:
@@ -365,7 +369,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help='print {case: {"coverage", "bias", "n"}}')
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     ap.add_argument("--cases", default="", help="comma-separated substrings selecting cases (e.g. d_ns,f_cr)")
-    ap.add_argument("--adaptive-n", type=int, default=None, help="runs per adaptive case (default n/10)")
+    ap.add_argument("--adaptive-n", type=int, default=None, help="runs per adaptive case (default n)")
     ap.add_argument("--step-um", type=float, default=1.0, help="position step of sweeps and images (default 1)")
     a = ap.parse_args(argv)
     if a.n < 1:

@@ -174,3 +174,56 @@ def test_branches_name_the_position_a_dho_fit_cannot_use(tmp_path):
     tunes = [read_tune(write_tune(tmp_path / f"t{k}.txt", f, 1 + 0 * f, 0 * f)) for k in range(2)]
     with pytest.raises(AnalysisError, match=r"position 0 µm: a DHO fit needs at least 8"):
         fit_branches(spectrogram(tunes, [0.0, 1.0]))
+
+
+def test_fieller_interval_is_the_set_where_the_fit_is_not_zero():
+    """The Fieller interval of a fitted quadratic's root against a brute-force scan of
+    |ŷ(x)| ≤ q·sd(ŷ(x)) on a 1e-4 µm grid (the definition, computed independently); for a steep
+    crossing it agrees with the delta method, for a shallow one it is asymmetric and wider."""
+    from nullspot.experiment.roots import fieller_interval, fit_poly, zero_crossing
+
+    x = np.arange(0.0, 10.0)
+    for root, slope, noise, seed in ((6.2, 3.0, 0.05, 0), (8.5, 0.3, 0.5, 1)):
+        rng = np.random.default_rng(seed)
+        y = slope * (x - root) + 0.02 * (x - 5) ** 2 + noise * rng.standard_normal(x.size)
+        zc, fit = zero_crossing(x, y, None, degree=2, local=None, interval="fieller")
+        q = 2.5
+        grid = np.arange(-5.0, 15.0, 1e-4)
+        inside = np.abs(fit(grid)) <= q * fit.std(grid)
+        i0 = int(np.argmin(np.abs(grid - zc.position)))
+        lo, hi = i0, i0
+        while lo > 0 and inside[lo - 1]:
+            lo -= 1
+        while hi < grid.size - 1 and inside[hi + 1]:
+            hi += 1
+        fl = fieller_interval(fit, zc.position, q, (-5.0, 15.0))
+        assert fl[0] == pytest.approx(grid[lo], abs=2e-4) and fl[1] == pytest.approx(grid[hi], abs=2e-4)
+        assert zc.method == "fieller" and zc.ci[0] < zc.position < zc.ci[1]
+        delta = zero_crossing(x, y, None, degree=2, local=None, interval="delta")[0]
+        ratio = (zc.ci[1] - zc.ci[0]) / (delta.ci[1] - delta.ci[0])
+        upper_over_lower = (zc.ci[1] - zc.position) / (zc.position - zc.ci[0])
+        if slope > 1:  # relative slope error < 1 %: the two intervals coincide
+            assert ratio == pytest.approx(1.0, abs=0.02) and upper_over_lower == pytest.approx(1.0, abs=0.02)
+        else:  # a shallow crossing near the last position: longer toward the extrapolated side
+            assert ratio > 1.1 and upper_over_lower > 1.3
+
+
+def test_contrast_images_are_segmented_once(images, monkeypatch):
+    """analyze_contrast segments each phase image once: screen_images' labels feed the consensus
+    mask (review: the screening and consensus_masks segmented every image twice)."""
+    from nullspot.experiment import pipeline, segmentation
+    import nullspot.experiment.contrast as contrast_mod
+
+    calls = []
+    real = segmentation.segment_domains
+
+    def counted(ph, **kw):
+        calls.append(1)
+        return real(ph, **kw)
+
+    monkeypatch.setattr(segmentation, "segment_domains", counted)
+    monkeypatch.setattr(contrast_mod, "segment_domains", counted)
+    res, skipped = pipeline.analyze_contrast(images.paths)
+    n_images = len(images.paths)
+    assert not skipped and res.crossings["average"].position is not None
+    assert len(calls) == 2 * n_images  # trace and retrace phase, once each

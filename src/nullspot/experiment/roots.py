@@ -6,8 +6,9 @@
 * :func:`zero_crossing` (with :func:`fit_poly`) — used for both the D-NS (signed resonant response, or resonance − antiresonance branch gap) and the
 D-ESBS (domain contrast). The fit is weighted least squares, its degree chosen by BIC among
 1…``max_degree``; the covariance is inflated by the reduced χ² when the scatter exceeds the stated
-errors. The root's interval is the delta method with a Student-t quantile (default) or a pairs
-bootstrap over positions. A root outside the measured span is an explicit extrapolation.
+errors. The root's interval is the delta method with a Student-t quantile (default), the Fieller-type
+inverted test (:func:`fieller_interval`: where the fit is not significantly different from zero)
+or a pairs bootstrap over positions. A root outside the measured span is an explicit extrapolation.
 """
 
 from __future__ import annotations

@@ -132,9 +132,10 @@ def d_esbs(
     truncated = np.zeros(pos_all.size, bool)
     if exclude_truncated and free_end_um is not None and math.isfinite(free_end_um):
         truncated = pos_all > free_end_um - reach
-    measured = (float(np.nanmin(pos_all)), float(np.nanmax(pos_all)))
     for k in kinds:
         y_all = table[f"contrast_{k}"].values
+        have = np.isfinite(pos_all) & np.isfinite(y_all)
+        measured = (float(pos_all[have].min()), float(pos_all[have].max())) if have.any() else None
         se_all = table[f"contrast_{k}_se"].values if f"contrast_{k}_se" in table else None
         fit_kw = dict(degree=degree, max_degree=max_degree, level=level, extrapolate=extrapolate,
                       bootstrap=bootstrap, relative_errors=relative_errors, local_degree=local_degree,

@@ -141,15 +141,21 @@ def d_esbs(
                       bootstrap=bootstrap, relative_errors=relative_errors, local_degree=local_degree,
                       model_error=model_error, span=measured, interval=interval)
         use = np.ones(pos_all.size, bool)
-        zc, fit = zero_crossing(pos_all, y_all, se_all, **fit_kw)
-        if truncated.any() and (~truncated).sum() >= 4 and zc.position is not None \
-                and zc.position <= free_end_um - reach:
-            # a zero on the untruncated side: fitted without the positions whose spot reaches past
-            # the free end (a zero among them keeps them: the curve there is the truncated one)
-            use = ~truncated
-            zc, fit = zero_crossing(pos_all[use], y_all[use], None if se_all is None else se_all[use], **fit_kw)
-            notes.append(f"{k}: {int(truncated.sum())} position(s) within {reach:g} µm of the free end left out "
-                         "of the contrast fit (their spot reaches past the end, where the contrast bends)")
+        zc = fit = None
+        if truncated.any() and (~truncated).sum() >= 4:
+            # a zero on the untruncated side is fitted without the positions whose spot reaches past
+            # the free end; which side is decided by that fit (one through the bend is biased toward
+            # it), and a zero among them keeps them (the curve there is the truncated one)
+            zc, fit = zero_crossing(pos_all[~truncated], y_all[~truncated],
+                                    None if se_all is None else se_all[~truncated], **fit_kw)
+            if zc.position is not None and zc.position <= free_end_um - reach:
+                use = ~truncated
+                notes.append(f"{k}: {int(truncated.sum())} position(s) within {reach:g} µm of the free end left "
+                             "out of the contrast fit (their spot reaches past the end, where the contrast bends)")
+            else:
+                zc = fit = None
+        if zc is None:
+            zc, fit = zero_crossing(pos_all, y_all, se_all, **fit_kw)
         pos = pos_all[use]
         crossings[k], fits[k] = zc, fit
         if zc.position is None:

@@ -56,6 +56,8 @@ CLOSED_FORM_POSITIONS = 16
 _ES = CHANNELS.index("electrostatic")
 _U0 = CHANNELS.index("u0")
 _FT = CHANNELS.index("f0_lateral")
+#: Length of :meth:`BeamSolution.state`: (a, b, z″, z‴ at x_c⁺), (z, z′, z″, z‴ at x_c⁻), load, base motion.
+N_STATE = 10
 
 
 def effective_tip_model(model: str, contact: Contact) -> str:
@@ -549,6 +551,27 @@ class BeamModel:
         return out
 
 
+    def state_basis(self, omega: np.ndarray, x_over_l: np.ndarray, orders: tuple[int, ...] = (0,)) -> dict[int, np.ndarray]:
+        """Fields per unit entry of a solution's :meth:`BeamSolution.state`: {j: sh + (N_STATE, n_x)}.
+
+        The fields are linear in the state (a, b, z″(x_c⁺), z‴(x_c⁺); z…z‴ at x_c⁻; the load and
+        base-motion amplitudes), with a basis that depends on the probe, λ(ω) and x only — not on
+        the contact. So ``fields(ω, x, amps)[j] == Σ_s solution(ω, amps).state()[…, s] ·
+        state_basis(ω, x)[j][…, s, :]``: a fit that changes only the contact re-solves the small
+        system and reuses the basis. Evaluated by the one evaluator, :class:`BeamSolution`.
+        """
+        omega = np.asarray(omega)
+        lam = self.lam(omega)
+        eye = np.eye(N_STATE)
+        c = np.broadcast_to(eye[0:4], lam.shape + (4, N_STATE))
+        left = np.broadcast_to(eye[4:8], lam.shape + (4, N_STATE))
+        amps = np.zeros((N_STATE, N_CHANNELS))
+        if self._load_matrix is not None:  # no load basis where the load is not evaluated (gap too small)
+            amps[8, _ES] = 1.0
+        amps[9, _U0] = 1.0
+        return BeamSolution(self, lam, c, left, amps).fields(x_over_l, orders)
+
+
 def cubic_extrapolation(state: np.ndarray, xi: np.ndarray, order: int = 0) -> np.ndarray:
     """Cubic extrapolation across the overhang (Eq. S11) and its ξ-derivatives.
 
@@ -604,6 +627,14 @@ class BeamSolution:
         self.c, self.left = c, left
         self.alpha = ser.fourth_root(lam) if alpha is None else alpha  # αL
         self.e_amp, self.u0_amp = amps[..., _ES], amps[..., _U0]
+
+    def state(self) -> np.ndarray:
+        """sh + (n_out, N_STATE): per drive (a, b, z″(x_c⁺), z‴(x_c⁺), z, z′, z″, z‴ at x_c⁻, load, base
+        motion) — the coefficients of :meth:`BeamModel.state_basis`."""
+        lead = self.c.shape[:-2] + self.c.shape[-1:]
+        return np.concatenate([np.swapaxes(self.c, -1, -2), np.swapaxes(self.left, -1, -2),
+                               np.broadcast_to(self.e_amp, lead)[..., None],
+                               np.broadcast_to(self.u0_amp, lead)[..., None]], axis=-1)
 
     def fields(self, x_over_l: np.ndarray, orders: tuple[int, ...] = (0, 1, 2, 3)) -> dict[int, np.ndarray]:
         """{j: d^j z/dx^j (SI)} at the positions x/L shared by every entry, each sh + (n_out, n_x)."""

@@ -46,18 +46,59 @@ def detect(probe: Probe, contact: Contact, model: str, detection: str, spot_diam
     return {name: avg[:, i, :] for i, name in enumerate(drives)}
 
 
+def spot_basis(probe: Probe, contact: Contact, model: str, detection: str, spot_diameter_um: float,
+               frequencies: np.ndarray, x_centres: np.ndarray) -> np.ndarray:
+    """Detected signal per unit solution state, (centre, frequency, N_STATE): the spot average of
+    :meth:`nullspot.solver.BeamModel.state_basis` (times the optical-lever factor for slope).
+
+    It depends on the probe, the frequencies and the centres, not on the contact stiffness or
+    damping: :func:`detect_with_basis` turns it into :func:`detect`'s signal for any contact with
+    one small solve. ``contact`` only fixes the beam model's layout (its k, c are not used).
+    """
+    f = np.atleast_1d(np.asarray(frequencies, float))
+    xc = np.atleast_1d(np.asarray(x_centres, float))
+    offs = spot_offsets(spot_diameter_um * 1e-6)
+    pts = xc[:, None] + offs[None, :]
+    w = spot_weights(offs[None, :], spot_diameter_um * 1e-6, on_lever=(pts >= 0) & (pts <= probe.length))
+    order = 1 if detection == "slope" else 0
+    flat = np.clip(pts, 0.0, probe.length).ravel() / probe.length
+    b = BeamModel(probe, contact, model, 1.0).state_basis(2 * np.pi * f, flat, orders=(order,))[order]
+    out = np.einsum("fsxo,xo->xfs", b.reshape(f.size, b.shape[1], xc.size, offs.size), w)
+    if detection == "slope":
+        out *= obd_calibration(probe, xc)[:, None, None]
+    return out
+
+
+def detect_with_basis(basis: np.ndarray, probe: Probe, contact: Contact, model: str, frequencies: np.ndarray,
+                      drives: dict[str, Drive], normal_stiffness: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """:func:`detect` from a :func:`spot_basis` of the same probe, frequencies and centres: per drive
+    (frequency, centre). ``normal_stiffness``: one k1 per centre (k2/k1 as in ``contact``), all
+    solved in one batched call."""
+    f = np.atleast_1d(np.asarray(frequencies, float))
+    n_x = basis.shape[0]
+    amps = np.array([d.amplitudes() for d in drives.values()])
+    omega = 2 * np.pi * f
+    if normal_stiffness is None:
+        bm = BeamModel(probe, contact, model, 1.0)
+    else:
+        k1 = np.asarray(normal_stiffness, float)
+        if k1.shape != (n_x,):
+            raise ValueError(f"normal_stiffness needs one value per centre ({n_x}), got shape {k1.shape}")
+        ratio = contact.k2 / contact.normal_stiffness if contact.normal_stiffness > 0 else 0.0
+        bm = BeamModel(probe, contact, model, 1.0, normal_stiffness=k1, lateral_stiffness=ratio * k1)
+        omega = np.broadcast_to(omega, (n_x, f.size))
+    state = bm.solution(omega, amps).state()  # ([centre,] frequency, drive, N_STATE)
+    spec = "xfds,xfs->fdx" if normal_stiffness is not None else "fds,xfs->fdx"
+    avg = np.einsum(spec, state, basis)
+    return {name: avg[:, i, :] for i, name in enumerate(drives)}
+
+
 def _detect_per_centre(probe, contact, model, detection, spot_diameter_um, f, xc, drives, k1):
-    """:func:`detect` with one contact stiffness per centre (k2/k1 kept): one solve per centre."""
+    """:func:`detect` with one contact stiffness per centre (k2/k1 kept): one batched solve."""
     if k1.shape != xc.shape:
         raise ValueError(f"normal_stiffness needs one value per centre ({xc.size}), got shape {k1.shape}")
-    ratio = contact.k2 / contact.normal_stiffness if contact.normal_stiffness > 0 else 0.0
-    out = {name: np.empty((f.size, xc.size), complex) for name in drives}
-    for i, k in enumerate(k1):
-        c = contact.replace(normal_stiffness=float(k), lateral_stiffness=float(ratio * k), lateral_ratio=None)
-        d = detect(probe, c, model, detection, spot_diameter_um, f, xc[i:i + 1], drives)
-        for name in drives:
-            out[name][:, i] = d[name][:, 0]
-    return out
+    basis = spot_basis(probe, contact, model, detection, spot_diameter_um, f, xc)
+    return detect_with_basis(basis, probe, contact, model, f, drives, k1)
 
 
 def refined_min(fun, x: np.ndarray, y: np.ndarray) -> float:

@@ -45,7 +45,7 @@ from ..contact import Contact
 from ..drive import Drive
 from ..errors import NullspotError, ParameterError
 from ..probe import Probe
-from .detection import DETECTIONS, detect
+from .detection import DETECTIONS, detect_with_basis, spot_basis
 from .stage import lever_position_m, stage_position_um
 
 __all__ = ["CHI2_MAX", "FitError", "SweepFit", "fit_sweep", "noise_sigma", "plot_fit"]
@@ -216,16 +216,25 @@ class SweepFit:
 _DRIVES = {"p": Drive(sample_normal=1e-12), "e": Drive.body_electrostatic(1.0, 1.0)}
 
 
-def _basis(probe, contact, model, detection, spot_um, origin_um, pos_um, f, k_per_position=None):
-    """(Z_piezo, Z_es), each (position, frequency); ``k_per_position``: k* at each tune."""
-    x = lever_position_m(probe.length, origin_um, pos_um)
-    d = detect(probe, contact, model, detection, spot_um, f, x, _DRIVES, normal_stiffness=k_per_position)
+def _basis(probe, contact, model, detection, spot_um, origin_um, pos_um, f, k_per_position=None, spot=None):
+    """(Z_piezo, Z_es), each (position, frequency); ``k_per_position``: k* at each tune; ``spot``: the
+    :func:`~nullspot.instrument.detection.spot_basis` of (probe, origin, positions, f) if already known."""
+    if spot is None:
+        x = lever_position_m(probe.length, origin_um, pos_um)
+        spot = spot_basis(probe, contact, model, detection, spot_um, f, x)
+    d = detect_with_basis(spot, probe, contact, model, f, _DRIVES, normal_stiffness=k_per_position)
     return d["p"].T, d["e"].T
 
 
 class _Problem:
     """Parameter vector θ = (ln k_0 … ln k_{P−1}, ln c1, origin, [ln f_free]) ↔ probe/contact;
-    variable-projection residual and its Kaufman Jacobian −P⊥ (∂A/∂θ) c."""
+    variable-projection residual and its Kaufman Jacobian −P⊥ (∂A/∂θ) c.
+
+    The spot-averaged state basis (:func:`~nullspot.instrument.detection.spot_basis`) depends on the
+    probe and the origin only: it is kept for the last few (f_free, origin), so steps in k* and c1
+    cost one batched 2×2 solve over (tune, frequency)."""
+
+    _SPOT_CACHE = 4
 
     def __init__(self, probe, template, model, detection, spot_um, names, pos, f, h, sigma, valley=None):
         self.valley = valley  # (ln f_free, ln k*, origin) along the family that keeps the measured f_CR, D-NS
@@ -237,6 +246,7 @@ class _Problem:
         self.wrow = np.repeat(1.0 / sigma, f.size)
         self.y = h.ravel() * self.wrow
         self._cache: tuple | None = None
+        self._spots: dict[tuple, tuple] = {}
 
     def _offsets(self, ln_ff):
         if self.valley is None:
@@ -274,11 +284,23 @@ class _Problem:
                                         normal_damping=math.exp(d["ln_c1"]))
         return probe, contact, d["origin_um"], (None if self.n_k == 1 else k)
 
+    def _spot(self, probe, contact, origin):
+        key = (probe.free_resonance_hz, float(origin))
+        hit = self._spots.get(key)
+        if hit is None:
+            x = lever_position_m(probe.length, origin, self.pos)
+            hit = spot_basis(probe, contact, self.model, self.detection, self.spot_um, self.f, x)
+            if len(self._spots) >= self._SPOT_CACHE:
+                self._spots.pop(next(iter(self._spots)))
+            self._spots[key] = hit
+        return hit
+
     def columns(self, theta):
         """Weighted design matrix (rows position-major) of the linear coefficients (a, a·r, s0)."""
         probe, contact, origin, k = self.build(theta)
         with np.errstate(invalid="ignore", divide="ignore"):  # a spot off the lever → NaN → the residual's wall
-            zp, ze = _basis(probe, contact, self.model, self.detection, self.spot_um, origin, self.pos, self.f, k)
+            zp, ze = _basis(probe, contact, self.model, self.detection, self.spot_um, origin, self.pos, self.f, k,
+                            spot=self._spot(probe, contact, origin))
         a = np.stack([zp.ravel(), ze.ravel(), np.ones(zp.size, complex)], axis=1)
         return a * self.wrow[:, None]
 
@@ -530,7 +552,7 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
     n_lin = 3
     dof = max(sol.fun.size - len(names) - 2 * n_lin, 1)
     chi2 = float(np.sum(sol.fun**2) / dof)
-    jac = pr.jacobian(theta)
+    jac = sol.jac  # least_squares evaluates the Jacobian at its solution
     try:
         cov = np.linalg.inv(jac.T @ jac) * max(chi2, 1.0)
     except np.linalg.LinAlgError:

@@ -2,7 +2,8 @@
 
 benchmarks/bench_fit.py runs it in the same process as nullspot.instrument.fit and prints the ratio.
 It is nullspot/instrument/fit.py as of commit 82d0db5 with absolute imports; do not edit it (it is
-the baseline, not a second implementation). load_sweep and plot_fit are left out.
+the baseline, not a second implementation). load_sweep and plot_fit are left out; ``_detect`` is
+nullspot/instrument/detection.py's ``detect`` of the same commit (one solve per centre when k* varies).
 """
 
 from __future__ import annotations
@@ -155,10 +156,24 @@ class SweepFit:
 _DRIVES = {"p": Drive(sample_normal=1e-12), "e": Drive.body_electrostatic(1.0, 1.0)}
 
 
+def _detect(probe, contact, model, detection, spot_um, f, xc, drives, normal_stiffness=None):
+    if normal_stiffness is None:
+        return detect(probe, contact, model, detection, spot_um, f, xc, drives)
+    k1 = np.asarray(normal_stiffness, float)
+    ratio = contact.k2 / contact.normal_stiffness if contact.normal_stiffness > 0 else 0.0
+    out = {name: np.empty((f.size, xc.size), complex) for name in drives}
+    for i, k in enumerate(k1):
+        c = contact.replace(normal_stiffness=float(k), lateral_stiffness=float(ratio * k), lateral_ratio=None)
+        d = detect(probe, c, model, detection, spot_um, f, xc[i:i + 1], drives)
+        for name in drives:
+            out[name][:, i] = d[name][:, 0]
+    return out
+
+
 def _basis(probe, contact, model, detection, spot_um, origin_um, pos_um, f, k_per_position=None):
     """(Z_piezo, Z_es), each (position, frequency); ``k_per_position``: k* at each tune."""
     x = lever_position_m(probe.length, origin_um, pos_um)
-    d = detect(probe, contact, model, detection, spot_um, f, x, _DRIVES, normal_stiffness=k_per_position)
+    d = _detect(probe, contact, model, detection, spot_um, f, x, _DRIVES, normal_stiffness=k_per_position)
     return d["p"].T, d["e"].T
 
 

@@ -9,10 +9,21 @@ from ..contact import Contact
 from ..drive import Drive
 from ..probe import Probe
 from ..solver import BeamModel
-from ..spot import spot_offsets, spot_weights
+from ..spot import lever_coverage, spot_offsets, spot_weights
 from ..studies.sensitivity import obd_calibration
 
 DETECTIONS = ("displacement", "slope")
+
+
+def _spot_samples(probe: Probe, spot_diameter_um: float, xc: np.ndarray):
+    """(offsets, sample positions x/L clipped to the lever (centre-major), weights (centre, offset)) of
+    the spot at centres ``xc``; a sample's weight falls continuously to zero as its cell leaves the
+    lever (:func:`nullspot.spot.lever_coverage`)."""
+    offs = spot_offsets(spot_diameter_um * 1e-6)
+    pts = xc[:, None] + offs[None, :]
+    cover = lever_coverage(pts, probe.length, float(offs[1] - offs[0]))
+    w = spot_weights(offs[None, :], spot_diameter_um * 1e-6, on_lever=cover)
+    return offs, np.clip(pts, 0.0, probe.length).ravel() / probe.length, w
 
 
 def detect(probe: Probe, contact: Contact, model: str, detection: str, spot_diameter_um: float,
@@ -21,7 +32,8 @@ def detect(probe: Probe, contact: Contact, model: str, detection: str, spot_diam
     """Detected apparent displacement (m) per drive, shape (frequency, centre).
 
     The spot is a Gaussian of 1/e² diameter ``spot_diameter_um`` (σ = d/4), truncated to the
-    lever (light falling beyond the free end is not reflected) and renormalised.
+    lever (light falling beyond the free end is not reflected; continuously, sample by sample, see
+    :func:`nullspot.spot.lever_coverage`) and renormalised.
     ``normal_stiffness`` (one k1 per centre, k2/k1 as in ``contact``): the contact stiffness at
     each centre's acquisition (a stiffness drifting along a sweep), one solve per centre.
     """
@@ -30,12 +42,9 @@ def detect(probe: Probe, contact: Contact, model: str, detection: str, spot_diam
     if normal_stiffness is not None:
         return _detect_per_centre(probe, contact, model, detection, spot_diameter_um, f, xc, drives,
                                   np.asarray(normal_stiffness, float))
-    offs = spot_offsets(spot_diameter_um * 1e-6)
-    pts = xc[:, None] + offs[None, :]
-    w = spot_weights(offs[None, :], spot_diameter_um * 1e-6, on_lever=(pts >= 0) & (pts <= probe.length))
+    offs, flat, w = _spot_samples(probe, spot_diameter_um, xc)
     amps = np.array([d.amplitudes() for d in drives.values()])
     bm = BeamModel(probe, contact, model, 1.0)
-    flat = np.clip(pts, 0.0, probe.length).ravel() / probe.length
     fld = bm.fields(2 * np.pi * f, flat, amps, orders=(0, 1) if detection == "slope" else (0,))
     if detection == "slope":
         sig = fld[1] * obd_calibration(probe, xc).repeat(offs.size)[None, None, :]
@@ -57,11 +66,8 @@ def spot_basis(probe: Probe, contact: Contact, model: str, detection: str, spot_
     """
     f = np.atleast_1d(np.asarray(frequencies, float))
     xc = np.atleast_1d(np.asarray(x_centres, float))
-    offs = spot_offsets(spot_diameter_um * 1e-6)
-    pts = xc[:, None] + offs[None, :]
-    w = spot_weights(offs[None, :], spot_diameter_um * 1e-6, on_lever=(pts >= 0) & (pts <= probe.length))
+    offs, flat, w = _spot_samples(probe, spot_diameter_um, xc)
     order = 1 if detection == "slope" else 0
-    flat = np.clip(pts, 0.0, probe.length).ravel() / probe.length
     b = BeamModel(probe, contact, model, 1.0).state_basis(2 * np.pi * f, flat, orders=(order,))[order]
     out = np.einsum("fsxo,xo->xfs", b.reshape(f.size, b.shape[1], xc.size, offs.size), w)
     if detection == "slope":

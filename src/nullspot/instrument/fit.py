@@ -58,6 +58,8 @@ Z95 = 1.959963984540054
 #: more than ~2 standard errors) mark a contact drifting along the sweep: one k* per tune is fitted
 DRIFT_CHI2 = 4.0
 POINTS = ("d_ns", "s_ns", "d_esbs", "s_esbs")
+#: the fitted contact dashpot's range (N·s/m)
+C1_BOUNDS = (1e-9, 1e-1)
 
 
 class FitError(NullspotError, ValueError):
@@ -226,63 +228,160 @@ def _basis(probe, contact, model, detection, spot_um, origin_um, pos_um, f, k_pe
     return d["p"].T, d["e"].T
 
 
+class _Valley:
+    """The family of models that keep the measured contact resonance, its Q and the measured null in
+    place: ln k* ↦ (ln f_free, ln c1, stage origin), the long shallow valley of the fit.
+
+    Parametrised by ln k*, not by ln f_free: near the pinned-contact limit k* grows without bound
+    while f_free hardly moves, so ln k*(ln f_free) has a vertical asymptote no smooth curve in
+    ln f_free can follow (a quadratic through a few nodes misled the refinement into a second
+    minimum, issue #10), while ln f_free(ln k*) flattens smoothly. The curves are natural cubic
+    splines through exact model values (:func:`_valley`), continued linearly beyond their nodes.
+    """
+
+    def __init__(self, x: np.ndarray, ln_ff: np.ndarray, ln_c1: np.ndarray, origin: np.ndarray):
+        from scipy.interpolate import CubicSpline
+
+        self.x = np.asarray(x, float)
+        self._spline = CubicSpline(self.x, np.stack([ln_ff, ln_c1, origin], axis=1), bc_type="natural")
+        self._ends = [(e, self._spline(e), self._spline(e, 1)) for e in (self.x[0], self.x[-1])]
+
+    def __call__(self, x: float, nu: int = 0) -> np.ndarray:
+        """(ln f_free, ln c1, origin) at ln k* = x (``nu`` = 1: their derivatives)."""
+        for (e, v, d), outside in zip(self._ends, (x < self.x[0], x > self.x[-1])):
+            if outside:
+                return d.copy() if nu else v + d * (x - e)
+        return self._spline(x, nu)
+
+    def x_of_ln_ff(self, ln_ff: float) -> float | None:
+        """ln k* on the valley where ln f_free = ``ln_ff`` (None outside the tabulated valley)."""
+        xs = np.linspace(self.x[0], self.x[-1], 400)
+        y = self._spline(xs)[:, 0]
+        order = np.argsort(y)
+        if not (y[order[0]] <= ln_ff <= y[order[-1]]):
+            return None
+        return float(np.interp(ln_ff, y[order], xs[order]))
+
+
+def _valley(probe: Probe, template: Contact, model: str, detection: str, f0: float, q0: float,
+            p_ns: float | None, origin_default: float, ff_bounds: tuple[float, float], quasistatic_hz: float):
+    """The :class:`_Valley` of a measured peak (f0, Q q0) and null at stage position ``p_ns``; None if
+    the peak cannot be reached with any f_free in ``ff_bounds`` and k* in [1, 1e7] N/m.
+
+    Exact scalings of the beam equation (Eq. S1–S2, no tip mass) give every valley point from one
+    batched solve at the probe's own f_free₀: λ = m L³ω²/EI with k* in units of EI/L³ does not
+    depend on the mass, so the undamped contact resonance is f_free·G(k*) and f_free = f0/G(k*); a
+    dashpot c at f_free₀ (resonance ω_k) is the dashpot c·ω_k/ω0 at the valley point (resonance
+    ω0 = 2π f0) with the same complex λ, so 1/Q = g/ω0 + c1 s(k*) ω0/ω_k (g the air damping rate,
+    s = ∂(1/Q)/∂c at f_free₀) gives c1; and the null's distance from the free end, a property of
+    the mode shape (λ), gives the origin = p_ns + that distance.
+    """
+    from ..nulls import operating_points_batch
+    from ..resonance import eigenfrequencies, resonances
+    from ..solver import BeamModel
+
+    ratio = template.k2 / template.normal_stiffness if template.normal_stiffness > 0 else 0.0
+    ff0 = probe.free_resonance_hz
+    quiet = probe.replace(air_damping=0.0)
+
+    def beams(p, ks, cs=0.0):
+        return BeamModel(p, template, model, normal_stiffness=ks, lateral_stiffness=ratio * ks,
+                         normal_damping=np.broadcast_to(cs, ks.shape))
+
+    def gain(ks):  # f_CR(k*)/f_free, undamped
+        g = eigenfrequencies(beams(quiet, ks), 1)[:, 0] / ff0
+        return g if np.all(np.isfinite(g)) and np.all(np.diff(g) > 0) else None
+
+    coarse = np.geomspace(1.0, 1e7, 40)
+    g = gain(coarse)
+    if g is None:
+        return None
+    ln_ff = math.log(f0) - np.log(g)  # falls with k*
+    x = np.log(coarse)
+    lo, hi = math.log(ff_bounds[0]), math.log(ff_bounds[1])
+    if not (ln_ff[-1] < hi and ln_ff[0] > lo):
+        return None
+    x_lo = float(np.interp(-hi, -ln_ff, x)) if ln_ff[0] > hi else x[0]
+    x_hi = float(np.interp(-lo, -ln_ff, x)) if ln_ff[-1] < lo else x[-1]
+    ks = np.exp(np.linspace(x_lo, x_hi, 48))
+    g = gain(ks)
+    if g is None:
+        return None
+    w0, wk = 2 * math.pi * f0, 2 * math.pi * ff0 * g
+    c_t = 1e-6 * np.maximum(ks, 1.0) / 300.0
+    q_t = np.array([r.q_factor for r in resonances(beams(quiet, ks, c_t))])
+    need = max(1.0 / q0 - probe.air_damping / w0, 1e-6 / q0)
+    c1 = need * c_t * q_t * wk / w0  # s = 1/(q_t c_t)
+    c1 = np.clip(np.where(np.isfinite(c1), c1, C1_BOUNDS[1]), *C1_BOUNDS)  # where c barely damps (k* → 0)
+    origin = np.full(ks.size, origin_default)
+    if p_ns is not None:
+        ops = operating_points_batch(beams(probe, ks, c1 * w0 / wk), quasistatic_hz=quasistatic_hz)
+        d = np.array([(o.d_ns if detection == "displacement" else o.s_ns) for o in ops])
+        end = np.array([pt.from_end_um if pt.kind != "none" else math.nan for pt in d])
+        ok = np.isfinite(end)
+        if ok.sum() >= 4:
+            origin = p_ns + np.interp(np.log(ks), np.log(ks[ok]), end[ok])
+    return _Valley(np.log(ks), math.log(f0) - np.log(g), np.log(c1), origin)
+
+
 class _Problem:
     """Parameter vector θ = (ln k_0 … ln k_{P−1}, ln c1, origin, [ln f_free]) ↔ probe/contact;
     variable-projection residual and its Kaufman Jacobian −P⊥ (∂A/∂θ) c.
 
-    The spot-averaged state basis (:func:`~nullspot.instrument.detection.spot_basis`) depends on the
-    probe and the origin only: it is kept for the last few (f_free, origin), so steps in k* and c1
-    cost one batched 2×2 solve over (tune, frequency)."""
+    With a :class:`_Valley`, the refinement works in offsets from it: internal (ln k…, ln c1 −
+    C(x̄), origin − O(x̄), ln f_free − F(x̄)) with x̄ the mean ln k, so it crosses the valley instead
+    of crawling along it. The spot-averaged state basis (:func:`~nullspot.instrument.detection.spot_basis`)
+    depends on the probe and the origin only: it is kept for the last few (f_free, origin), so steps
+    in k* and c1 cost one batched 2×2 solve over (tune, frequency)."""
 
     _SPOT_CACHE = 4
 
     def __init__(self, probe, template, model, detection, spot_um, names, pos, f, h, sigma, valley=None):
-        self.valley = valley  # (ln f_free, ln k*, origin) along the family that keeps the measured f_CR, D-NS
+        self.valley = valley
         self.probe, self.template, self.model = probe, template, model
         self.detection, self.spot_um, self.names = detection, spot_um, names
         self.pos, self.f, self.h = pos, f, h
         self.n_pos = pos.size
         self.n_k = sum(1 for n in names if n.startswith("ln_k_"))  # 1 (one contact) or one per tune (drift)
+        self._tail = [names.index(n) for n in ("ln_f_free", "ln_c1", "origin_um")] if valley is not None else []
         self.wrow = np.repeat(1.0 / sigma, f.size)
         self.y = h.ravel() * self.wrow
         self._cache: tuple | None = None
-        self._spots: dict[tuple, tuple] = {}
+        self._spots: dict[tuple, np.ndarray] = {}
 
-    def _offsets(self, ln_ff):
-        if self.valley is None:
-            return 0.0, 0.0
-        ck, co = self.valley  # smooth (polynomial) curves: the Jacobian must not see kinks
-        return float(np.polyval(ck, ln_ff)), float(np.polyval(co, ln_ff))
-
-    def physical(self, theta):
-        """θ → (ln k…, ln c1, origin, [ln f_free]): internally ln k and the origin are offsets from the
-        valley (the f_free family that keeps the measured resonance and null), which the fit then
-        crosses instead of crawling along."""
+    def _shift(self, theta, sign):
         t = np.array(theta, float)
         if self.valley is not None:
-            dk, do = self._offsets(t[-1])
-            t[:self.n_k] += dk
-            t[self.names.index("origin_um")] += do
+            t[self._tail] += sign * self.valley(float(np.mean(t[:self.n_k])))
         return t
+
+    def physical(self, theta):
+        """Internal θ → physical (ln k…, ln c1, origin, [ln f_free])."""
+        return self._shift(theta, 1.0)
 
     def internal(self, theta_phys):
-        t = np.array(theta_phys, float)
+        """Physical θ → internal (the valley depends on the ln k, which the map keeps)."""
+        return self._shift(theta_phys, -1.0)
+
+    def to_physical_matrix(self, theta):
+        """∂θ_phys/∂θ_internal (the valley's slopes in the ln k columns)."""
+        t = np.eye(len(self.names))
         if self.valley is not None:
-            dk, do = self._offsets(t[-1])
-            t[:self.n_k] -= dk
-            t[self.names.index("origin_um")] -= do
+            t[np.ix_(self._tail, range(self.n_k))] += self.valley(float(np.mean(theta[:self.n_k])), 1)[:, None] / self.n_k
         return t
 
-    def build(self, theta):
-        theta = self.physical(theta)
-        d = dict(zip(self.names, theta))
+    def build_physical(self, theta_phys):
+        d = dict(zip(self.names, theta_phys))
         probe = self.probe
         if "ln_f_free" in d:
             probe = probe.replace(mass=None, free_resonance=math.exp(d["ln_f_free"]))
-        k = np.exp(np.asarray(theta[:self.n_k], float))
+        k = np.exp(np.asarray(theta_phys[:self.n_k], float))
         contact = self.template.replace(normal_stiffness=float(np.exp(np.mean(np.log(k)))),
                                         normal_damping=math.exp(d["ln_c1"]))
         return probe, contact, d["origin_um"], (None if self.n_k == 1 else k)
+
+    def build(self, theta):
+        return self.build_physical(self.physical(theta))
 
     def _spot(self, probe, contact, origin):
         key = (probe.free_resonance_hz, float(origin))
@@ -295,14 +394,26 @@ class _Problem:
             self._spots[key] = hit
         return hit
 
-    def columns(self, theta):
-        """Weighted design matrix (rows position-major) of the linear coefficients (a, a·r, s0)."""
-        probe, contact, origin, k = self.build(theta)
+    def design(self, zp, ze):
+        """The linear columns (a, a·r, s0): the model a·(Z_p + r Z_e) + s0; rows position-major.
+        Further linear nuisance terms (e.g. a per-tune background) are columns added here."""
+        return np.stack([zp.ravel(), ze.ravel(), np.ones(zp.size, complex)], axis=1)
+
+    @property
+    def n_linear(self) -> int:
+        """Number of complex linear coefficients eliminated by the projection."""
+        return self.design(np.zeros((1, 1), complex), np.zeros((1, 1), complex)).shape[1]
+
+    def columns_physical(self, theta_phys):
+        """Weighted design matrix at a physical parameter vector."""
+        probe, contact, origin, k = self.build_physical(theta_phys)
         with np.errstate(invalid="ignore", divide="ignore"):  # a spot off the lever → NaN → the residual's wall
             zp, ze = _basis(probe, contact, self.model, self.detection, self.spot_um, origin, self.pos, self.f, k,
                             spot=self._spot(probe, contact, origin))
-        a = np.stack([zp.ravel(), ze.ravel(), np.ones(zp.size, complex)], axis=1)
-        return a * self.wrow[:, None]
+        return self.design(zp, ze) * self.wrow[:, None]
+
+    def columns(self, theta):
+        return self.columns_physical(self.physical(theta))
 
     def solve(self, theta):
         key = np.asarray(theta, float).tobytes()
@@ -332,25 +443,34 @@ class _Problem:
         return np.concatenate([res.real, res.imag])
 
     def jacobian(self, theta):
+        """Forward differences in physical steps: an internal offset (c1, origin, f_free) moves its
+        physical parameter alone; an ln k moves its own tune's rows directly and, through the mean
+        ln k, the valley (all rows) — two evaluations for all ln k together."""
         theta = np.asarray(theta, float)
         a, q, coef, _ = self.solve(theta)
+        tp = self.physical(theta)
         m0 = a @ coef
-        cols = []
         h = 1e-6
-        first = 0
-        if self.n_k > 1:  # every ln k_p moves its own rows only: one evaluation for all of them
-            t = theta.copy()
-            t[:self.n_k] += h
-            dk = (self.columns(t) @ coef - m0) / h
+
+        def moved(dt):
+            return (self.columns_physical(tp + dt) @ coef - m0) / h
+
+        cols = []
+        n_k = self.n_k
+        if n_k == 1:  # one ln k: the full move (valley included) in one evaluation
+            cols.append((self.columns(theta + h * np.eye(theta.size)[0]) @ coef - m0) / h)
+        else:  # every ln k_p moves its own rows; their mean moves the valley
+            dk = moved(np.r_[np.full(n_k, h), np.zeros(theta.size - n_k)])
+            dv = 0.0
+            if self.valley is not None:
+                step = np.zeros(theta.size)
+                step[self._tail] = h * self.valley(float(np.mean(tp[:n_k])), 1)
+                dv = moved(step) / n_k
             rows = np.repeat(np.arange(self.n_pos), self.f.size)
-            for p in range(self.n_pos):
-                cols.append(np.where(rows == p, dk, 0.0))
-            first = self.n_k
-        for j in range(first, theta.size):
-            t = theta.copy()
-            hj = h * max(1.0, abs(theta[j]))
-            t[j] += hj
-            cols.append((self.columns(t) @ coef - m0) / hj)
+            cols += [np.where(rows == p, dk, 0.0) + dv for p in range(n_k)]
+        for j in range(n_k, theta.size):
+            hj = h * max(1.0, abs(tp[j]))
+            cols.append(moved(hj * np.eye(theta.size)[j]) * (h / hj))
         d = np.stack(cols, axis=1)
         jc = -(d - q @ (q.conj().T @ d))
         return np.concatenate([jc.real, jc.imag])
@@ -369,35 +489,23 @@ def _stage(x_over_l: float, probe: Probe, origin_um: float) -> float:
     return float(stage_position_um(probe.length, origin_um, x_over_l * probe.length))
 
 
-def _points(pr: _Problem, theta, quasistatic_hz):
-    from ..nulls import operating_points
-
-    probe, contact, origin, _ = pr.build(theta)
-    ops = operating_points(probe, contact, pr.model, quasistatic_hz=quasistatic_hz)
-    out = {}
-    for n in POINTS:
-        pt = getattr(ops, n)
-        out[n] = (_stage(pt.x_over_l, probe, origin) if pt.kind != "none" else math.nan, pt.kind)
-    return out, ops
-
-
-def _start_origin(branches, null, pos, default):
-    """Stage origin that puts the model's null (a :class:`nullspot.nulls.NullPoint`) on the measured
-    crossing of the antiresonance and resonance branches (the measured null, paper Fig. 2a)."""
+def _measured_null(branches, pos) -> float | None:
+    """Stage position of the measured null: the crossing of the antiresonance and resonance branches
+    (paper Fig. 2a), extrapolated linearly when the sweep does not reach it; None without branches."""
     from ..experiment.roots import first_zero
 
     fa = branches["antiresonance_hz"].values
     fr = branches["model_hz"].values
     ok = np.isfinite(fa) & np.isfinite(fr)
-    if null.kind == "none" or ok.sum() < 2:
-        return default
+    if ok.sum() < 2:
+        return None
     g = fa[ok] - fr[ok]
     p = pos[ok]
     p_ns = first_zero(p, g)
     if p_ns is None:  # extrapolate the (linear) branch difference
         slope, icpt = np.polyfit(p, g, 1)
-        p_ns = -icpt / slope if slope != 0 else default
-    return float(p_ns + null.from_end_um)
+        p_ns = -icpt / slope if slope != 0 else None
+    return None if p_ns is None else float(p_ns)
 
 
 def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model: str = "m4",
@@ -481,98 +589,103 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
     n_k = n_pos if drift else 1
     names = [f"ln_k_{i}" for i in range(n_k)] + ["ln_c1", "origin_um"] + ([] if calibrated else ["ln_f_free"])
     ff0 = probe.free_resonance_hz
-    lo = {"ln_c1": math.log(1e-9), "origin_um": o_lo, "ln_f_free": math.log(ff0 / 3)}
-    hi = {"ln_c1": math.log(1e-1), "origin_um": o_hi, "ln_f_free": math.log(ff0 * 3)}
+    lo = {"ln_c1": math.log(C1_BOUNDS[0]), "origin_um": o_lo, "ln_f_free": math.log(ff0 / 3)}
+    hi = {"ln_c1": math.log(C1_BOUNDS[1]), "origin_um": o_hi, "ln_f_free": math.log(ff0 * 3)}
     for i in range(n_k):
         lo[f"ln_k_{i}"], hi[f"ln_k_{i}"] = math.log(1.0), math.log(1e7)
-    # candidates along the family that puts the model resonance on the measured peak: f_free is
-    # free (±20 % around the probe's value, the Multi75E-G tolerance), k*, c1 follow from (f_CR, Q)
-    # and the stage origin from the measured D-NS (antiresonance crossing); the best one starts
-    # the refinement
-    grid = [ff0] if calibrated else list(ff0 * np.geomspace(0.8, 1.25, 9))
+    unreachable = FitError(f"the measured resonance {f0 / 1e3:.3f} kHz (Q {q0:.0f}) cannot be reached with this probe "
+                           f"(free resonance {ff0 / 1e3:.3g} kHz{'' if calibrated else ' ±20 %'}) for any contact "
+                           "stiffness: check the probe file")
+    p_ns = _measured_null(br, pos)
+    origin_default = 35.0 + float(pos.min())
+    # candidates (physical θ) along the family that puts the model resonance on the measured peak
+    # with its Q and the model null on the measured one (antiresonance crossing): f_free is free
+    # (±20 % around the probe's value, the Multi75E-G tolerance) unless calibrated
+    candidates: list[np.ndarray] = []
+    if calibrated:
+        valley = None
+        est = estimate_contact(probe, f0, q0, template, model, f_each_hz=f_pos)
+        if est is None:
+            raise unreachable
+        k1, c1, k_each = est
+        ops = operating_points(probe, template.replace(normal_stiffness=k1, normal_damping=c1), model,
+                               quasistatic_hz=quasistatic_hz)
+        null = ops.d_ns if detection == "displacement" else ops.s_ns
+        origin0 = origin_default if p_ns is None or null.kind == "none" else p_ns + null.from_end_um
+        candidates.append(np.r_[np.log(k_each) if drift else [math.log(k1)], math.log(c1), origin0])
+    else:
+        valley = _valley(probe, template, model, detection, f0, q0, p_ns, origin_default, (ff0 / 3, ff0 * 3),
+                         quasistatic_hz)
+        if valley is None:
+            raise unreachable
+        for ln_ff in np.log(ff0 * np.geomspace(0.8, 1.25, 9)):
+            x = valley.x_of_ln_ff(ln_ff)
+            if x is None:
+                continue
+            _, ln_c1, origin0 = valley(x)
+            ln_k = np.full(n_k, x)
+            if drift:  # each tune's k* puts the model resonance on that tune's peak at this f_free
+                xs = [valley.x_of_ln_ff(ln_ff + math.log(f0 / fp)) for fp in f_pos]
+                ln_k = np.array([x if v is None else v for v in xs])
+            candidates.append(np.r_[ln_k, ln_c1, origin0, ln_ff])
+    if not candidates:
+        raise unreachable
     sub = np.unique(np.linspace(0, n_pos - 1, min(n_pos, 8)).round().astype(int))
     n_ks = sub.size if drift else 1
     sub_names = [f"ln_k_{i}" for i in range(n_ks)] + names[n_k:]
-    pr_sub = _Problem(probe, template, model, detection, spot_diameter_um, sub_names, pos[sub], f, h[sub], sigma[sub])
+    pr_sub = _Problem(probe, template, model, detection, spot_diameter_um, sub_names, pos[sub], f, h[sub], sigma[sub],
+                      valley)
+    i_o = names.index("origin_um") - n_k
     starts: list[tuple[float, np.ndarray]] = []
-    nodes: list[tuple[float, float, float]] = []
-    for ff in grid:
-        pr_ff = probe if calibrated else probe.replace(mass=None, free_resonance=ff)
-        est = estimate_contact(pr_ff, f0, q0, template, model, f_each_hz=f_pos)
-        if est is None:
-            continue
-        k1, c1, k_each = est
-        ops = operating_points(pr_ff, template.replace(normal_stiffness=k1, normal_damping=c1), model,
-                               quasistatic_hz=quasistatic_hz)
-        origin0 = _start_origin(br, ops.d_ns if detection == "displacement" else ops.s_ns, pos, 35.0 + float(pos.min()))
-        vals = {"ln_c1": math.log(c1), "ln_f_free": math.log(ff)}
+    for c in candidates:
         best_here = (math.inf, None)
         for do in (-6.0, -2.0, 0.0, 2.0, 6.0):
-            vals["origin_um"] = min(max(origin0 + do, o_lo + 0.5), o_hi - 0.5)
-            t = np.r_[np.log(k_each[sub]) if drift else [math.log(k1)], [vals[n] for n in names[n_k:]]]
+            t = np.r_[c[:n_k][sub] if drift else c[:1], c[n_k:]]
+            t[n_ks + i_o] = min(max(c[n_k + i_o] + do, o_lo + 0.5), o_hi - 0.5)
+            t = pr_sub.internal(t)
             cost = float(np.sum(pr_sub.residual(t) ** 2))
             if cost < best_here[0]:
                 best_here = (cost, t)
         if best_here[1] is not None:
             starts.append(best_here)
-            nodes.append((math.log(ff), math.log(k1), origin0))
-    if not starts:
-        raise FitError(f"the measured resonance {f0 / 1e3:.3f} kHz (Q {q0:.0f}) cannot be reached with this probe "
-                       f"(free resonance {ff0 / 1e3:.3g} kHz{'' if calibrated else ' ±20 %'}) for any contact "
-                       "stiffness: check the probe file")
-    valley = None
-    if not calibrated and len(nodes) >= 2:
-        x, lk, org = (np.array(v, float) for v in zip(*sorted(nodes)))
-        deg = min(2, x.size - 1)
-        valley = (np.polyfit(x, lk, deg), np.polyfit(x, org, deg))
-    pr_sub.valley = valley
-    starts = [(c, pr_sub.internal(t)) for c, t in starts]
-    # the family is a long shallow valley: refine the two best starts on the subset, keep the best
-    whole = sub.size == n_pos  # the subset is the sweep: its best refinement is the fit
-    best = (math.inf, None, None)
-    for _, t in sorted(starts, key=lambda c: c[0])[:2]:
-        # Levenberg–Marquardt follows the long curved valley of (k*, f_free, origin) far better than
-        # a trust region with bounds; the bounds are checked on the result ("sits on its bound")
-        r = least_squares(pr_sub.residual, t, jac=pr_sub.jacobian,
-                          method="lm", x_scale="jac", xtol=1e-10 if whole else 1e-6,
-                          ftol=1e-12 if whole else 1e-8, max_nfev=150 if whole else 20)
-        if r.cost < best[0]:
-            best = (r.cost, r.x, r)
-    t = best[1]
+    # the best start is refined on the subset, then on the whole sweep. Levenberg–Marquardt crosses
+    # the valley far better than a trust region with bounds; the bounds are checked on the result
+    # ("sits on its bound")
+    whole = sub.size == n_pos  # the subset is the sweep: its refinement is the fit
+    best = least_squares(pr_sub.residual, min(starts, key=lambda c: c[0])[1], jac=pr_sub.jacobian,
+                         method="lm", x_scale="jac", xtol=1e-10 if whole else 1e-6,
+                         ftol=1e-12 if whole else 1e-8, max_nfev=150 if whole else 20)
+    t = pr_sub.physical(best.x)
     theta0 = np.r_[np.interp(pos, pos[sub], t[:n_ks]), t[n_ks:]] if drift else t
     pr = _Problem(probe, template, model, detection, spot_diameter_um, names, pos, f, h, sigma, valley)
     bounds = (np.array([lo[n] for n in names]), np.array([hi[n] for n in names]))
     if whole:
-        sol = best[2]
+        sol = best
     else:
-        sol = least_squares(pr.residual, theta0, jac=pr.jacobian, method="lm", x_scale="jac",
+        sol = least_squares(pr.residual, pr.internal(theta0), jac=pr.jacobian, method="lm", x_scale="jac",
                             xtol=1e-10, ftol=1e-12, gtol=1e-10, max_nfev=150)
     theta = sol.x
     theta_phys = pr.physical(theta)
-    n_lin = 3
-    dof = max(sol.fun.size - len(names) - 2 * n_lin, 1)
+    dof = max(sol.fun.size - len(names) - 2 * pr.n_linear, 1)
     chi2 = float(np.sum(sol.fun**2) / dof)
     jac = sol.jac  # least_squares evaluates the Jacobian at its solution
     try:
         cov = np.linalg.inv(jac.T @ jac) * max(chi2, 1.0)
     except np.linalg.LinAlgError:
         raise FitError("the fit is degenerate: its parameters are not identifiable from this sweep") from None
-    # covariance of the physical parameters: the valley offsets are a smooth map of ln f_free
-    tmat = np.eye(theta.size)
-    if valley is not None:
-        hstep = 1e-6
-        tmat[:, -1] = (pr.physical(theta + hstep * np.eye(theta.size)[-1]) - theta_phys) / hstep
+    tmat = pr.to_physical_matrix(theta)  # covariance of the physical parameters
     cov_phys = tmat @ cov @ tmat.T
     coef, _ = pr.project(theta)
     gain, ratio, offset = complex(coef[0]), complex(coef[1] / coef[0]), complex(coef[2])
-    probe_fit, contact_fit, origin, k_fit = pr.build(theta)
+    probe_fit, contact_fit, origin, k_fit = pr.build_physical(theta_phys)
     if k_fit is None:
         k_fit = np.full(n_pos, contact_fit.normal_stiffness)
-    res = resonances(BeamModel(probe_fit, contact_fit, model))[0]
-    # the model's resonance at each tune (its own k*): batched over the per-tune stiffness
-    bm_pos = BeamModel(probe_fit, contact_fit, model, normal_stiffness=k_fit,
-                       lateral_stiffness=k_fit * contact_fit.k2 / contact_fit.normal_stiffness)
-    f_model = np.array([r.frequency for r in resonances(bm_pos)])
+    # the model's resonance at each tune (its own k*) and at the mean k*: one batched search
+    k_all = np.r_[k_fit, contact_fit.normal_stiffness]
+    rs = resonances(BeamModel(probe_fit, contact_fit, model, normal_stiffness=k_all,
+                              lateral_stiffness=k_all * contact_fit.k2 / contact_fit.normal_stiffness))
+    res = rs[-1]
+    f_model = np.array([r.frequency for r in rs[:-1]])
 
     reasons: list[str] = []
     labels = {"ln_c1": "c1", "origin_um": "stage origin", "ln_f_free": "f_free"}
@@ -606,36 +719,57 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
                              "model_resonance_hz": f_model},
                    window_hz=(float(f[0]), float(f[-1])), conjugate=conj, probe=probe_fit, contact=contact_fit,
                    model=model, detection=detection, spot_diameter_um=spot_diameter_um)
-    fit.points = _predict(pr, theta, cov, quasistatic_hz)
+    fit.points = _predict(pr, theta_phys, cov_phys, quasistatic_hz)
     return fit
 
 
-def _predict(pr: _Problem, theta, cov, quasistatic_hz) -> dict[str, dict]:
-    """Operating points in the stage coordinate with delta-method 95 % intervals (central differences).
+def _predict(pr: _Problem, theta_phys, cov_phys, quasistatic_hz) -> dict[str, dict]:
+    """Operating points in the stage coordinate with delta-method 95 % intervals (central differences
+    in the physical parameters, steps of 0.2 standard errors).
 
-    The points depend on the per-tune stiffnesses only through their mean ln k*: one direction for all."""
-    p0, _ = _points(pr, theta, quasistatic_hz)
-    n = pr.n_k
-    dirs = [np.r_[np.full(n, 1.0), np.zeros(theta.size - n)]]
-    dirs += [np.eye(theta.size)[j] for j in range(n, theta.size)]
-    grads = {name: np.zeros(theta.size) for name in POINTS}
-    for k, u in enumerate(dirs):
-        var = float(u @ cov @ u) / (n * n if k == 0 else 1.0)
-        hstep = max(1e-6, 0.2 * math.sqrt(max(var, 0.0)))
-        a, _ = _points(pr, theta + hstep * u, quasistatic_hz)
-        b, _ = _points(pr, theta - hstep * u, quasistatic_hz)
+    The points depend on the per-tune stiffnesses only through their mean ln k* (one direction for
+    all), and on the origin by a pure shift (∂/∂origin = 1); the ln k* and ln c1 steps share the
+    fitted probe and are one batched search, ln f_free takes one search per step."""
+    from ..nulls import operating_points_batch
+    from ..solver import BeamModel
+
+    names, n = pr.names, pr.n_k
+    probe, contact, origin, _ = pr.build_physical(theta_phys)
+    i_c, i_o = names.index("ln_c1"), names.index("origin_um")
+    u_k = np.r_[np.full(n, 1.0 / n), np.zeros(len(names) - n)]  # the mean ln k*
+    steps = [max(1e-6, 0.2 * math.sqrt(max(float(u_k @ cov_phys @ u_k), 0.0))),
+             max(1e-6, 0.2 * math.sqrt(max(cov_phys[i_c, i_c], 0.0)))]
+    ln_k, ln_c = math.log(contact.normal_stiffness), math.log(contact.normal_damping)
+    ks = np.exp(ln_k + steps[0] * np.array([0.0, 1.0, -1.0, 0.0, 0.0]))
+    cs = np.exp(ln_c + steps[1] * np.array([0.0, 0.0, 0.0, 1.0, -1.0]))
+    ratio = contact.k2 / contact.normal_stiffness
+    ops = operating_points_batch(BeamModel(probe, contact, pr.model, normal_stiffness=ks, lateral_stiffness=ratio * ks,
+                                           normal_damping=cs), quasistatic_hz=quasistatic_hz)
+
+    def stage(o, p=probe):
+        return {name: (_stage(getattr(o, name).x_over_l, p, origin) if getattr(o, name).kind != "none" else math.nan)
+                for name in POINTS}
+
+    vals = [stage(o) for o in ops]
+    grads = {name: np.zeros(len(names)) for name in POINTS}
+    for name in POINTS:
+        grads[name][:n] = (vals[1][name] - vals[2][name]) / (2 * steps[0]) / n
+        grads[name][i_c] = (vals[3][name] - vals[4][name]) / (2 * steps[1])
+        grads[name][i_o] = 1.0
+    if "ln_f_free" in names:
+        i_f = names.index("ln_f_free")
+        hf = max(1e-6, 0.2 * math.sqrt(max(cov_phys[i_f, i_f], 0.0)))
+        ends = []
+        for sgn in (1.0, -1.0):
+            p = probe.replace(mass=None, free_resonance=probe.free_resonance_hz * math.exp(sgn * hf))
+            ends.append(stage(operating_points_batch(BeamModel(p, contact, pr.model), quasistatic_hz=quasistatic_hz)[0], p))
         for name in POINTS:
-            g = (a[name][0] - b[name][0]) / (2 * hstep)
-            if k == 0:
-                grads[name][:n] = g  # d/d(shift of every ln k_p) = Σ_p ∂/∂ln k_p; the mean-ln-k* derivative
-                grads[name][:n] /= n
-            else:
-                grads[name][n + k - 1] = g
+            grads[name][i_f] = (ends[0][name] - ends[1][name]) / (2 * hf)
     out = {}
     for name in POINTS:
-        v, kind = p0[name]
+        v, kind = vals[0][name], getattr(ops[0], name).kind
         g = grads[name]
-        se = float(math.sqrt(max(g @ cov @ g, 0.0))) if np.all(np.isfinite(g)) and math.isfinite(v) else math.nan
+        se = float(math.sqrt(max(g @ cov_phys @ g, 0.0))) if np.all(np.isfinite(g)) and math.isfinite(v) else math.nan
         out[name] = {"value": v, "se": se, "kind": kind,
                      "ci": None if not math.isfinite(se) else [v - Z95 * se, v + Z95 * se]}
     return out

@@ -17,7 +17,7 @@ import nullspot as ns
 from nullspot.cli import main
 from nullspot.instrument.calibrate import calibrate_free
 from nullspot.instrument.fit import FitError, fit_sweep
-from nullspot.instrument.virtual import REALISTIC, VirtualInstrument, realistic_config
+from nullspot.instrument.virtual import REALISTIC, VirtualConfig, VirtualInstrument, realistic_config
 from nullspot.instrument.workflow import acquire
 
 SHARED = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "laser_sweep_1000nN"
@@ -206,3 +206,39 @@ def test_calibrate_uncertainty_matches_the_closed_form(capsys):
     assert d["mass_ng_se"] / d["mass_ng"] == pytest.approx(2 * 0.3 / 75, rel=0.02)
     assert main(["calibrate", "--f1-khz", "75", "--f1-se-khz", "-1"]) != 0
     assert "--f1-se-khz" in capsys.readouterr().err
+
+
+# -- a spot that reaches past the free end (issue #10: a false minimum at 4000 nN) -----------------
+
+
+def test_fit_with_the_spot_crossing_the_free_end_finds_the_truth():
+    """The default preset at 4000 nN, tunes at 14–34 µm with the stage origin 35 µm from the free
+    end: the outer tunes' spots reach past the end. With samples dropping out of the spot one at a
+    time, χ² was a staircase in the origin and the fit stopped on a false step (k* +15 %, f_free
+    −0.5 %, origin +0.21 µm, resonance and null still in place). The truth must come back within
+    4 standard errors, with χ²ᵣ at the noise (±6·√(2/dof))."""
+    vi = VirtualInstrument(VirtualConfig(seed=0))
+    f_cr = vi.truth(4000.0, (0.0, 30.0))["f_cr_hz"]
+    spec = vi.sweep_spectrogram(4000.0, np.arange(14.0, 34.1, 2.0), window_hz=(f_cr - 60e3, f_cr + 60e3), points=1000)
+    d = fit_sweep(spec, ns.preset("multi75e-g")).to_dict()
+    assert d["ok"], d["reasons"]
+    assert abs(d["chi2_reduced"] - 1) < 6 * math.sqrt(2 / d["dof"])
+    k_true = vi.contact(4000.0, drift=False).normal_stiffness
+    assert abs(math.log(d["k_star_n_per_m"] / k_true)) < 4 * d["stderr"]["ln_k_0"]
+    assert abs(math.log(d["f_free_hz"] / 75e3)) < 4 * d["stderr"]["ln_f_free"]
+    assert abs(d["origin_from_end_um"] - 35.0) < 4 * d["stderr"]["origin_um"]
+
+
+def test_detected_signal_is_continuous_as_the_spot_crosses_the_free_end():
+    """Moving the spot centre by 10 nm changes the detected signal by ~10 nm × its slope, also where
+    spot samples leave the lever, never by a sample's share of the spot (the boolean cut made steps
+    13× the typical one here)."""
+    from nullspot.instrument.detection import detect
+    from nullspot.instrument.fit import _DRIVES
+
+    p = ns.preset("multi75e-g")
+    c = ns.Contact(normal_stiffness=4e3, lateral_ratio=1.0, tip_model="cone-full", normal_damping=1.5e-4)
+    xc = p.length - np.arange(3.0e-6, 0.0, -0.01e-6)  # 3 µm → 0 from the end: 12 samples leave
+    z = detect(p, c, "m4", "displacement", 4.0, [30e3], xc, _DRIVES)["p"][0]
+    step = np.abs(np.diff(z)) / np.max(np.abs(z))
+    assert np.max(step) < 2 * np.median(step)

@@ -102,3 +102,49 @@ def test_adaptive_needs_fewer_positions_than_a_dense_sweep(tmp_path):
     assert r["converged"] and r["n_positions"] < dense_pos.size / 2
     lo, hi = r["d_ns_ci_um"]
     assert lo <= truth <= hi
+
+
+@pytest.mark.parametrize("model", ["m1", "m2", "m3", "m4"])
+def test_state_basis_reproduces_the_fields(model):
+    """fields = Σ_s state_s · basis_s (the fields are linear in the solution state, the basis does not
+    see the contact): against BeamModel.fields, for a batch of contacts, piezo, body-electrostatic
+    and base-motion drives, on few (closed-form) and many (series) positions, z and z′."""
+    from nullspot.drive import Drive
+    from nullspot.solver import BeamModel
+
+    p = ns.preset("multi75e-g")
+    c = ns.Contact.isotropic(3e3, tip_model="cone-full", normal_damping=4e-5)
+    amps = np.array([Drive(sample_normal=1e-12).amplitudes(), Drive.body_electrostatic(1.0, 1.0).amplitudes(),
+                     Drive(base_displacement=1e-12).amplitudes()])
+    k = np.array([1e3, 2e3, 5e3])
+    om = 2 * np.pi * np.linspace(200e3, 500e3, 11)
+    bm = BeamModel(p, c, model, normal_stiffness=k, lateral_stiffness=k)
+    for nx in (7, 40):
+        x = np.sort(np.random.default_rng(nx).uniform(0, 1, nx))
+        ref = bm.fields(np.broadcast_to(om, (3, 11)), x, amps, orders=(0, 1))
+        state = bm.solution(np.broadcast_to(om, (3, 11)), amps).state()
+        basis = BeamModel(p, c, model).state_basis(om, x, orders=(0, 1))
+        for j in (0, 1):
+            got = np.einsum("kfds,fsx->kfdx", state, basis[j])
+            assert np.max(np.abs(got - ref[j])) < 1e-12 * np.max(np.abs(ref[j]))
+
+
+@pytest.mark.parametrize("detection", ["displacement", "slope"])
+def test_detect_per_centre_stiffness_matches_one_solve_per_centre(detection):
+    """detect with one k* per spot centre (one batched solve on the spot basis) against one plain
+    detect call per centre and contact."""
+    from nullspot.drive import Drive
+    from nullspot.instrument.detection import detect
+
+    p = ns.preset("multi75e-g")
+    c = ns.Contact(normal_stiffness=2e3, lateral_ratio=1.0, tip_model="cone-full", normal_damping=4e-5)
+    drives = {"p": Drive(sample_normal=1e-12), "e": Drive.body_electrostatic(1.0, 1.0)}
+    xc = p.length - 36e-6 + np.arange(0, 36, 3.0) * 1e-6  # the last spots reach past the free end
+    k = np.linspace(1.3e3, 1.5e3, xc.size)
+    f = np.linspace(340e3, 370e3, 40)
+    got = detect(p, c, "m4", detection, 4.0, f, xc, drives, normal_stiffness=k)
+    for i, ki in enumerate(k):
+        one = detect(p, c.replace(normal_stiffness=ki, lateral_stiffness=ki, lateral_ratio=None), "m4", detection,
+                     4.0, f, xc[i:i + 1], drives)
+        for name in drives:
+            assert np.max(np.abs(got[name][:, i] - one[name][:, 0])) < 1e-12 * np.max(np.abs(one[name]))

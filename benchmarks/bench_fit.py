@@ -1,9 +1,11 @@
 """fit-sweep on a 30 × 992 spectrogram of the realistic virtual sweep (issue #10 goal: ≤ 2 s CPU on one
 core; a peer's calibrated Euler–Bernoulli fit of one dense grid takes 97–183 s).
 
-Prints the CPU time (``time.process_time``) of the current fit and of the pre-#10-speed-work fit
-frozen in ``benchmarks/_frozen_fit.py``, run back to back in this process on the same spectrogram
-(imports warmed first), their ratio, χ²ᵣ and the main fitted values of both. Not asserted anywhere.
+Prints the CPU time (``time.process_time``, best of ``--rounds``) of the current fit and of the
+pre-#10-speed-work fit frozen in ``benchmarks/_frozen_fit.py``, run back to back in this process on
+the same spectrogram (imports warmed first), their ratio, χ²ᵣ and the main fitted values of both.
+The frozen fit runs on today's solver and spot (a continuous cut at the free end), so the ratio is
+the fit's own gain. Not asserted anywhere.
 
 Run: ``OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 python benchmarks/bench_fit.py [--drift-off] [--no-old]``
 """
@@ -20,10 +22,16 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # for _frozen_fit
 
 
-def _run(fit_sweep, spec, probe):
-    t0, w0 = time.process_time(), time.perf_counter()
-    fit = fit_sweep(spec, probe)
-    return fit, time.process_time() - t0, time.perf_counter() - w0
+def _run(fit_sweep, spec, probe, rounds):
+    """(fit, best CPU s, its wall s) over ``rounds`` runs: contention only ever adds time."""
+    best = (None, float("inf"), float("inf"))
+    for _ in range(rounds):
+        t0, w0 = time.process_time(), time.perf_counter()
+        fit = fit_sweep(spec, probe)
+        cpu, wall = time.process_time() - t0, time.perf_counter() - w0
+        if cpu < best[1]:
+            best = (fit, cpu, wall)
+    return best
 
 
 def main() -> None:
@@ -31,6 +39,7 @@ def main() -> None:
     ap.add_argument("--drift-off", action="store_true", help="no stiffness drift (one k* for the sweep)")
     ap.add_argument("--no-old", action="store_true", help="skip the frozen previous fit")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--rounds", type=int, default=3, help="runs of each fit; the best CPU time is printed")
     a = ap.parse_args()
     import scipy.optimize  # noqa: F401  (warm the imports both fits make on first use)
 
@@ -44,11 +53,11 @@ def main() -> None:
     spec = VirtualInstrument(realistic_config(**changes)).sweep_spectrogram(1000.0, np.arange(30.0) * 0.95)
     probe = preset("multi75e-g")
     label = f"fit-sweep 30 x {spec.sizes['frequency']} ({'one k*' if a.drift_off else 'per-tune k*'})"
-    runs = {"new": _run(fit_sweep, spec, probe)}
+    runs = {"new": _run(fit_sweep, spec, probe, a.rounds)}
     if not a.no_old:
         import _frozen_fit
 
-        runs["old"] = _run(_frozen_fit.fit_sweep, spec, probe)
+        runs["old"] = _run(_frozen_fit.fit_sweep, spec, probe, a.rounds)
     for key, (fit, cpu, wall) in runs.items():
         d = fit.to_dict()
         print(f"{label} [{key}]: CPU {cpu:.2f} s, wall {wall:.2f} s; chi2_r = {d['chi2_reduced']:.4f}; ok = {d['ok']}; "

@@ -292,7 +292,7 @@ def _valley(probe: Probe, template: Contact, model: str, detection: str, f0: flo
         g = eigenfrequencies(beams(quiet, ks), 1)[:, 0] / ff0
         return g if np.all(np.isfinite(g)) and np.all(np.diff(g) > 0) else None
 
-    coarse = np.geomspace(1.0, 1e7, 40)
+    coarse = np.geomspace(1.0, 1e7, 29)  # 4 per decade
     g = gain(coarse)
     if g is None:
         return None
@@ -303,7 +303,7 @@ def _valley(probe: Probe, template: Contact, model: str, detection: str, f0: flo
         return None
     x_lo = float(np.interp(-hi, -ln_ff, x)) if ln_ff[0] > hi else x[0]
     x_hi = float(np.interp(-lo, -ln_ff, x)) if ln_ff[-1] < lo else x[-1]
-    ks = np.exp(np.linspace(x_lo, x_hi, 48))
+    ks = np.exp(np.linspace(x_lo, x_hi, 32))
     g = gain(ks)
     if g is None:
         return None
@@ -443,9 +443,9 @@ class _Problem:
         return np.concatenate([res.real, res.imag])
 
     def jacobian(self, theta):
-        """Forward differences in physical steps: an internal offset (c1, origin, f_free) moves its
-        physical parameter alone; an ln k moves its own tune's rows directly and, through the mean
-        ln k, the valley (all rows) — two evaluations for all ln k together."""
+        """Forward differences: an internal offset (c1, origin, f_free) moves its physical parameter
+        alone; an ln k_p moves its own tune's rows directly and, through the mean ln k, the valley
+        (all rows) — two evaluations for all ln k together."""
         theta = np.asarray(theta, float)
         a, q, coef, _ = self.solve(theta)
         tp = self.physical(theta)
@@ -457,15 +457,14 @@ class _Problem:
 
         cols = []
         n_k = self.n_k
-        if n_k == 1:  # one ln k: the full move (valley included) in one evaluation
-            cols.append((self.columns(theta + h * np.eye(theta.size)[0]) @ coef - m0) / h)
-        else:  # every ln k_p moves its own rows; their mean moves the valley
+        # all ln k together (the valley included): one evaluation, exact along the valley, where the
+        # model barely changes and a sum of separate columns would cancel
+        together = (self.columns(theta + h * np.r_[np.ones(n_k), np.zeros(theta.size - n_k)]) @ coef - m0) / h
+        if n_k == 1:
+            cols.append(together)
+        else:  # every ln k_p moves its own rows directly; their mean moves the valley (all rows)
             dk = moved(np.r_[np.full(n_k, h), np.zeros(theta.size - n_k)])
-            dv = 0.0
-            if self.valley is not None:
-                step = np.zeros(theta.size)
-                step[self._tail] = h * self.valley(float(np.mean(tp[:n_k])), 1)
-                dv = moved(step) / n_k
+            dv = (together - dk) / n_k
             rows = np.repeat(np.arange(self.n_pos), self.f.size)
             cols += [np.where(rows == p, dk, 0.0) + dv for p in range(n_k)]
         for j in range(n_k, theta.size):
@@ -636,18 +635,18 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
     pr_sub = _Problem(probe, template, model, detection, spot_diameter_um, sub_names, pos[sub], f, h[sub], sigma[sub],
                       valley)
     i_o = names.index("origin_um") - n_k
-    starts: list[tuple[float, np.ndarray]] = []
-    for c in candidates:
-        best_here = (math.inf, None)
-        for do in (-6.0, -2.0, 0.0, 2.0, 6.0):
-            t = np.r_[c[:n_k][sub] if drift else c[:1], c[n_k:]]
-            t[n_ks + i_o] = min(max(c[n_k + i_o] + do, o_lo + 0.5), o_hi - 0.5)
-            t = pr_sub.internal(t)
-            cost = float(np.sum(pr_sub.residual(t) ** 2))
-            if cost < best_here[0]:
-                best_here = (cost, t)
-        if best_here[1] is not None:
-            starts.append(best_here)
+
+    def scored(c, do):  # (cost on the subset, internal θ) of candidate c with its origin moved by do
+        t = np.r_[c[:n_k][sub] if drift else c[:1], c[n_k:]]
+        t[n_ks + i_o] = min(max(c[n_k + i_o] + do, o_lo + 0.5), o_hi - 0.5)
+        t = pr_sub.internal(t)
+        return float(np.sum(pr_sub.residual(t) ** 2)), t
+
+    # every candidate at its valley origin, then the two best also with the origin moved (the
+    # measured null may be off by a few µm)
+    ranked = sorted((scored(c, 0.0) + (c,) for c in candidates), key=lambda r: r[0])
+    starts = [r[:2] for r in ranked]
+    starts += [scored(c, do) for *_, c in ranked[:2] for do in (-6.0, -2.0, 2.0, 6.0)]
     # the best start is refined on the subset, then on the whole sweep. Levenberg–Marquardt crosses
     # the valley far better than a trust region with bounds; the bounds are checked on the result
     # ("sits on its bound")

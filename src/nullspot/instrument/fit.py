@@ -13,20 +13,30 @@ ln c1 (contact dashpot), the stage origin (distance of stage position 0 from the
 unless the probe is calibrated, ln f_free (the lever's free resonance, i.e. its mass).
 
 Start values come from the data: the per-position DHO fits (:func:`nullspot.experiment.branches.fit_branches`)
-give the measured peak f_CR and Q → k*, c1 (:func:`nullspot.instrument.calibrate.estimate_contact`, the
-fast form of ``calibrate``) for a set of free resonances f_free (±20 % around the probe's, the
-Multi75E-G tolerance; only the probe's own with a calibrated probe file); the crossing of the
-antiresonance branch with the resonance (the measured D-NS, paper Fig. 2a) matched to the model's
-D-NS gives the stage origin. These starts trace a long shallow valley (k*, f_free, origin) that
-keeps f_CR and the null in place; the refinement works in offsets from that valley (a smooth
-polynomial in ln f_free) with Levenberg–Marquardt on the variable-projection residual, at the
-tunes' full frequency resolution in ±``window_line_widths`` line widths (f_CR/Q) around the
-resonance. A contact drifting along the sweep (per-tune peaks differing by more than their errors,
+give the measured peak f_CR and Q, and the crossing of the antiresonance branch with the resonance
+the measured null (the D-NS, paper Fig. 2a). Unless the probe is calibrated these fix a long
+shallow valley of models, ln k* ↦ (ln f_free, ln c1, origin), that keep the resonance, its Q and
+the null in place (:func:`_valley`: exact scalings of Eqs. S1–S2 give every point of it from one
+batched solve at the probe's own f_free); candidates along it at f_free ±20 % around the probe's
+(the Multi75E-G tolerance) are scored on a subset of tunes, the best is refined with
+Levenberg–Marquardt on the variable-projection residual in offsets from the valley (it crosses the
+valley instead of crawling along it), on the subset and then on every tune, at the tunes' full
+frequency resolution in ±``window_line_widths`` line widths (f_CR/Q) around the resonance. With a
+calibrated probe file k*, c1 come from :func:`nullspot.instrument.calibrate.estimate_contact`. A
+contact drifting along the sweep (per-tune peaks differing by more than their errors,
 :data:`DRIFT_CHI2`) gets one k* per tune. Weights: the noise σ of every tune, estimated model-free
-from second differences outside that window (:func:`noise_sigma`). Covariance (Jᵀ J)⁻¹ (Birge-scaled
-by χ²ᵣ when χ²ᵣ > 1); the operating points D-NS, S-NS, D-ESBS, S-ESBS of
-:func:`nullspot.nulls.operating_points` of the fitted probe (mean k*), in the stage coordinate,
-carry delta-method 95 % intervals.
+from second differences outside that window (:func:`noise_sigma`). Covariance (Jᵀ J)⁻¹ from the
+refinement's own Jacobian at its solution (Birge-scaled by χ²ᵣ when χ²ᵣ > 1); the operating points
+D-NS, S-NS, D-ESBS, S-ESBS of :func:`nullspot.nulls.operating_points_batch` of the fitted probe
+(mean k*), in the stage coordinate, carry delta-method 95 % intervals.
+
+Speed: the spot-averaged response is linear in the beam solution's state with a basis that does not
+depend on the contact (:func:`nullspot.instrument.detection.spot_basis`), so every step in k* or c1
+is one batched 2×2 solve over (tune, frequency); the basis is rebuilt only when f_free or the
+origin move. The spot's cut at the free end is continuous in the spot position
+(:func:`nullspot.spot.lever_coverage`): with samples dropping out one at a time χ² was a staircase
+in the origin, on whose steps the fit stopped (a false minimum at k* +15 % for the default preset at
+4000 nN with tunes up to 1 µm from the free end).
 
 The fit judges itself (``ok``/``reasons``): a parameter at its bound, a model resonance more than
 one line width from the measured peak at any position, or χ²ᵣ above ``chi2_max`` is a failed fit.

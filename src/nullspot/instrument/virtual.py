@@ -59,6 +59,7 @@ class VirtualConfig:
     invols_m_per_v: float = 5e-7
     detector_gain: float = 1.0  # volts written = gain · z / InvOLS (the detector's output gain beyond InvOLS)
     noise_pm_per_rthz: float = 0.005  # interferometer noise floor, 5 fm/√Hz
+    relative_noise: float = 0.0  # tune noise ∝ the signal: σ per component = ε·|z| (real tunes: ~0.65 %, docs/virtual_instrument.md)
     tune_bandwidth_hz: float = 1000.0
     image_bandwidth_hz: float = 100.0
     stiffness_drift_per_hour: float = 0.0
@@ -82,6 +83,8 @@ class VirtualConfig:
                 raise ParameterError(f"{name} must be a positive number, got {v!r}")
         if self.noise_pm_per_rthz < 0 or not math.isfinite(self.noise_pm_per_rthz):
             raise ParameterError("noise_pm_per_rthz must be ≥ 0")
+        if not (isinstance(self.relative_noise, (int, float)) and 0 <= self.relative_noise < 0.5):
+            raise ParameterError(f"relative_noise must be in [0, 0.5), got {self.relative_noise!r}")
         for name in ("stiffness_drift_per_um", "invols_drift_per_um"):
             v = getattr(self, name)
             if not (math.isfinite(v) and abs(v) < 0.05):
@@ -251,7 +254,11 @@ class VirtualInstrument:
         c = self.config
         f = np.linspace(f_start_hz, f_stop_hz, int(points))
         d = self.detected(self.contact(self.load_nn), f, [self.x_of(self.position_um)])
-        z = d["piezo"][:, 0] + d["es"][:, 0] + self._noise(f.size, c.tune_bandwidth_hz)
+        signal = d["piezo"][:, 0] + d["es"][:, 0]
+        z = signal + self._noise(f.size, c.tune_bandwidth_hz)
+        if c.relative_noise > 0:  # its own stream: the white noise stays what it was without it
+            rng = self._stream(f.size, c.tune_bandwidth_hz, -1)  # -1 tags the relative-noise stream
+            z = z + c.relative_noise * signal * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size))
         inv = self.invols()
         v = c.detector_gain * z / inv
         self.clock_s += points * c.seconds_per_tune_point

@@ -93,6 +93,13 @@ def test_realistic_preset_looks_like_the_real_files():
     inv0 = vi.invols()
     vi.move_laser(29.0)
     assert 0.10 < 1 - vi.invols() / inv0 < 0.25  # the log's InvOLS falls 18 % over 29 µm
+    # the tunes carry the real files' signal-proportional noise (0.64–0.71 %), measured back the same way
+    from nullspot.experiment.noise import tune_noise
+
+    spec = vi.sweep_spectrogram(1000.0, [0.0, 6.0, 12.0])
+    f0 = t["f_cr_hz"]
+    tn = tune_noise(spec["frequency"].values, spec["response"].values, (f0 - 5 * f0 / 272, f0 + 5 * f0 / 272))
+    assert np.all((tn.relative > 0.0035) & (tn.relative < 0.0095)), tn.relative  # ±45 %: one tune each
 
 
 def test_resume_reproduces_the_uninterrupted_run(tmp_path):

@@ -241,7 +241,8 @@ def register(app: typer.Typer) -> None:
             f_cr = res["f_cr_hz"]
             typer.echo(f"model f_CR = {kit.fmt(f_cr and f_cr / 1e3, '.3f')} kHz, Q = {kit.fmt(res['q'], '.1f')}; "
                        f"χ²ᵣ = {kit.fmt(res['chi2_reduced'], '.3g')} "
-                       f"(noise σ {kit.fmt(float(np.median(res['noise_sigma'])), '.3g')} per component)")
+                       f"(noise σ {kit.fmt(float(np.median(res['noise_sigma'])), '.3g')} per component "
+                       f"+ {kit.fmt(100 * float(np.median(res['noise_relative'])), '.2f')} % of the signal)")
             for key in ("d_ns", "s_ns", "d_esbs", "s_esbs"):
                 v, ci = res[f"{key}_um"], res[f"{key}_ci_um"]
                 typer.echo(f"{key.upper().replace('_', '-'):7s} {kit.fmt(v, '.3f')} µm"

@@ -113,6 +113,7 @@ REALISTIC = {
     "invols_m_per_v": 5.617e-7,  # the same linear fit at position 0
     "detector_gain": 13.2,  # peak 23.0 mV at position 0 against the model's 1.74 mV at gain 1 (d33 12 pm/V, 1 V)
     "noise_pm_per_rthz": 0.0227,  # σ = 1.3e-5 V per component (second differences) → 6.8 pm / gain 13.2, 1 kHz bandwidth
+    "relative_noise": 0.0065,  # ε of experiment.noise.tune_noise on the three tunes: 0.64, 0.71, 0.65 %
     "tune_window_hz": (254.12e3, 449.19e3),  # the tunes' window
     "tune_points": 992,  # the notes' SweepPoints
 }

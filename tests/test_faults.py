@@ -129,7 +129,9 @@ def test_pool_workers_die_with_their_parent(tmp_path):
         from nullspot.parallel import run_tasks
 
         def slow(i):
-            print(os.getpid(), flush=True)
+            # one write of < PIPE_BUF bytes is atomic: print() writes the pid and the newline
+            # separately, and two workers' lines could interleave into one ("2617426175")
+            os.write(1, f"{os.getpid()}\\n".encode())
             time.sleep(60)
 
         if __name__ == "__main__":

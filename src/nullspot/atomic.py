@@ -28,7 +28,7 @@ from pathlib import Path
 
 from .errors import NullspotError
 
-__all__ = ["FolderLockedError", "LOCK_NAME", "OutputError", "TEMP_SUFFIX", "atomic_output", "clean_leftovers",
+__all__ = ["FolderLockedError", "LOCK_NAME", "OutputError", "TEMP_SUFFIX", "atomic_output", "clean_leftovers", "process_alive",
            "folder_lock", "write_atomic", "write_with"]
 
 #: Suffix of every temporary file the writers create (what :func:`clean_leftovers` removes).
@@ -63,7 +63,8 @@ def _reason(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists (another user's live process counts as alive)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -82,7 +83,7 @@ def _abandoned(p: Path) -> bool:
     if TEMP_SUFFIX not in name:
         return name.startswith(".") and name.endswith(".tmp")
     pid = name[:name.index(TEMP_SUFFIX)].rsplit(".", 1)[-1].split("-", 1)[0]
-    return not pid.isdigit() or not _alive(int(pid))
+    return not pid.isdigit() or not process_alive(int(pid))
 
 
 def _clean_stale(path: Path) -> None:

@@ -37,12 +37,10 @@ def _die_with_parent(parent_pid: int) -> None:
             libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
         except (OSError, AttributeError):  # pragma: no cover - no prctl
             pass
-    try:  # the run died before the signal was armed (the direct parent may be a forkserver)
-        os.kill(parent_pid, 0)
-    except ProcessLookupError:
+    from .atomic import process_alive
+
+    if not process_alive(parent_pid):  # the run died before the signal was armed (the parent may be a forkserver)
         os._exit(1)
-    except PermissionError:  # pragma: no cover - alive, another user
-        pass
 
 
 def default_workers() -> int:

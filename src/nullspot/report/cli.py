@@ -17,8 +17,6 @@ from .. import cli_kit as kit
 
 __all__ = ["register", "write_run_report"]
 
-DETECTIONS = ("displacement", "slope")
-
 
 def _command_line() -> str:
     return "nullspot " + " ".join(shlex.quote(a) for a in sys.argv[1:])
@@ -63,6 +61,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """One self-contained HTML page: D-NS, D-ESBS, f_CR per load, figures, warnings, provenance."""
         from ..errors import ParameterError
+        from ..instrument.detection import DETECTIONS
 
         if detection is not None and detection not in DETECTIONS:
             raise ParameterError(f"--detection must be {' or '.join(DETECTIONS)}, got {detection!r}")

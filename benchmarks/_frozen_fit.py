@@ -1,7 +1,7 @@
 """Frozen copy of fit-sweep's fit before issue #10's speed work, for benchmarks only.
 
 benchmarks/bench_fit.py runs it in the same process as nullspot.instrument.fit and prints the ratio.
-It is nullspot/instrument/fit.py as of commit 82d0db5 with absolute imports; do not edit it (it is
+It is nullspot/instrument/fit.py as of main 60961cb with absolute imports; do not edit it (it is
 the baseline, not a second implementation). load_sweep and plot_fit are left out; ``_detect`` is
 nullspot/instrument/detection.py's ``detect`` of the same commit (one solve per centre when k* varies).
 """
@@ -22,7 +22,7 @@ from nullspot.probe import Probe
 from nullspot.instrument.detection import DETECTIONS, detect
 from nullspot.instrument.stage import lever_position_m, stage_position_um
 
-__all__ = ["CHI2_MAX", "FitError", "SweepFit", "fit_sweep", "noise_sigma", "plot_fit"]
+__all__ = ["CHI2_MAX", "FitError", "SweepFit", "fit_sweep", "plot_fit"]
 
 #: χ²ᵣ above this fails the fit: the residual rms is then > √2 × the measured noise, i.e. the model
 #: misses structure well above what noise (χ²ᵣ = 1 ± √(2/dof), dof ≳ 200) can explain.
@@ -42,26 +42,6 @@ class FitFailed(NullspotError, RuntimeError):
     """A fit that ran but does not describe the data (``ok`` false): the CLI's non-zero exit."""
 
 
-def noise_sigma(frequency: np.ndarray, response: np.ndarray, exclude: tuple[float, float] | None = None) -> np.ndarray:
-    """Per-tune noise σ (per real component) from second differences of the complex response.
-
-    For white noise of variance σ² per component, n[i−1] − 2n[i] + n[i+1] has E|·|² = 12 σ²; a smooth
-    signal contributes only its curvature, negligible off resonance. ``exclude`` (Hz) drops the band
-    around the resonance. Robust: median of |d|² scaled by 1/ln 2 (|d|² is exponential for complex
-    Gaussian noise).
-    """
-    f = np.asarray(frequency, float)
-    h = np.atleast_2d(np.asarray(response, complex))
-    d = h[:, :-2] - 2 * h[:, 1:-1] + h[:, 2:]
-    keep = np.ones(f.size - 2, bool)
-    if exclude is not None:
-        keep &= (f[1:-1] < exclude[0]) | (f[1:-1] > exclude[1])
-    if keep.sum() < 10:
-        keep[:] = True
-    m = np.median(np.abs(d[:, keep]) ** 2, axis=1) / math.log(2)
-    return np.sqrt(m / 12.0)
-
-
 @dataclass
 class SweepFit:
     """Result of :func:`fit_sweep`; :meth:`to_dict` is fit-sweep's JSON contract (issue #10)."""
@@ -78,7 +58,7 @@ class SweepFit:
     offset: complex
     chi2_reduced: float
     dof: int
-    noise_sigma: np.ndarray  # per position, data units
+    noise_sigma: np.ndarray  # white floor σ0 per position (per component), data units
     f_cr_hz: float
     q: float
     measured: dict[str, np.ndarray]  # per position: resonance_hz, q, valid
@@ -90,6 +70,7 @@ class SweepFit:
     detection: str
     spot_diameter_um: float
     points: dict[str, Any] = field(default_factory=dict)
+    noise_relative: np.ndarray | None = None  # ε per position: σ = √(σ0² + ε²|H|²) (experiment/noise.py)
 
     @property
     def k_per_position(self) -> np.ndarray:
@@ -142,6 +123,8 @@ class SweepFit:
             d[f"{name}_ci_um"] = p.get("ci")
         d["reasons"] = list(self.reasons)
         d["noise_sigma"] = [float(s) for s in self.noise_sigma]
+        rel = np.zeros(len(self.noise_sigma)) if self.noise_relative is None else self.noise_relative
+        d["noise_relative"] = [float(e) for e in rel]
         d["k_star_per_position_n_per_m"] = [float(v) for v in self.k_per_position]
         d["stderr"] = {n: num(self.errors[n]) for n in self.names}
         d["dof"] = int(self.dof)
@@ -188,7 +171,8 @@ class _Problem:
         self.pos, self.f, self.h = pos, f, h
         self.n_pos = pos.size
         self.n_k = sum(1 for n in names if n.startswith("ln_k_"))  # 1 (one contact) or one per tune (drift)
-        self.wrow = np.repeat(1.0 / sigma, f.size)
+        sigma = np.asarray(sigma, float)  # per tune (P,) or per point (P, F)
+        self.wrow = (1.0 / np.broadcast_to(sigma.reshape(pos.size, -1), (pos.size, f.size))).ravel()
         self.y = h.ravel() * self.wrow
         self._cache: tuple | None = None
 
@@ -347,6 +331,7 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
 
     from nullspot.experiment.branches import fit_branches
     from nullspot.experiment.errors import AnalysisError
+    from nullspot.experiment.noise import tune_noise
     from nullspot.resonance import resonances
     from nullspot.solver import BeamModel
     from nullspot.nulls import operating_points
@@ -390,8 +375,9 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
     h = h_all[:, sel]
     if conj:
         h = np.conj(h)
-    sigma = noise_sigma(f_all, h_all, band)
-    if not np.all(sigma > 0):
+    noise = tune_noise(f_all, h_all, band)
+    sigma = noise.sigma()  # (position, frequency in the band)
+    if not np.all(noise.floor > 0):
         raise FitError("the noise of some tune is zero: the data look synthetic without noise")
 
     # start values from the data
@@ -532,7 +518,7 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
 
     fit = SweepFit(ok=not reasons, reasons=reasons, names=names, values=dict(zip(names, theta_phys.tolist())),
                    errors=errors, bounds={n: (lo[n], hi[n]) for n in names}, covariance=cov_phys, gain=gain,
-                   drive_ratio=ratio, offset=offset, chi2_reduced=chi2, dof=int(dof), noise_sigma=sigma,
+                   drive_ratio=ratio, offset=offset, chi2_reduced=chi2, dof=int(dof), noise_sigma=noise.floor, noise_relative=noise.relative,
                    f_cr_hz=res.frequency, q=res.q_factor,
                    measured={"resonance_hz": f_meas, "q": q_meas, "valid": valid, "position_um": pos,
                              "model_resonance_hz": f_model},

@@ -2,15 +2,14 @@
 
 benchmarks/bench_fit.py runs it in the same process as nullspot.instrument.fit and prints the ratio.
 It is nullspot/instrument/fit.py as of main 60961cb with absolute imports; do not edit it (it is
-the baseline, not a second implementation). load_sweep and plot_fit are left out; ``_detect`` is
+the baseline, not a second implementation). load_sweep and plot_fit are left out, and what the
+speed work left unchanged (SweepFit, FitError, constants, label helpers) is imported; ``_detect`` is
 nullspot/instrument/detection.py's ``detect`` of the same commit (one solve per centre when k* varies).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -22,118 +21,10 @@ from nullspot.probe import Probe
 from nullspot.instrument.detection import DETECTIONS, detect
 from nullspot.instrument.stage import lever_position_m, stage_position_um
 
-__all__ = ["CHI2_MAX", "FitError", "SweepFit", "fit_sweep", "plot_fit"]
+__all__ = ["fit_sweep"]
 
-#: χ²ᵣ above this fails the fit: the residual rms is then > √2 × the measured noise, i.e. the model
-#: misses structure well above what noise (χ²ᵣ = 1 ± √(2/dof), dof ≳ 200) can explain.
-CHI2_MAX = 2.0
-Z95 = 1.959963984540054
-#: per-tune peaks whose scatter about their weighted mean exceeds this reduced χ² (they differ by
-#: more than ~2 standard errors) mark a contact drifting along the sweep: one k* per tune is fitted
-DRIFT_CHI2 = 4.0
-POINTS = ("d_ns", "s_ns", "d_esbs", "s_esbs")
-
-
-class FitError(NullspotError, ValueError):
-    """The spectrogram cannot be fitted (bad input, or no start value from the data)."""
-
-
-class FitFailed(NullspotError, RuntimeError):
-    """A fit that ran but does not describe the data (``ok`` false): the CLI's non-zero exit."""
-
-
-@dataclass
-class SweepFit:
-    """Result of :func:`fit_sweep`; :meth:`to_dict` is fit-sweep's JSON contract (issue #10)."""
-
-    ok: bool
-    reasons: list[str]
-    names: list[str]
-    values: dict[str, float]
-    errors: dict[str, float]
-    bounds: dict[str, tuple[float, float]]
-    covariance: np.ndarray
-    gain: complex
-    drive_ratio: complex
-    offset: complex
-    chi2_reduced: float
-    dof: int
-    noise_sigma: np.ndarray  # white floor σ0 per position (per component), data units
-    f_cr_hz: float
-    q: float
-    measured: dict[str, np.ndarray]  # per position: resonance_hz, q, valid
-    window_hz: tuple[float, float]
-    conjugate: bool
-    probe: Probe
-    contact: Contact
-    model: str
-    detection: str
-    spot_diameter_um: float
-    points: dict[str, Any] = field(default_factory=dict)
-    noise_relative: np.ndarray | None = None  # ε per position: σ = √(σ0² + ε²|H|²) (experiment/noise.py)
-
-    @property
-    def k_per_position(self) -> np.ndarray:
-        """Fitted contact stiffness k* (N/m) at each tune (a drifting contact)."""
-        n = self.measured["position_um"].size
-        if "ln_k_1" not in self.values:
-            return np.full(n, math.exp(self.values["ln_k_0"]))
-        return np.exp(np.array([self.values[f"ln_k_{i}"] for i in range(n)]))
-
-    @property
-    def k_star(self) -> float:
-        """Geometric mean of :attr:`k_per_position`: the contact of the predicted operating points."""
-        return float(np.exp(np.mean(np.log(self.k_per_position))))
-
-    @property
-    def origin_from_end_um(self) -> float:
-        """Fitted stage origin: distance of stage position 0 from the free end (µm)."""
-        return self.values["origin_um"]
-
-    def response(self, positions_um, frequencies) -> np.ndarray:
-        """Fitted model (position, frequency) in the data's units and phase convention."""
-        pos = np.asarray(positions_um, float)
-        mp = self.measured["position_um"]
-        k = np.exp(np.interp(pos, mp, np.log(self.k_per_position)))
-        zp, ze = _basis(self.probe, self.contact, self.model, self.detection, self.spot_diameter_um,
-                        self.origin_from_end_um, pos, np.asarray(frequencies, float), k)
-        m = self.gain * (zp + self.drive_ratio * ze) + self.offset
-        return np.conj(m) if self.conjugate else m
-
-    def to_dict(self) -> dict[str, Any]:
-        """The ``fit-sweep --json`` object: ``ok``, ``reasons``, the fitted parameters and the predicted
-        points in the stage coordinate with their 95 % intervals (``*_ci_um``); NaN → None."""
-        def num(v):
-            return None if v is None or not math.isfinite(v) else float(v)
-
-        d: dict[str, Any] = {
-            "ok": bool(self.ok),
-            "k_star_n_per_m": self.k_star,
-            "c1_n_s_per_m": math.exp(self.values["ln_c1"]),
-            "f_free_hz": self.probe.free_resonance_hz,
-            "origin_from_end_um": self.origin_from_end_um,
-            "drive_ratio": [float(self.drive_ratio.real), float(self.drive_ratio.imag)],
-            "f_cr_hz": num(self.f_cr_hz),
-            "q": num(self.q),
-            "chi2_reduced": num(self.chi2_reduced),
-        }
-        for name in POINTS:
-            p = self.points.get(name, {})
-            d[f"{name}_um"] = num(p.get("value"))
-            d[f"{name}_ci_um"] = p.get("ci")
-        d["reasons"] = list(self.reasons)
-        d["noise_sigma"] = [float(s) for s in self.noise_sigma]
-        rel = np.zeros(len(self.noise_sigma)) if self.noise_relative is None else self.noise_relative
-        d["noise_relative"] = [float(e) for e in rel]
-        d["k_star_per_position_n_per_m"] = [float(v) for v in self.k_per_position]
-        d["stderr"] = {n: num(self.errors[n]) for n in self.names}
-        d["dof"] = int(self.dof)
-        d["window_hz"] = [float(self.window_hz[0]), float(self.window_hz[1])]
-        d["measured_resonance_hz"] = [num(v) for v in self.measured["resonance_hz"]]
-        d["measured_q"] = [num(v) for v in self.measured["q"]]
-        d["point_kinds"] = {n: self.points.get(n, {}).get("kind") for n in POINTS}
-        d["detection"] = self.detection
-        return d
+# unchanged by the speed work: shared with the current module
+from nullspot.instrument.fit import CHI2_MAX, DRIFT_CHI2, POINTS, Z95, FitError, SweepFit, _lab, _stage  # noqa: E402,F401
 
 
 _DRIVES = {"p": Drive(sample_normal=1e-12), "e": Drive.body_electrostatic(1.0, 1.0)}
@@ -270,19 +161,6 @@ class _Problem:
         d = np.stack(cols, axis=1)
         jc = -(d - q @ (q.conj().T @ d))
         return np.concatenate([jc.real, jc.imag])
-
-
-def _lab(name: str, v: float) -> str:
-    """A bound in lab units for messages."""
-    if name == "origin_um":
-        return f"{v:.1f} µm"
-    if name == "ln_f_free":
-        return f"{math.exp(v) / 1e3:.1f} kHz"
-    return f"{math.exp(v):.3g}"
-
-
-def _stage(x_over_l: float, probe: Probe, origin_um: float) -> float:
-    return float(stage_position_um(probe.length, origin_um, x_over_l * probe.length))
 
 
 def _points(pr: _Problem, theta, quasistatic_hz):

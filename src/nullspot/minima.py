@@ -56,10 +56,10 @@ class Minima:
 def find_minima(
     x: np.ndarray,
     values: np.ndarray,
-    window: tuple[float, float] | None = None,
+    window: tuple | None = None,
     *,
     field: FieldFactory | None = None,
-    kink: float | None = None,
+    kink: float | np.ndarray | None = None,
     extrapolate: float = 0.0,
 ) -> Minima:
     """The minimum of |F| inside ``window`` for each row of sampled values (see module doc).
@@ -67,9 +67,12 @@ def find_minima(
     - ``x`` (n,): increasing sample positions (any unit, e.g. x/L);
     - ``values`` (n,) or (rows, n): samples of F, complex or real (|F| is minimised);
     - ``window`` (lo, hi) in the units of ``x``: where a minimum counts (default: all samples);
-    - ``field``: optional exact local evaluator (see :data:`FieldFactory`) for refinement;
+      lo and hi may be arrays (rows,), one window per row, so that several searches (e.g. the four
+      operating points of many contacts) run as one vectorised search;
+    - ``field``: optional exact local evaluator (see :data:`FieldFactory`) for refinement; it is
+      called once, for every row that needs refinement;
     - ``kink``: a position that is never an interior minimum (e.g. the kink of |z′| at x_c,
-      where z″ jumps);
+      where z″ jumps); an array (rows,) gives one per row (NaN: none);
     - ``extrapolate``: largest distance beyond the first/last sample at which an ``exterior``
       minimum is reported (0: never).
     """
@@ -85,65 +88,90 @@ def find_minima(
     extrapolate = float(extrapolate)
     if not (math.isfinite(extrapolate) and extrapolate >= 0):
         raise ParameterError(f"extrapolate must be a finite distance ≥ 0, got {extrapolate!r}")
-    lo_w, hi_w = (xs[0], xs[-1]) if window is None else (float(window[0]), float(window[1]))
-    nb = a_all.shape[0]
+    nb, n = a_all.shape
+    lo_w, hi_w = (xs[0], xs[-1]) if window is None else window
+    lo_w = np.broadcast_to(np.asarray(lo_w, float), (nb,))
+    hi_w = np.broadcast_to(np.asarray(hi_w, float), (nb,))
     with np.errstate(invalid="ignore"):
         lever_max = np.max(a_all, axis=1)
-    sel = np.nonzero((xs >= lo_w - _TOL) & (xs <= hi_w + _TOL))[0]
-    gx = xs[sel]
-    v = a_all[:, sel]
+    inwin = (xs[None, :] >= lo_w[:, None] - _TOL) & (xs[None, :] <= hi_w[:, None] + _TOL)  # (rows, n)
+    count = inwin.sum(axis=1)
+    first = np.argmax(inwin, axis=1)  # first and last sample of each row's window
+    last = n - 1 - np.argmax(inwin[:, ::-1], axis=1)
     x_out = np.full(nb, np.nan)
     f_out = np.full(nb, np.nan)
     kind = np.array(["none"] * nb, dtype=object)
-    good = (lever_max > 0) & np.all(np.isfinite(a_all), axis=1) & (gx.size > 0)
+    good = (lever_max > 0) & np.all(np.isfinite(a_all), axis=1) & (count > 0)
+    with np.errstate(invalid="ignore"):
+        v_win = np.where(inwin, a_all, np.inf)  # samples outside the window never win
+        v_min = np.min(v_win, axis=1)
 
     # sampled local minima strictly inside the window, refined between their neighbours
-    inner = np.zeros_like(v, bool)
-    inner[:, 1:-1] = (v[:, 1:-1] < v[:, :-2]) & (v[:, 1:-1] <= v[:, 2:])
+    inner = np.zeros((nb, n), bool)
+    if n >= 3:
+        inner[:, 1:-1] = (a_all[:, 1:-1] < a_all[:, :-2]) & (a_all[:, 1:-1] <= a_all[:, 2:]) & inwin[:, :-2] & inwin[:, 2:]
     if kink is not None:
-        inner &= np.abs(gx - kink)[None, :] > _TOL
+        k_arr = np.broadcast_to(np.asarray(kink, float), (nb,))
+        with np.errstate(invalid="ignore"):
+            inner &= ~(np.abs(xs[None, :] - k_arr[:, None]) <= _TOL)
     rows_i, cols_i = np.nonzero(inner & good[:, None])
-    if rows_i.size:
-        if field is None:
-            xr, fr = _parabola_min(gx, v, rows_i, cols_i)
-        else:
-            xr, fr = _refine(field(rows_i), gx[cols_i], gx[cols_i - 1], gx[cols_i + 1])
-        for r, xx, ff in zip(rows_i, xr, fr):
-            if kind[r] == "none" or ff < f_out[r]:
-                x_out[r], f_out[r], kind[r] = xx, ff, "interior"
 
     # a minimum inside the first or last sample interval of the window shows up as an edge
-    # minimum of the samples: look at the slope of |F|² at that edge before calling it a boundary
-    rest = np.nonzero(good & (kind == "none"))[0]
-    if rest.size and gx.size >= 3:
-        edge = np.argmin(v[rest], axis=1)
-        at_edge = (edge == 0) | (edge == gx.size - 1)
-        rows_e, idx_e = rest[at_edge], edge[at_edge]
+    # minimum of the samples: the slope of |F|² at that edge decides whether it is a boundary
+    has_inner = np.zeros(nb, bool)
+    has_inner[rows_i] = True
+    rest = np.nonzero(good & ~has_inner & (count >= 3))[0]
+    edge = np.argmin(v_win[rest], axis=1) if rest.size else np.zeros(0, int)
+    at_first, at_last = edge == first[rest], edge == last[rest]
+    at_edge = at_first | at_last
+    rows_e, left_e = rest[at_edge], at_first[at_edge]
+    lo_e = np.where(left_e, xs[first[rows_e]], xs[np.maximum(last[rows_e] - 1, 0)])
+    hi_e = np.where(left_e, xs[np.minimum(first[rows_e] + 1, n - 1)], xs[last[rows_e]])
+
+    # vertex of the parabola through |F|² at the three edge samples (NaN where it is not convex)
+    trip = np.where(left_e[:, None], first[rows_e, None] + np.arange(3)[None, :],
+                    last[rows_e, None] - 2 + np.arange(3)[None, :])
+    x_e = _vertex(xs[trip], a_all[rows_e[:, None], trip] ** 2)[0]
+
+    def parabola_inward():  # without a slope: the vertex lies in the edge interval
+        return (x_e > lo_e) & (x_e < hi_e)
+
+    if field is None:
+        if rows_i.size:
+            xr, fr = _parabola_min(xs, a_all, rows_i, cols_i)
+            _take_smallest(rows_i, xr, fr, x_out, f_out, kind)
         if rows_e.size:
-            ev = None if field is None else field(rows_e)
-            f_e = None if ev is None else ev(gx[idx_e])
-            if f_e is not None and f_e.shape[0] >= 2:
-                g = np.real(np.conj(f_e[0]) * f_e[1])
-                inward = np.where(idx_e == 0, g < 0, g > 0)
-            else:  # the parabola through the three edge samples has its vertex in the edge interval
-                trip = np.where(idx_e[:, None] == 0, np.arange(3)[None, :], gx.size - 3 + np.arange(3)[None, :])
-                xv = _vertex(gx[trip], v[rows_e[:, None], trip] ** 2)[0]
-                inward = np.where(idx_e == 0, (xv > gx[0]) & (xv < gx[1]), (xv > gx[-2]) & (xv < gx[-1]))
+            inward = parabola_inward()
             if np.any(inward):
-                rr, ii = rows_e[inward], idx_e[inward]
-                lo = np.where(ii == 0, gx[0], gx[-2])
-                hi = np.where(ii == 0, gx[1], gx[-1])
-                if field is None:
-                    xr, fr = _parabola_min(gx, v, rr, np.where(ii == 0, 1, gx.size - 2))
-                else:
-                    xr, fr = _refine(field(rr), 0.5 * (lo + hi), lo, hi)
-                for r, xx, ff, l_, h_ in zip(rr, xr, fr, lo, hi):
-                    if l_ + _TOL < xx < h_ - _TOL and ff <= v[r].min():
-                        x_out[r], f_out[r], kind[r] = xx, ff, "interior"
+                rr = rows_e[inward]
+                xr, fr = _parabola_min(xs, a_all, rr, np.where(left_e[inward], first[rr] + 1, last[rr] - 1))
+                _take_edge(rr, xr, fr, lo_e[inward], hi_e[inward], v_min, x_out, f_out, kind)
+    elif rows_i.size or rows_e.size:
+        # one refinement for every candidate: interior ones between their neighbours, edge ones
+        # inside the edge interval (kept only where |F|² falls into the window there)
+        n_i = rows_i.size
+        rows_r = np.concatenate([rows_i, rows_e])
+        if n_i:
+            x_v = _parabola_min(xs, a_all, rows_i, cols_i)[0]  # start at the samples' parabola vertex
+        lo_r = np.concatenate([xs[cols_i - 1] if n_i else np.zeros(0), lo_e])
+        hi_r = np.concatenate([xs[cols_i + 1] if n_i else np.zeros(0), hi_e])
+        # edge candidates start at that vertex, kept inside the edge interval
+        inset = 0.01 * (hi_e - lo_e)
+        x0_e = np.clip(np.where(np.isfinite(x_e), x_e, 0.5 * (lo_e + hi_e)), lo_e + inset, hi_e - inset)
+        x0 = np.concatenate([x_v if n_i else np.zeros(0), x0_e])
+        xr, fr, g_lo, g_hi = _refine(field(np.concatenate([rows_r] * 3)), x0, lo_r, hi_r)
+        _take_smallest(rows_i, xr[:n_i], fr[:n_i], x_out, f_out, kind)
+        if rows_e.size:
+            if g_lo is None:  # F only: no slope at the edge
+                inward = parabola_inward()
+            else:
+                inward = np.where(left_e, g_lo[n_i:] < 0, g_hi[n_i:] > 0)
+            _take_edge(rows_e[inward], xr[n_i:][inward], fr[n_i:][inward], lo_e[inward], hi_e[inward], v_min,
+                       x_out, f_out, kind)
 
     for r in np.nonzero(good & (kind == "none"))[0]:
-        i = int(np.argmin(v[r]))
-        x_out[r], f_out[r], kind[r] = gx[i], v[r, i], "boundary"
+        i = int(np.argmin(v_win[r]))
+        x_out[r], f_out[r], kind[r] = xs[i], a_all[r, i], "boundary"
 
     if extrapolate > 0 and xs.size >= 3:
         _exterior(xs, a_all, x_out, f_out, kind, field, extrapolate)
@@ -152,6 +180,20 @@ def find_minima(
     if single:
         return Minima(x_out[0], f_out[0], depth[0], np.asarray(kind[0], dtype=object))
     return Minima(x_out, f_out, depth, kind)
+
+
+def _take_smallest(rows, xr, fr, x_out, f_out, kind) -> None:
+    """Keep, per row, the refined interior candidate with the smallest |F|."""
+    for r, xx, ff in zip(rows, xr, fr):
+        if kind[r] == "none" or ff < f_out[r]:
+            x_out[r], f_out[r], kind[r] = xx, ff, "interior"
+
+
+def _take_edge(rows, xr, fr, lo, hi, v_min, x_out, f_out, kind) -> None:
+    """An edge candidate is interior when it lies strictly inside its interval and below every sample."""
+    for r, xx, ff, l_, h_ in zip(rows, xr, fr, lo, hi):
+        if l_ + _TOL < xx < h_ - _TOL and ff <= v_min[r]:
+            x_out[r], f_out[r], kind[r] = xx, ff, "interior"
 
 
 def _exterior(xs, a_all, x_out, f_out, kind, field, extrapolate) -> None:
@@ -211,40 +253,63 @@ def _parabola_min(gx, v, rows, cols):
     return xm, np.minimum(fm, y3[:, 1])
 
 
-def _refine(evaluate, x0, lo, hi):
-    """Refined (x, |F|) in [lo, hi] with an exact evaluator: Newton with F″, golden section without."""
+def _refine(evaluate3, x0, lo, hi):
+    """Refined (x, |F|, g(lo), g(hi)) in [lo, hi] of m candidates with one exact evaluator.
+
+    ``evaluate3`` evaluates 3m entries (the candidates three times over), so the first call
+    takes lo, hi and x0 at once. With F″ a safeguarded Newton iteration on g = Re(F̄ F′) (g at
+    the interval ends returned), with F only a golden-section search (g None).
+    """
     x0, lo, hi = (np.array(a, float) for a in (x0, lo, hi))
-    if evaluate(x0).shape[0] >= 3:
-        x = _newton(evaluate, x0, lo, hi)
-    else:
-        x = _golden(evaluate, lo, hi)
-    return x, np.abs(evaluate(x)[0])
+    m = x0.size
+    f = evaluate3(np.concatenate([lo, hi, x0]))
+    if f.shape[0] >= 3:
+        return _newton(evaluate3, f, x0, lo, hi)
+    g = np.real(np.conj(f[0]) * f[1]) if f.shape[0] >= 2 else None
+    x = _golden(lambda xx: evaluate3(np.concatenate([xx, xx, xx]))[:, :m], lo, hi)
+    fx = np.abs(evaluate3(np.concatenate([x, x, x]))[0, :m])
+    return (x, fx, None, None) if g is None else (x, fx, g[:m], g[m:2 * m])
 
 
-def _newton(evaluate, x, lo, hi, iters: int = 40):
-    """Safeguarded Newton iteration on g = Re(F̄ F′) (a zero of d|F|²/dx), vectorised over entries."""
+def _newton(evaluate3, f, x, lo, hi, iters: int = 40):
+    """Safeguarded Newton iteration on g = Re(F̄ F′) (a zero of d|F|²/dx), vectorised over entries.
 
-    def g_and_dg(xx):
-        f = evaluate(xx)
-        F, dF, d2F = f[0], f[1], f[2]
+    ``f`` holds F, F′, F″ at (lo, hi, x) from :func:`_refine`. It stops when every step is below
+    1e-12, or is a Newton step below :data:`_LAST_STEP` (its error is then ~ step² ≪ 1e-12): that
+    last step is taken on the local quadratic model of |F|², |F|²min = |F|² − g²/g′, whose error
+    is third order in the step.
+    """
+    m = x.size
+
+    def g_and_dg(ff):
+        F, dF, d2F = ff[0], ff[1], ff[2]
         return np.real(np.conj(F) * dF), np.abs(dF) ** 2 + np.real(np.conj(F) * d2F)
 
-    glo, _ = g_and_dg(lo)
-    ghi, _ = g_and_dg(hi)
+    g3, _ = g_and_dg(f)
+    glo, ghi = g3[:m], g3[m:2 * m]
     bracketed = (glo < 0) & (ghi > 0)
+    fx = f[:, 2 * m:]
     for _ in range(iters):
-        g, dg = g_and_dg(x)
+        g, dg = g_and_dg(fx)
         lo = np.where(bracketed & (g < 0), x, lo)
         hi = np.where(bracketed & (g > 0), x, hi)
         with np.errstate(divide="ignore", invalid="ignore"):
             xn = x - g / dg
         bad = ~np.isfinite(xn) | (xn < lo) | (xn > hi) | (dg <= 0)
         xn = np.where(bad, 0.5 * (lo + hi), xn)
-        conv = np.abs(xn - x) < 1e-12
+        step = np.abs(xn - x)
+        if np.all((step < 1e-12) | (~bad & (step < _LAST_STEP))):
+            a2 = np.abs(fx[0]) ** 2
+            with np.errstate(divide="ignore", invalid="ignore"):
+                model = np.sqrt(np.clip(a2 - g * g / dg, 0.0, a2))
+            return np.where(bad, x, xn), np.where(bad, np.sqrt(a2), model), glo, ghi
         x = xn
-        if np.all(conv):
-            break
-    return x
+        fx = evaluate3(np.concatenate([x, x, x]))[:, :m]
+    return x, np.abs(fx[0]), glo, ghi
+
+
+#: A Newton step on d|F|²/dx below this (in x units) is the last one (see :func:`_newton`).
+_LAST_STEP = 1e-7
 
 
 def _golden(evaluate, a, b, iters: int = 30):

@@ -168,18 +168,38 @@ def _check_window(name: str, w: tuple[float, float]) -> tuple[float, float]:
     return a, b
 
 
-def _beam_field(bm: BeamModel, omega, amps: np.ndarray, order: int):
-    """:data:`~nullspot.minima.FieldFactory` of the beam: F = z^(order) and two x/L-derivatives, exact."""
+#: The four operating points of Table 1: (key, drive, derivative order, searched in the slope window).
+_POINTS = (("d_ns", "piezo", 0, False), ("s_ns", "piezo", 1, True),
+           ("d_esbs", "electrostatic", 0, False), ("s_esbs", "electrostatic", 1, True))
+
+
+def _beam_field(bm: BeamModel, omega: np.ndarray, amps: np.ndarray, order: np.ndarray, group: np.ndarray):
+    """:data:`~nullspot.minima.FieldFactory` of the beam: F = z^(order) and two x/L-derivatives, exact.
+
+    One search row per (batch entry, field): row r solves at ``omega[r]`` for drive ``amps[r]``
+    and samples derivative ``order[r]``; rows are ``entry + nb·field``. Rows of one ``group``
+    (same frequency and drive for every entry) share one solution, so the piezo rows never pay
+    for the electrostatic load's particular solution.
+    """
     nb = bm.batch_size
     L = bm.probe.length
+    scale = np.array([1.0, L, L * L])[:, None]
 
     def for_rows(rows):
-        sub, om = (bm, omega) if nb == 1 else (bm.subset(rows), omega[rows] if np.ndim(omega) else omega)
-        sol = sub.pointwise(om, amps, np.shape(rows))
+        rows = np.asarray(rows)
+        parts = []
+        for g in np.unique(group[rows]):
+            sel = np.nonzero(group[rows] == g)[0]
+            r = rows[sel]
+            sub = bm if nb == 1 else bm.subset(r % nb)
+            sol = sub.pointwise(omega[r], amps[r], (r.size,))
+            parts.append((sel, sol, order[r][None, :] + np.arange(3)[:, None], np.arange(r.size)[None, :]))
 
         def evaluate(x):
-            f = sol.eval(x)
-            return np.stack([f[order], f[order + 1] * L, f[order + 2] * L * L])
+            out = np.empty((3, rows.size), complex)
+            for sel, sol, idx, cols in parts:
+                out[:, sel] = sol.eval(x[sel])[idx, cols] * scale
+            return out
 
         return evaluate
 
@@ -198,7 +218,8 @@ def operating_points_batch(
     D-NS = min |z| in ``displacement_window`` and S-NS = min |z′| in ``slope_window`` at f_CR
     (at |ω*|/2π for an overdamped mode, which has no peak) under the piezo drive; D-ESBS and S-ESBS the same under the body-electrostatic load at
     ``quasistatic_hz``. Fields are sampled on ``grid_points`` intervals (plus x_c and the window
-    edges) and every minimum is refined with the closed-form derivatives (:func:`find_minima`).
+    edges) and every minimum is refined with the closed-form derivatives (:func:`find_minima`):
+    the four searches of all entries run as one vectorised search, refined together.
     """
     dwin = _check_window("displacement_window", displacement_window)
     swin = _check_window("slope_window", slope_window)
@@ -213,30 +234,35 @@ def operating_points_batch(
     grid = np.unique(np.concatenate([np.linspace(0.0, 1.0, grid_points + 1), [xc], dwin, swin]))
     om_r = 2 * np.pi * fcr
     om_q = np.full(nb, 2 * np.pi * qs)
-    # fields on the grid: resonance (piezo) and quasistatic (electrostatic), orders 0 and 1
-    fr = bm.fields(om_r[:, None] if nb > 1 else om_r, grid, PIEZO_UNIT[None], orders=(0, 1))
-    fq = bm.fields(om_q[:, None] if nb > 1 else om_q[:1], grid, ES_UNIT[None], orders=(0, 1))
-
-    def rows(a):  # (nb, [1,] 1, nx) -> (nb, nx)
-        return np.abs(a).reshape(nb, -1)
-
-    zr, sr, zq, sq = rows(fr[0]), rows(fr[1]), rows(fq[0]), rows(fq[1])
-    om_r_b = om_r if nb > 1 else om_r[0]
-    om_q_b = om_q if nb > 1 else om_q[0]
-    results = {}
-    for key, vals, om, amps, order, win, kink in (
-        ("d_ns", zr, om_r_b, PIEZO_UNIT, 0, dwin, None),
-        ("s_ns", sr, om_r_b, PIEZO_UNIT, 1, swin, xc),
-        ("d_esbs", zq, om_q_b, ES_UNIT, 0, dwin, None),
-        ("s_esbs", sq, om_q_b, ES_UNIT, 1, swin, xc),
-    ):
-        results[key] = find_minima(grid, vals, win, field=_beam_field(bm, om, amps, order), kink=kink)
-    reb = rebound(zr)
+    # fields on the grid in one call: (resonance, quasistatic) × (piezo, electrostatic), orders 0, 1;
+    # the resonance is piezo-driven and the quasistatic point electrostatic
+    omega = np.stack([om_r, om_q], axis=-1)  # (nb, 2)
+    drives = {"piezo": PIEZO_UNIT, "electrostatic": ES_UNIT}
+    f = bm.fields(omega if nb > 1 else omega[0], grid, np.stack([PIEZO_UNIT, ES_UNIT]), orders=(0, 1))
+    fr = {j: f[j].reshape(nb, 2, 2, -1)[:, 0, 0] for j in (0, 1)}
+    fq = {j: f[j].reshape(nb, 2, 2, -1)[:, 1, 1] for j in (0, 1)}
+    vals, om, amps, order, group, lo, hi, kink = [], [], [], [], [], [], [], []
+    for _, drive, j, slope in _POINTS:
+        piezo = drive == "piezo"
+        group.append(np.full(nb, 0 if piezo else 1))
+        vals.append((fr if piezo else fq)[j])
+        om.append(om_r if piezo else om_q)
+        amps.append(np.broadcast_to(drives[drive], (nb, len(PIEZO_UNIT))))
+        order.append(np.full(nb, j))
+        w = swin if slope else dwin
+        lo.append(np.full(nb, w[0]))
+        hi.append(np.full(nb, w[1]))
+        kink.append(np.full(nb, xc if slope else np.nan))
+    cat = np.concatenate
+    m = find_minima(grid, cat(vals), (cat(lo), cat(hi)), kink=cat(kink),
+                    field=_beam_field(bm, cat(om), cat(amps), cat(order), cat(group)))
+    reb = rebound(np.abs(fr[0]))
     L = bm.probe.length
     return [
         OperatingPoints(model=bm.model, tip_model=bm.tip_model, resonance=res[i], contact_x_over_l=xc,
                         rebound=float(reb[i]), quasistatic_hz=qs,
-                        **{k: NullPoint.at(m.x[i], m.depth[i], m.kind[i], L) for k, m in results.items()})
+                        **{key: NullPoint.at(m.x[i + p * nb], m.depth[i + p * nb], m.kind[i + p * nb], L)
+                           for p, (key, *_) in enumerate(_POINTS)})
         for i in range(nb)
     ]
 

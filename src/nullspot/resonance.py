@@ -123,21 +123,109 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     sgn = np.sign(det)
     change = sgn[:, 1:] * sgn[:, :-1] < 0
     out = np.full((nb, n_modes), np.nan)
+    brackets = []  # (mode, rows, lo, hi, det(lo), det(hi))
     for m in range(n_modes):
         has = change.sum(axis=1) > m
         if not np.any(has):
             continue
         idx = np.argmax(np.cumsum(change, axis=1) > m, axis=1)
         rows = np.nonzero(has)[0]
-        lo, hi = grid[idx[rows]], grid[idx[rows] + 1]
-        flo, fhi = det[rows, idx[rows]], det[rows, idx[rows] + 1]
-        sub = bu.subset(rows)
+        i = idx[rows]
+        brackets.append((m, rows, grid[i], grid[i + 1], det[rows, i], det[rows, i + 1]))
+    if not brackets:
+        return out
+    # every bracket of every mode in one evaluation: the analytic determinant (entire in ω, real
+    # for the undamped system) on Chebyshev nodes of the bracket, and the root of its interpolant
+    lo = np.full((nb, n_modes), f_lo)
+    hi = np.full((nb, n_modes), f_lo * (1 + 1e-3))
+    for m, rows, a, b, _, _ in brackets:
+        lo[rows, m], hi[rows, m] = a, b
+    nodes = lo[..., None] + (hi - lo)[..., None] * (1 + _CHEB_NODES) / 2  # (nb, n_modes, K)
+    vals = bu.determinant(2 * np.pi * nodes.reshape(nb, -1), analytic=True).real.reshape(nodes.shape)
+    root, ok = _chebyshev_root(vals)
+    f_root = lo + (hi - lo) * (1 + root) / 2
+    for m, rows, a, b, da, db in brackets:
+        out[rows, m] = f_root[rows, m]
+        bad = ~ok[rows, m]
+        if np.any(bad):  # the interpolant does not resolve the determinant: bracketed iteration
+            sub = bu.subset(rows[bad])
 
-        def fun(f, sub=sub):
-            return sub.determinant(2 * np.pi * f).real
+            def fun(f, sub=sub):
+                return sub.determinant(2 * np.pi * f).real
 
-        out[rows, m] = _illinois(fun, lo, hi, flo, fhi)
+            out[rows[bad], m] = _illinois(fun, a[bad], b[bad], da[bad], db[bad])
     return out
+
+
+#: Chebyshev nodes on [−1, 1] used to interpolate a determinant or a response across a bracket.
+_CHEB_N = 16
+_CHEB_NODES = np.cos(np.pi * (np.arange(_CHEB_N) + 0.5) / _CHEB_N)[::-1]
+_CHEB_FIT = np.linalg.inv(np.polynomial.chebyshev.chebvander(_CHEB_NODES, _CHEB_N - 1))  # values -> coefficients
+#: The interpolant is trusted where its last two coefficients are below this fraction of the largest
+#: (rounding of the determinant leaves ~1e-11 at the third contact mode; truncation shows far above).
+_CHEB_TAIL = 1e-9
+#: Fine grid on [−1, 1] on which an interpolant is searched first, and the Taylor order used
+#: around its points (the dropped term is ~ (1/512)⁶/6! of the interpolant's 6th derivative).
+_FINE = np.linspace(-1.0, 1.0, 1025)
+_TAYLOR = 6
+#: d^k T_j/dt^k on the fine grid divided by k!, shape (_TAYLOR, len(_FINE), _CHEB_N).
+_FINE_DERIV = np.stack([
+    np.polynomial.chebyshev.chebval(_FINE, np.polynomial.chebyshev.chebder(np.eye(_CHEB_N), k, axis=0)).T
+    / math.factorial(k) for k in range(_TAYLOR)])
+
+
+def _chebyshev_fit(vals: np.ndarray):
+    """Chebyshev coefficients (…, K) of the interpolant through values at :data:`_CHEB_NODES`, and
+    whether it resolves them (the last two coefficients below :data:`_CHEB_TAIL` of the largest)."""
+    c = vals @ _CHEB_FIT.T
+    scale = np.max(np.abs(c), axis=-1)
+    ok = np.all(np.isfinite(c), axis=-1) & (np.max(np.abs(c[..., -2:]), axis=-1) <= _CHEB_TAIL * scale)
+    return c, ok
+
+
+def _taylor(c: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """Taylor coefficients (…, _TAYLOR) of the interpolant with coefficients ``c`` (…, K) about the
+    fine-grid points ``j`` (…): valid within a fine-grid step."""
+    return np.einsum("...k,t...k->...t", c, _FINE_DERIV[:, j])
+
+
+def _horner(a: np.ndarray, tau: np.ndarray):
+    """P, P′, P″ of the polynomial Σ a[..., k] τ^k at τ."""
+    p = dp = d2p = 0.0
+    for k in range(a.shape[-1] - 1, -1, -1):
+        d2p = d2p * tau + 2 * dp
+        dp = dp * tau + p
+        p = p * tau + a[..., k]
+    return p, dp, d2p
+
+
+def _chebyshev_root(vals: np.ndarray, iters: int = 8):
+    """The root in (−1, 1) of the interpolant through real ``vals`` (…, K) at the Chebyshev nodes,
+    which change sign across the interval; and whether the interpolant is trusted there.
+
+    The first sign change on the fine grid brackets the root; Newton on the interpolant's Taylor
+    polynomial about the bracket's left point, from the chord's root, kept inside the bracket.
+    """
+    c, ok = _chebyshev_fit(vals)
+    fine = c @ _FINE_DERIV[0].T  # (…, N) values on the fine grid
+    sign = np.sign(fine)
+    ok &= sign[..., 0] * sign[..., -1] < 0
+    j = np.argmax(sign[..., 1:] * sign[..., :-1] <= 0, axis=-1)
+    step = _FINE[1] - _FINE[0]
+    f_lo = np.take_along_axis(fine, j[..., None], -1)[..., 0]
+    f_hi = np.take_along_axis(fine, j[..., None] + 1, -1)[..., 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau = np.clip(np.nan_to_num(np.where(f_hi != f_lo, step * f_lo / (f_lo - f_hi), 0.0)), 0.0, step)
+    a = _taylor(c, j)
+    for _ in range(iters):
+        p, dp, _ = _horner(a, tau)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tn = np.clip(np.nan_to_num(tau - p / dp), 0.0, step)
+        done = np.abs(tn - tau) <= 1e-16
+        tau = tn
+        if np.all(done):
+            break
+    return _FINE[j] + tau, ok
 
 
 def quality_factor(complex_frequency: np.ndarray) -> np.ndarray:
@@ -148,46 +236,106 @@ def quality_factor(complex_frequency: np.ndarray) -> np.ndarray:
 
 
 def complex_eigenfrequency(bm: BeamModel, f_start: np.ndarray, maxiter: int = 60) -> np.ndarray:
-    """Damped eigenfrequency ω*/2π (complex Hz) near ``f_start``, by secant iteration."""
-    f0 = np.asarray(f_start, complex)
-    w0 = 2 * np.pi * f0
-    w1 = w0 * (1 + 1e-5) + 1j * 1e-5 * np.abs(w0)
-    d0 = bm.determinant(w0, analytic=True)
-    d1 = bm.determinant(w1, analytic=True)
+    """Damped eigenfrequency ω*/2π (complex Hz) near ``f_start``: root of the analytic determinant.
+
+    Each iteration evaluates the determinant D at ω and ω ± h (h = 1e-4 |ω|) in one call and
+    steps to the nearer root of the parabola through them (third-order convergence). It stops
+    after a step below 1e-7 |ω|, whose remaining error is ~ (h/ω)² × step ≲ 1e-15 |ω|.
+    """
+    w = 2 * np.pi * np.asarray(f_start, complex)
+    active = np.isfinite(w)
     for _ in range(maxiter):
-        denom = d1 - d0
-        step = np.where(denom != 0, d1 * (w1 - w0) / np.where(denom != 0, denom, 1), 0)
-        w0, d0 = w1, d1
-        w1 = w1 - step
-        if np.all(np.abs(step) <= 1e-14 * np.abs(w1)):
+        h = 1e-4 * np.abs(w)
+        d = bm.determinant(w[..., None] + h[..., None] * np.array([-1.0, 0.0, 1.0]), analytic=True)
+        dm, d0, dp = d[..., 0], d[..., 1], d[..., 2]
+        d1 = (dp - dm) / (2 * h)
+        d2 = (dp - 2 * d0 + dm) / (2 * h * h)
+        root = np.sqrt(d1 * d1 - 4 * d0 * d2)
+        den = np.where(np.abs(d1 + root) >= np.abs(d1 - root), d1 + root, d1 - root)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = np.where(active & (den != 0), -2 * d0 / np.where(den != 0, den, 1), 0)
+        step = np.where(np.isfinite(step), step, 0)
+        w = w + step
+        if np.all(np.abs(step) <= 1e-7 * np.abs(w)):
             break
-        d1 = bm.determinant(w1, analytic=True)
-    return w1 / (2 * np.pi)
+    return w / (2 * np.pi)
 
 
-def damped_peak(bm: BeamModel, f_center: np.ndarray, half_width: np.ndarray,
-                x_over_l: float = 0.5, amplitudes: np.ndarray = PIEZO_UNIT) -> np.ndarray:
-    """Frequency of the maximum of |z(x)| within f_center ± half_width (vectorised zoom search)."""
+def _zoom_peak(point_abs, f_center, half_width, npts: int = 17, rounds: int = 5):
+    """Frequency of the maximum of ``point_abs(f)`` (rows, n) within f_center ± half_width (zoom search)."""
     fc = np.asarray(f_center, float)
     hw = np.asarray(half_width, float)
     lo, hi = fc - hw, fc + hw
-    npts = 17
     best = fc
-    for _ in range(5):
+    rows = np.arange(fc.size)
+    for _ in range(rounds):
         grid = lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, npts)[None, :]
-        z = bm.point_fields(2 * np.pi * grid, x_over_l, amplitudes)[0]
-        a = np.abs(z)
-        i = np.clip(np.argmax(a, axis=1), 1, npts - 2)
-        rows = np.arange(grid.shape[0])
+        i = np.clip(np.argmax(point_abs(grid), axis=1), 1, npts - 2)
         best = grid[rows, i]
         step = (hi - lo) / (npts - 1)
         lo, hi = best - step, best + step
     # final parabolic step on |z|² around the best point
-    grid = np.stack([best - step / 4, best, best + step / 4], axis=1)
-    a = np.abs(bm.point_fields(2 * np.pi * grid, x_over_l, amplitudes)[0]) ** 2
+    a = point_abs(np.stack([best - step / 4, best, best + step / 4], axis=1)) ** 2
     den = a[:, 0] - 2 * a[:, 1] + a[:, 2]
     shift = np.where(den < 0, 0.5 * (a[:, 0] - a[:, 2]) / np.where(den != 0, den, 1) * step / 4, 0.0)
     return best + np.clip(shift, -step / 4, step / 4)
+
+
+def damped_peak(bm: BeamModel, f_center: np.ndarray, half_width: np.ndarray, pole_hz: np.ndarray,
+                x_over_l: float = 0.5, amplitudes: np.ndarray = PIEZO_UNIT) -> np.ndarray:
+    """Frequency of the maximum of |z(x)| within f_center ± half_width near the pole ``pole_hz`` (ω*/2π, NaN: none).
+
+    z(ω)·(ω − ω*) is analytic across the window (the mode's pole removed), so it is interpolated
+    from one evaluation on Chebyshev nodes of the window and the peak of |z| is searched on the
+    interpolant (a fine grid, then Newton). Rows where the interpolant does not resolve the
+    samples are searched on the exact response instead (zoom search).
+    """
+    fc = np.asarray(f_center, float)
+    hw = np.asarray(half_width, float)
+    pole = np.asarray(pole_hz, complex)[:, None]
+    has_pole = np.isfinite(pole)  # NaN: no pole to remove
+
+    def factor(f):
+        return np.where(has_pole, f - np.where(has_pole, pole, 0), 1.0)
+
+    nodes = (fc - hw)[:, None] + hw[:, None] * (1 + _CHEB_NODES)[None, :]
+    z = bm.point_fields(2 * np.pi * nodes, x_over_l, amplitudes)[0]
+    c, ok = _chebyshev_fit(z * factor(nodes))
+
+    # the maximum of A = |P|²/|u|² (P the interpolant of z·u, u = f − f* = u0 + hw t): first on
+    # the fine grid, then Newton on A′ ∝ Re(P̄ P′)|u|² − |P|² u1 Re u on P's Taylor polynomial
+    fine = np.abs(c @ _FINE_DERIV[0].T) ** 2 / np.abs(factor(fc[:, None] + hw[:, None] * _FINE[None, :])) ** 2
+    j_max = np.argmax(np.nan_to_num(fine, nan=-1.0), axis=-1)
+    j = np.clip(j_max, 1, _FINE.size - 2)
+    u0 = factor((fc + hw * _FINE[j])[:, None])[:, 0]
+    u1 = np.where(has_pole[:, 0], hw, 0.0)
+    a = _taylor(c, j)
+    step = _FINE[1] - _FINE[0]
+    tau = np.zeros(fc.shape)
+    for _ in range(8):
+        p, dp, d2p = _horner(a, tau)
+        u = u0 + u1 * tau
+        pp = np.real(np.conj(p) * dp)
+        n0 = pp * np.abs(u) ** 2 - np.abs(p) ** 2 * u1 * u.real
+        n1 = (np.abs(dp) ** 2 + np.real(np.conj(p) * d2p)) * np.abs(u) ** 2 - np.abs(p) ** 2 * u1 * u1
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tn = np.clip(np.nan_to_num(tau - n0 / n1), -step, step)
+        tn = np.where(n1 < 0, tn, tau)  # a maximum only
+        done = np.abs(tn - tau) <= 1e-16
+        tau = tn
+        if np.all(done):
+            break
+    # a maximum on the window's edge (the peak lies outside it, e.g. Q near 1/√2) stays there
+    out = fc + hw * np.where(j_max == j, _FINE[j] + tau, _FINE[j_max])
+    bad = np.nonzero(~ok)[0]
+    if bad.size:
+        sub = bm if bm.batch_size == 1 else bm.subset(bad)
+
+        def exact_abs(f):
+            return np.abs(sub.point_fields(2 * np.pi * f, x_over_l, amplitudes)[0])
+
+        out[bad] = _zoom_peak(exact_abs, fc[bad], hw[bad])
+    return out
 
 
 def resonances(bm: BeamModel, x_over_l: float = 0.5, mode: int = 1) -> list[Resonance]:
@@ -212,7 +360,7 @@ def resonances(bm: BeamModel, x_over_l: float = 0.5, mode: int = 1) -> list[Reso
     fr = np.where(ok, fstar.real, fu)
     hw = np.where(np.isfinite(q) & ok, np.minimum(4 * fr / (2 * np.where(np.isfinite(q), q, 1)), 0.4 * fr),
                   1e-6 * fr)
-    fcr = damped_peak(bm, fr, hw, x_over_l)
+    fcr = damped_peak(bm, fr, hw, np.where(ok, fstar, np.nan), x_over_l)
     no_peak = q < MIN_PEAK_Q
     fcr = np.where(no_peak, np.nan, fcr)
     return [Resonance(float(a), float(b), float(c), complex(d), NO_PEAK_NOTE if e else "")

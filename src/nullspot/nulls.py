@@ -173,13 +173,16 @@ _POINTS = (("d_ns", "piezo", 0, False), ("s_ns", "piezo", 1, True),
            ("d_esbs", "electrostatic", 0, False), ("s_esbs", "electrostatic", 1, True))
 
 
-def _beam_field(bm: BeamModel, omega: np.ndarray, amps: np.ndarray, order: np.ndarray, group: np.ndarray):
+def _beam_field(bm: BeamModel, solution, omega: np.ndarray, amps: np.ndarray, order: np.ndarray,
+                group: np.ndarray):
     """:data:`~nullspot.minima.FieldFactory` of the beam: F = z^(order) and two x/L-derivatives, exact.
 
-    One search row per (batch entry, field): row r solves at ``omega[r]`` for drive ``amps[r]``
-    and samples derivative ``order[r]``; rows are ``entry + nb·field``. Rows of one ``group``
-    (same frequency and drive for every entry) share one solution, so the piezo rows never pay
-    for the electrostatic load's particular solution.
+    One search row per (batch entry, field): row r is the field of ``group[r]`` (0: piezo at f_CR,
+    1: electrostatic at the quasistatic frequency), i.e. the solution at ``omega[r]`` for drive
+    ``amps[r]``, and samples derivative ``order[r]``; rows are ``entry + nb·field``. For one contact
+    the grid's ``solution`` (both frequencies × both drives) is evaluated at the rows' positions
+    as shared positions; for a batch each group is solved once per entry (one position each), so
+    the piezo rows never pay for the electrostatic load's particular solution.
     """
     nb = bm.batch_size
     L = bm.probe.length
@@ -187,13 +190,23 @@ def _beam_field(bm: BeamModel, omega: np.ndarray, amps: np.ndarray, order: np.nd
 
     def for_rows(rows):
         rows = np.asarray(rows)
+        k = np.arange(3)[:, None]
+        if nb == 1:
+            g, j = group[rows][None, :], order[rows][None, :] + k
+
+            def evaluate(x):
+                xu, at = np.unique(x, return_inverse=True)
+                f = solution.fields(xu, (0, 1, 2, 3))
+                f = np.stack([f[i] for i in range(4)])  # (4, frequency, drive, position)
+                return f[j, g, g, at.reshape(1, -1)] * scale
+
+            return evaluate
         parts = []
-        for g in np.unique(group[rows]):
-            sel = np.nonzero(group[rows] == g)[0]
+        for gg in np.unique(group[rows]):
+            sel = np.nonzero(group[rows] == gg)[0]
             r = rows[sel]
-            sub = bm if nb == 1 else bm.subset(r % nb)
-            sol = sub.pointwise(omega[r], amps[r], (r.size,))
-            parts.append((sel, sol, order[r][None, :] + np.arange(3)[:, None], np.arange(r.size)[None, :]))
+            sol = bm.subset(r % nb).pointwise(omega[r], amps[r], (r.size,))
+            parts.append((sel, sol, order[r][None, :] + k, np.arange(r.size)[None, :]))
 
         def evaluate(x):
             out = np.empty((3, rows.size), complex)
@@ -238,7 +251,8 @@ def operating_points_batch(
     # the resonance is piezo-driven and the quasistatic point electrostatic
     omega = np.stack([om_r, om_q], axis=-1)  # (nb, 2)
     drives = {"piezo": PIEZO_UNIT, "electrostatic": ES_UNIT}
-    f = bm.fields(omega if nb > 1 else omega[0], grid, np.stack([PIEZO_UNIT, ES_UNIT]), orders=(0, 1))
+    solution = bm.solution(omega if nb > 1 else omega[0], np.stack([PIEZO_UNIT, ES_UNIT]))
+    f = solution.fields(grid, (0, 1))
     fr = {j: f[j].reshape(nb, 2, 2, -1)[:, 0, 0] for j in (0, 1)}
     fq = {j: f[j].reshape(nb, 2, 2, -1)[:, 1, 1] for j in (0, 1)}
     vals, om, amps, order, group, lo, hi, kink = [], [], [], [], [], [], [], []
@@ -255,7 +269,7 @@ def operating_points_batch(
         kink.append(np.full(nb, xc if slope else np.nan))
     cat = np.concatenate
     m = find_minima(grid, cat(vals), (cat(lo), cat(hi)), kink=cat(kink),
-                    field=_beam_field(bm, cat(om), cat(amps), cat(order), cat(group)))
+                    field=_beam_field(bm, solution, cat(om), cat(amps), cat(order), cat(group)))
     reb = rebound(np.abs(fr[0]))
     L = bm.probe.length
     return [

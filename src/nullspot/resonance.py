@@ -172,6 +172,14 @@ _TAYLOR = 6
 _FINE_DERIV = np.stack([
     np.polynomial.chebyshev.chebval(_FINE, np.polynomial.chebyshev.chebder(np.eye(_CHEB_N), k, axis=0)).T
     / math.factorial(k) for k in range(_TAYLOR)])
+_FINE_VALUES = np.ascontiguousarray(_FINE_DERIV[0].T)  # (K, N): coefficients -> fine-grid values
+
+
+def _on_fine_grid(c: np.ndarray) -> np.ndarray:
+    """Values (…, N) of interpolants with (real or complex) coefficients ``c`` (…, K) on the fine grid."""
+    if np.iscomplexobj(c):
+        return c.real @ _FINE_VALUES + 1j * (c.imag @ _FINE_VALUES)
+    return c @ _FINE_VALUES
 
 
 def _chebyshev_fit(vals: np.ndarray):
@@ -207,7 +215,7 @@ def _chebyshev_root(vals: np.ndarray, iters: int = 8):
     polynomial about the bracket's left point, from the chord's root, kept inside the bracket.
     """
     c, ok = _chebyshev_fit(vals)
-    fine = c @ _FINE_DERIV[0].T  # (…, N) values on the fine grid
+    fine = _on_fine_grid(c)
     sign = np.sign(fine)
     ok &= sign[..., 0] * sign[..., -1] < 0
     j = np.argmax(sign[..., 1:] * sign[..., :-1] <= 0, axis=-1)
@@ -304,7 +312,7 @@ def damped_peak(bm: BeamModel, f_center: np.ndarray, half_width: np.ndarray, pol
 
     # the maximum of A = |P|²/|u|² (P the interpolant of z·u, u = f − f* = u0 + hw t): first on
     # the fine grid, then Newton on A′ ∝ Re(P̄ P′)|u|² − |P|² u1 Re u on P's Taylor polynomial
-    fine = np.abs(c @ _FINE_DERIV[0].T) ** 2 / np.abs(factor(fc[:, None] + hw[:, None] * _FINE[None, :])) ** 2
+    fine = np.abs(_on_fine_grid(c)) ** 2 / np.abs(factor(fc[:, None] + hw[:, None] * _FINE[None, :])) ** 2
     j_max = np.argmax(np.nan_to_num(fine, nan=-1.0), axis=-1)
     j = np.clip(j_max, 1, _FINE.size - 2)
     u0 = factor((fc + hw * _FINE[j])[:, None])[:, 0]

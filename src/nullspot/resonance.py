@@ -229,7 +229,7 @@ def _chebyshev_root(vals: np.ndarray, iters: int = 8):
         p, dp, _ = _horner(a, tau)
         with np.errstate(divide="ignore", invalid="ignore"):
             tn = np.clip(np.nan_to_num(tau - p / dp), 0.0, step)
-        done = np.abs(tn - tau) <= 1e-16
+        done = np.abs(tn - tau) <= 1e-14
         tau = tn
         if np.all(done):
             break
@@ -329,7 +329,7 @@ def damped_peak(bm: BeamModel, f_center: np.ndarray, half_width: np.ndarray, pol
         with np.errstate(divide="ignore", invalid="ignore"):
             tn = np.clip(np.nan_to_num(tau - n0 / n1), -step, step)
         tn = np.where(n1 < 0, tn, tau)  # a maximum only
-        done = np.abs(tn - tau) <= 1e-16
+        done = np.abs(tn - tau) <= 1e-14
         tau = tn
         if np.all(done):
             break

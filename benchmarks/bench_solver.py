@@ -10,7 +10,8 @@ frequency, 4×4 LAPACK solve per frequency); it is driven through the same publi
 - field map: Multi75E-G, m3, piezo + electrostatic drive, 600 positions × 2000 frequencies, peak
   memory (tracemalloc), and the peak of a 20 000 × 600 map;
 - operating points: f_CR + D-NS, S-NS, D-ESBS, S-ESBS per stiffness, batched over 200 k* and
-  one at a time;
+  one at a time (the single call against the pre-#13 caller, benchmarks/_frozen_single.py, on the
+  frozen solver, and that caller on today's solver);
 - the test suite's independent Hermite FE beam (tests/reference) for the map and the four minima.
 
 Times are CPU seconds of this process (time.process_time, best of several runs): the machine is
@@ -40,6 +41,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))  # for tests.reference
 sys.path.insert(0, str(HERE))  # for _frozen_solver
 
+import _frozen_single as frozen_single  # noqa: E402
 import _frozen_solver as frozen  # noqa: E402
 
 import nullspot as ns  # noqa: E402
@@ -138,11 +140,18 @@ def main(quick: bool = False) -> None:
     t_batch = t["new"]
     few = ks[::20]
     t = {}
+    # pre-#13 single call: its own caller (frozen_single: bracketing, secant, peak zoom, four
+    # separate Newton refinements) on the frozen solver; and that caller on today's solver
     t["new"] = cpu_best(lambda: [ns.operating_points(probe, ns.Contact.isotropic(k), "m4") for k in few],
-                        repeat=2, min_time=0) / few.size
-    t["old"] = cpu_best(lambda: [ns.operating_points_batch(frozen.BeamModel(probe, ns.Contact.isotropic(k), "m4"))
-                                 for k in few], repeat=2, min_time=0) / few.size
+                        repeat=3, min_time=0) / few.size
+    t["old"] = cpu_best(lambda: [frozen_single.operating_points_batch(frozen.BeamModel(probe, ns.Contact.isotropic(k),
+                                                                                       "m4")) for k in few],
+                        repeat=3, min_time=0) / few.size
+    t["old_caller"] = cpu_best(lambda: [frozen_single.operating_points_batch(current.BeamModel(
+        probe, ns.Contact.isotropic(k), "m4")) for k in few], repeat=3, min_time=0) / few.size
     line("one stiffness per call (target ≤ 2 ms)", t["new"], t["old"], "ms", 1e3)
+    print(f"  {'  of which the caller (pre-#13 caller, today solver)':<46s}: {t['old_caller'] * 1e3:8.2f} ms"
+          f"   {t['old_caller'] / t['new']:5.1f}× slower than today's caller")
 
     if quick:
         return

@@ -13,6 +13,7 @@ stiffness arrays are 1-D).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -168,18 +169,25 @@ _CHEB_TAIL = 1e-9
 #: around its points (the dropped term is ~ (1/512)⁶/6! of the interpolant's 6th derivative).
 _FINE = np.linspace(-1.0, 1.0, 1025)
 _TAYLOR = 6
-#: d^k T_j/dt^k on the fine grid divided by k!, shape (_TAYLOR, len(_FINE), _CHEB_N).
-_FINE_DERIV = np.stack([
-    np.polynomial.chebyshev.chebval(_FINE, np.polynomial.chebyshev.chebder(np.eye(_CHEB_N), k, axis=0)).T
-    / math.factorial(k) for k in range(_TAYLOR)])
-_FINE_VALUES = np.ascontiguousarray(_FINE_DERIV[0].T)  # (K, N): coefficients -> fine-grid values
+
+
+@functools.cache
+def _fine_tables() -> tuple[np.ndarray, np.ndarray]:
+    """d^k T_j/dt^k / k! on the fine grid, shape (_TAYLOR, N, K), and the values' matrix (K, N).
+
+    Built on first use (not at import: start-up time matters)."""
+    cheb = np.polynomial.chebyshev
+    deriv = np.stack([cheb.chebval(_FINE, cheb.chebder(np.eye(_CHEB_N), k, axis=0)).T / math.factorial(k)
+                      for k in range(_TAYLOR)])
+    return deriv, np.ascontiguousarray(deriv[0].T)
 
 
 def _on_fine_grid(c: np.ndarray) -> np.ndarray:
     """Values (…, N) of interpolants with (real or complex) coefficients ``c`` (…, K) on the fine grid."""
+    values = _fine_tables()[1]
     if np.iscomplexobj(c):
-        return c.real @ _FINE_VALUES + 1j * (c.imag @ _FINE_VALUES)
-    return c @ _FINE_VALUES
+        return c.real @ values + 1j * (c.imag @ values)
+    return c @ values
 
 
 def _chebyshev_fit(vals: np.ndarray):
@@ -194,7 +202,7 @@ def _chebyshev_fit(vals: np.ndarray):
 def _taylor(c: np.ndarray, j: np.ndarray) -> np.ndarray:
     """Taylor coefficients (…, _TAYLOR) of the interpolant with coefficients ``c`` (…, K) about the
     fine-grid points ``j`` (…): valid within a fine-grid step."""
-    return np.einsum("...k,t...k->...t", c, _FINE_DERIV[:, j])
+    return np.einsum("...k,t...k->...t", c, _fine_tables()[0][:, j])
 
 
 def _horner(a: np.ndarray, tau: np.ndarray):

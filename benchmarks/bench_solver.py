@@ -150,8 +150,8 @@ def main(quick: bool = False) -> None:
     t["old_caller"] = cpu_best(lambda: [frozen_single.operating_points_batch(current.BeamModel(
         probe, ns.Contact.isotropic(k), "m4")) for k in few], repeat=3, min_time=0) / few.size
     line("one stiffness per call (target ≤ 2 ms)", t["new"], t["old"], "ms", 1e3)
-    print(f"  {'  of which the caller (pre-#13 caller, today solver)':<46s}: {t['old_caller'] * 1e3:8.2f} ms"
-          f"   {t['old_caller'] / t['new']:5.1f}× slower than today's caller")
+    label = "pre-#13 caller on today's solver"
+    print(f"  {label:<46s}: {t['old_caller'] * 1e3:8.2f} ms   {t['old_caller'] / t['new']:5.1f}× slower than today's caller")
 
     if quick:
         return

@@ -151,15 +151,20 @@ def find_minima(
         # inside the edge interval (kept only where |F|² falls into the window there)
         n_i = rows_i.size
         rows_r = np.concatenate([rows_i, rows_e])
-        if n_i:
-            x_v = _parabola_min(xs, a_all, rows_i, cols_i)[0]  # start at the samples' parabola vertex
+        raw = np.atleast_2d(np.asarray(values))
+        if n_i:  # start at the minimum of the local model of the samples
+            x_v = _start(xs, raw, rows_i, cols_i, _parabola_min(xs, a_all, rows_i, cols_i)[0])
         lo_r = np.concatenate([xs[cols_i - 1] if n_i else np.zeros(0), lo_e])
         hi_r = np.concatenate([xs[cols_i + 1] if n_i else np.zeros(0), hi_e])
         # edge candidates start at that vertex, kept inside the edge interval
         inset = 0.01 * (hi_e - lo_e)
         x0_e = np.clip(np.where(np.isfinite(x_e), x_e, 0.5 * (lo_e + hi_e)), lo_e + inset, hi_e - inset)
+        if rows_e.size:
+            x0_e = np.clip(_start(xs, raw, rows_e, np.where(left_e, first[rows_e] + 1, last[rows_e] - 1), x0_e),
+                           lo_e + inset, hi_e - inset)
         x0 = np.concatenate([x_v if n_i else np.zeros(0), x0_e])
-        xr, fr, g_lo, g_hi = _refine(field(np.concatenate([rows_r] * 3)), x0, lo_r, hi_r)
+        edge = np.concatenate([np.zeros(n_i, int), np.where(left_e, -1, 1)])
+        xr, fr, g_lo, g_hi = _refine(field(np.concatenate([rows_r] * 3)), x0, lo_r, hi_r, edge)
         _take_smallest(rows_i, xr[:n_i], fr[:n_i], x_out, f_out, kind)
         if rows_e.size:
             if g_lo is None:  # F only: no slope at the edge
@@ -237,6 +242,26 @@ def _vertex(x3: np.ndarray, y3: np.ndarray):
     return xm, ym, convex
 
 
+def _start(xs, raw, rows, cols, x_start, iters: int = 6):
+    """Start of the refinement: the minimum of |Q| for Q the quadratic through the complex samples
+    cols−1, cols, cols+1 (|F|² of the samples is only good to ~h², a complex F to ~h³), from
+    ``x_start`` and within those samples; ``x_start`` itself for real (modulus) samples."""
+    if not np.iscomplexobj(raw):
+        return x_start
+    um, up = xs[cols - 1] - xs[cols], xs[cols + 1] - xs[cols]
+    fm, f0, fp = raw[rows, cols - 1], raw[rows, cols], raw[rows, cols + 1]
+    sm, sp = (fm - f0) / um, (fp - f0) / up
+    c = (sp - sm) / (up - um)
+    b = sp - c * up
+    u = np.clip(np.nan_to_num(x_start - xs[cols]), um, up)
+    for _ in range(iters):  # Newton on Re(Q̄ Q′) = 0
+        q, dq = f0 + u * (b + c * u), b + 2 * c * u
+        g, dg = np.real(np.conj(q) * dq), np.abs(dq) ** 2 + 2 * np.real(np.conj(q) * c)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = np.clip(np.where(dg > 0, u - g / dg, u), um, up)
+    return xs[cols] + np.nan_to_num(u)
+
+
 def _parabola_min(gx, v, rows, cols):
     """Parabola through |F|² at the samples cols−1, cols, cols+1 of each row: (x, |F|) at its vertex.
 
@@ -253,25 +278,28 @@ def _parabola_min(gx, v, rows, cols):
     return xm, np.minimum(fm, y3[:, 1])
 
 
-def _refine(evaluate3, x0, lo, hi):
+def _refine(evaluate3, x0, lo, hi, edge=None):
     """Refined (x, |F|, g(lo), g(hi)) in [lo, hi] of m candidates with one exact evaluator.
 
     ``evaluate3`` evaluates 3m entries (the candidates three times over), so the first call
     takes lo, hi and x0 at once. With F″ a safeguarded Newton iteration on g = Re(F̄ F′) (g at
-    the interval ends returned), with F only a golden-section search (g None).
+    the interval ends returned), with F only a golden-section search (g None). ``edge`` (m,)
+    marks candidates in a window's first (−1) or last (+1) interval: where |F|² does not fall
+    into the window there (g(lo) ≥ 0, resp. g(hi) ≤ 0) the candidate is dropped by the caller,
+    so the iteration does not wait for it.
     """
     x0, lo, hi = (np.array(a, float) for a in (x0, lo, hi))
     m = x0.size
     f = evaluate3(np.concatenate([lo, hi, x0]))
     if f.shape[0] >= 3:
-        return _newton(evaluate3, f, x0, lo, hi)
+        return _newton(evaluate3, f, x0, lo, hi, edge)
     g = np.real(np.conj(f[0]) * f[1]) if f.shape[0] >= 2 else None
     x = _golden(lambda xx: evaluate3(np.concatenate([xx, xx, xx]))[:, :m], lo, hi)
     fx = np.abs(evaluate3(np.concatenate([x, x, x]))[0, :m])
     return (x, fx, None, None) if g is None else (x, fx, g[:m], g[m:2 * m])
 
 
-def _newton(evaluate3, f, x, lo, hi, iters: int = 40):
+def _newton(evaluate3, f, x, lo, hi, edge=None, iters: int = 40):
     """Safeguarded Newton iteration on g = Re(F̄ F′) (a zero of d|F|²/dx), vectorised over entries.
 
     ``f`` holds F, F′, F″ at (lo, hi, x) from :func:`_refine`. It stops when every step is below
@@ -288,6 +316,8 @@ def _newton(evaluate3, f, x, lo, hi, iters: int = 40):
     g3, _ = g_and_dg(f)
     glo, ghi = g3[:m], g3[m:2 * m]
     bracketed = (glo < 0) & (ghi > 0)
+    edge = np.zeros(m, int) if edge is None else np.asarray(edge)
+    dropped = ((edge < 0) & ~(glo < 0)) | ((edge > 0) & ~(ghi > 0))
     fx = f[:, 2 * m:]
     for _ in range(iters):
         g, dg = g_and_dg(fx)
@@ -298,7 +328,7 @@ def _newton(evaluate3, f, x, lo, hi, iters: int = 40):
         bad = ~np.isfinite(xn) | (xn < lo) | (xn > hi) | (dg <= 0)
         xn = np.where(bad, 0.5 * (lo + hi), xn)
         step = np.abs(xn - x)
-        if np.all((step < 1e-12) | (~bad & (step < _LAST_STEP))):
+        if np.all((step < 1e-12) | (~bad & (step < _LAST_STEP)) | dropped):
             a2 = np.abs(fx[0]) ** 2
             with np.errstate(divide="ignore", invalid="ignore"):
                 model = np.sqrt(np.clip(a2 - g * g / dg, 0.0, a2))

@@ -242,7 +242,7 @@ def _vertex(x3: np.ndarray, y3: np.ndarray):
     return xm, ym, convex
 
 
-def _start(xs, raw, rows, cols, x_start, iters: int = 6):
+def _start(xs, raw, rows, cols, x_start, iters: int = 4):
     """Start of the refinement: the minimum of |Q| for Q the quadratic through the complex samples
     cols−1, cols, cols+1 (|F|² of the samples is only good to ~h², a complex F to ~h³), from
     ``x_start`` and within those samples; ``x_start`` itself for real (modulus) samples."""
@@ -253,13 +253,13 @@ def _start(xs, raw, rows, cols, x_start, iters: int = 6):
     sm, sp = (fm - f0) / um, (fp - f0) / up
     c = (sp - sm) / (up - um)
     b = sp - c * up
-    u = np.clip(np.nan_to_num(x_start - xs[cols]), um, up)
-    for _ in range(iters):  # Newton on Re(Q̄ Q′) = 0
-        q, dq = f0 + u * (b + c * u), b + 2 * c * u
-        g, dg = np.real(np.conj(q) * dq), np.abs(dq) ** 2 + 2 * np.real(np.conj(q) * c)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = np.clip(np.where(dg > 0, u - g / dg, u), um, up)
-    return xs[cols] + np.nan_to_num(u)
+    u = np.minimum(np.maximum(x_start - xs[cols], um), up)  # (NaN stays NaN: no start there)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for _ in range(iters):  # Newton on Re(Q̄ Q′) = 0, from the |F|² parabola's vertex
+            q, dq = f0 + u * (b + c * u), b + 2 * c * u
+            g, dg = np.real(np.conj(q) * dq), np.abs(dq) ** 2 + 2 * np.real(np.conj(q) * c)
+            u = np.minimum(np.maximum(np.where(dg > 0, u - g / dg, u), um), up)
+    return np.where(np.isfinite(u), xs[cols] + u, x_start)
 
 
 def _parabola_min(gx, v, rows, cols):

@@ -17,7 +17,10 @@ Refinement uses, in order of preference, an exact local evaluator of F supplied 
 (``field``): with F, F′, F″ a safeguarded Newton iteration on d|F|²/dx = 2 Re(F̄ F′) = 0; with F
 only a golden-section search on |F|; without an evaluator a parabola through |F|² at the three
 nearest samples (|F|² is smooth where F passes near zero, and exactly quadratic when F is locally
-linear).
+linear). Every candidate of every row is refined in one vectorised iteration, with one call of
+``field``; Newton starts at the minimum of the complex quadratic through the three nearest
+samples (for complex samples), which is good to ~(sample step)³, so one evaluation of F, F′, F″
+at the candidate and its interval's ends usually suffices.
 """
 
 from __future__ import annotations
@@ -30,9 +33,10 @@ import numpy as np
 
 from .errors import ParameterError
 
-#: ``field(rows)`` returns an evaluator for batch rows ``rows`` (m,): ``evaluate(x)`` with x (m,)
-#: (one position per entry) returns an array (k, m) of F, dF/dx, d²F/dx², … (k ≥ 1) in the units
-#: of the positions given to :func:`find_minima`.
+#: ``field(rows)`` returns an evaluator for batch rows ``rows`` (m,; rows repeat, e.g. a row's
+#: candidates three times over): ``evaluate(x)`` with x (m,) (one position per entry) returns an
+#: array (k, m) of F, dF/dx, d²F/dx², … (k ≥ 1) in the units of the positions given to
+#: :func:`find_minima`.
 FieldFactory = Callable[[np.ndarray], Callable[[np.ndarray], np.ndarray]]
 
 KINDS: tuple[str, ...] = ("interior", "boundary", "exterior", "none")

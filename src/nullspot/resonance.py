@@ -1,14 +1,18 @@
 """Contact resonance: undamped eigenfrequencies, complex eigenvalue (Q) and the damped peak.
 
 The first contact mode is bracketed from below by scanning the sign of the undamped system
-determinant (it is real and changes sign at each eigenfrequency), refined by a bracketed
-(Illinois) iteration, then the damped complex eigenfrequency ω* is found by a secant iteration
-on the analytic determinant started there, Q = |ω*|/(2 Im ω*). The contact-resonance frequency
-f_CR is the peak of the piezo-driven displacement at mid-lever searched only within a few
-line widths of Re ω* — never a global maximum over a wide band, where a higher mode can be taller.
+determinant (it is real and changes sign at each eigenfrequency); the root in the bracket is that
+of the Chebyshev interpolant of the analytic determinant (an entire function of ω) on 16 nodes
+of the bracket (a bracketed Illinois iteration where the interpolant does not resolve it). The
+damped complex eigenfrequency ω* follows from parabola steps on the analytic determinant started
+there, Q = |ω*|/(2 Im ω*). The contact-resonance frequency f_CR is the peak of the piezo-driven
+displacement at mid-lever searched only within a few line widths of Re ω* — never a global
+maximum over a wide band, where a higher mode can be taller — on the interpolant of z·(f − f*)
+(the mode's pole removed, so analytic across the window) from one evaluation.
 
 All routines are vectorised over a batch of contact stiffnesses (a :class:`BeamModel` whose
-stiffness arrays are 1-D).
+stiffness arrays are 1-D); each step is one evaluation for the whole batch, so a single contact
+costs a handful of solver calls (issue #13).
 """
 
 from __future__ import annotations

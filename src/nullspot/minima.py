@@ -157,18 +157,20 @@ def find_minima(
         rows_r = np.concatenate([rows_i, rows_e])
         raw = np.atleast_2d(np.asarray(values))
         if n_i:  # start at the minimum of the local model of the samples
-            x_v = _start(xs, raw, rows_i, cols_i, _parabola_min(xs, a_all, rows_i, cols_i)[0])
+            x_p = _parabola_min(xs, a_all, rows_i, cols_i)[0]
+            x_v = _start(xs, raw, rows_i, cols_i, x_p)
         lo_r = np.concatenate([xs[cols_i - 1] if n_i else np.zeros(0), lo_e])
         hi_r = np.concatenate([xs[cols_i + 1] if n_i else np.zeros(0), hi_e])
         # edge candidates start at that vertex, kept inside the edge interval
         inset = 0.01 * (hi_e - lo_e)
         x0_e = np.clip(np.where(np.isfinite(x_e), x_e, 0.5 * (lo_e + hi_e)), lo_e + inset, hi_e - inset)
+        x_prior = np.concatenate([x_p if n_i else np.zeros(0), x0_e])  # the cruder |F|² starts
         if rows_e.size:
             x0_e = np.clip(_start(xs, raw, rows_e, np.where(left_e, first[rows_e] + 1, last[rows_e] - 1), x0_e),
                            lo_e + inset, hi_e - inset)
         x0 = np.concatenate([x_v if n_i else np.zeros(0), x0_e])
         edge = np.concatenate([np.zeros(n_i, int), np.where(left_e, -1, 1)])
-        xr, fr, g_lo, g_hi = _refine(field(np.concatenate([rows_r] * 3)), x0, lo_r, hi_r, edge)
+        xr, fr, g_lo, g_hi = _refine(field(np.concatenate([rows_r] * 3)), x0, lo_r, hi_r, edge, x_prior)
         _take_smallest(rows_i, xr[:n_i], fr[:n_i], x_out, f_out, kind)
         if rows_e.size:
             if g_lo is None:  # F only: no slope at the edge
@@ -282,7 +284,7 @@ def _parabola_min(gx, v, rows, cols):
     return xm, np.minimum(fm, y3[:, 1])
 
 
-def _refine(evaluate3, x0, lo, hi, edge=None):
+def _refine(evaluate3, x0, lo, hi, edge=None, x_prior=None):
     """Refined (x, |F|, g(lo), g(hi)) in [lo, hi] of m candidates with one exact evaluator.
 
     ``evaluate3`` evaluates 3m entries (the candidates three times over), so the first call
@@ -290,26 +292,29 @@ def _refine(evaluate3, x0, lo, hi, edge=None):
     the interval ends returned), with F only a golden-section search (g None). ``edge`` (m,)
     marks candidates in a window's first (−1) or last (+1) interval: where |F|² does not fall
     into the window there (g(lo) ≥ 0, resp. g(hi) ≤ 0) the candidate is dropped by the caller,
-    so the iteration does not wait for it.
+    so the iteration does not wait for it. ``x_prior`` (m,) is a cruder start that ``x0`` improves
+    on (see :func:`_newton`).
     """
     x0, lo, hi = (np.array(a, float) for a in (x0, lo, hi))
     m = x0.size
     f = evaluate3(np.concatenate([lo, hi, x0]))
     if f.shape[0] >= 3:
-        return _newton(evaluate3, f, x0, lo, hi, edge)
+        return _newton(evaluate3, f, x0, lo, hi, edge, x_prior)
     g = np.real(np.conj(f[0]) * f[1]) if f.shape[0] >= 2 else None
     x = _golden(lambda xx: evaluate3(np.concatenate([xx, xx, xx]))[:, :m], lo, hi)
     fx = np.abs(evaluate3(np.concatenate([x, x, x]))[0, :m])
     return (x, fx, None, None) if g is None else (x, fx, g[:m], g[m:2 * m])
 
 
-def _newton(evaluate3, f, x, lo, hi, edge=None, iters: int = 40):
+def _newton(evaluate3, f, x, lo, hi, edge=None, x_prior=None, iters: int = 40):
     """Safeguarded Newton iteration on g = Re(F̄ F′) (a zero of d|F|²/dx), vectorised over entries.
 
     ``f`` holds F, F′, F″ at (lo, hi, x) from :func:`_refine`. It stops when every step is below
-    1e-12, or is a Newton step below :data:`_LAST_STEP` (its error is then ~ step² ≪ 1e-12): that
-    last step is taken on the local quadratic model of |F|², |F|²min = |F|² − g²/g′, whose error
-    is third order in the step.
+    1e-12, or is a Newton step below :data:`_LAST_STEP` whose remaining error, estimated from the
+    observed convergence as step³/previous step² (the previous step of the first iteration is
+    |x − x_prior|), is below :data:`_LAST_ERROR`: that last step is taken on the local quadratic
+    model of |F|², |F|²min = |F|² − g²/g′, whose error is third order in the step. Where
+    convergence is slow (F and F′ both small: a flat |F|), the estimate keeps it iterating.
     """
     m = x.size
 
@@ -323,6 +328,7 @@ def _newton(evaluate3, f, x, lo, hi, edge=None, iters: int = 40):
     edge = np.zeros(m, int) if edge is None else np.asarray(edge)
     dropped = ((edge < 0) & ~(glo < 0)) | ((edge > 0) & ~(ghi > 0))
     fx = f[:, 2 * m:]
+    prev = np.full(m, np.inf) if x_prior is None else np.nan_to_num(np.abs(x - np.asarray(x_prior, float)))
     for _ in range(iters):
         g, dg = g_and_dg(fx)
         lo = np.where(bracketed & (g < 0), x, lo)
@@ -332,18 +338,22 @@ def _newton(evaluate3, f, x, lo, hi, edge=None, iters: int = 40):
         bad = ~np.isfinite(xn) | (xn < lo) | (xn > hi) | (dg <= 0)
         xn = np.where(bad, 0.5 * (lo + hi), xn)
         step = np.abs(xn - x)
-        if np.all((step < 1e-12) | (~bad & (step < _LAST_STEP)) | dropped):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            last = ~bad & (step < _LAST_STEP) & (step**3 <= _LAST_ERROR * prev**2)
+        if np.all((step < 1e-12) | last | dropped):
             a2 = np.abs(fx[0]) ** 2
             with np.errstate(divide="ignore", invalid="ignore"):
                 model = np.sqrt(np.clip(a2 - g * g / dg, 0.0, a2))
             return np.where(bad, x, xn), np.where(bad, np.sqrt(a2), model), glo, ghi
-        x = xn
+        x, prev = xn, step
         fx = evaluate3(np.concatenate([x, x, x]))[:, :m]
     return x, np.abs(fx[0]), glo, ghi
 
 
-#: A Newton step on d|F|²/dx below this (in x units) is the last one (see :func:`_newton`).
+#: A Newton step on d|F|²/dx below this (in x units) whose estimated remaining error is below
+#: _LAST_ERROR is the last one (see :func:`_newton`).
 _LAST_STEP = 1e-7
+_LAST_ERROR = 1e-13
 
 
 def _golden(evaluate, a, b, iters: int = 30):

@@ -17,7 +17,8 @@ Two estimates, both from smooth fits versus position so the answer does not sit 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import xarray as xr
@@ -48,6 +49,12 @@ def signed_response(branches: xr.Dataset, axis_rad: float | None = None) -> tupl
     return s, se, float(np.degrees(theta))
 
 
+def _near_null(pos: np.ndarray, x0: float) -> np.ndarray:
+    """Indices of the positions nearest to ``x0``, as many as the local zero fit uses."""
+    m = max(8, pos.size // 3) if pos.size >= 12 else pos.size
+    return np.sort(np.argsort(np.abs(pos - min(max(x0, pos.min()), pos.max())), kind="stable")[:m])
+
+
 def _null_axis(branches: xr.Dataset, x0: float | None, se: np.ndarray) -> float | None:
     """arg dR/dx at ``x0`` from weighted fits of Re R and Im R over the positions nearest to it
     (as many as the local zero fit uses), or None when there is no zero or too few positions."""
@@ -55,8 +62,7 @@ def _null_axis(branches: xr.Dataset, x0: float | None, se: np.ndarray) -> float 
     if x0 is None or pos.size < 4:
         return None
     R = branches["peak_re"].values + 1j * branches["peak_im"].values
-    m = max(8, pos.size // 3) if pos.size >= 12 else pos.size
-    near = np.sort(np.argsort(np.abs(pos - min(max(x0, pos.min()), pos.max())), kind="stable")[:m])
+    near = _near_null(pos, x0)
     try:
         d = [fit_poly(pos[near], part[near], se[near], degree="auto", max_degree=2).derivative(x0)
              for part in (R.real, R.imag)]
@@ -64,6 +70,34 @@ def _null_axis(branches: xr.Dataset, x0: float | None, se: np.ndarray) -> float 
         return None
     slope = complex(d[0], d[1])
     return float(np.angle(slope)) if np.isfinite(slope) and slope != 0 else None
+
+
+def _axis_error_um(branches: xr.Dataset, zc: ZeroCrossing, theta_deg: float) -> float | None:
+    """Standard error (µm) the estimated projection axis adds to the zero of the signed response.
+
+    The axis θ = arg dR/dx is fitted from the same positions as the zero. Near the null
+    R ≈ A·(x − x_n) + iB, so turning the axis by δθ moves the zero of Re(R e^{−iθ}) by
+    δx = −q(x₀)·δθ / s'(x₀), with q = Im(R e^{−iθ}) the quadrature part (≈ B) and s' the slope of
+    the signed response; δθ = δq'(x₀)/|s'(x₀)|, the error of the quadrature part's slope along
+    the positions that fix the axis. Where those positions span a short stretch (an adaptive
+    search's cluster round the null) δθ is large and this term dominates the interval.
+    """
+    pos = branches["position"].values.astype(float)
+    if zc.position is None or not zc.slope or pos.size < 4:
+        return None
+    R = branches["peak_re"].values + 1j * branches["peak_im"].values
+    theta = np.radians(theta_deg)
+    q = (R * np.exp(-1j * theta)).imag
+    u = np.array([-np.sin(theta), np.cos(theta)])
+    q_se = np.sqrt(np.maximum(np.einsum("i,kij,j->k", u, branches["peak_cov"].values, u), 0.0))
+    near = _near_null(pos, zc.position)
+    try:
+        fit = fit_poly(pos[near], q[near], q_se[near], degree="auto", max_degree=2)
+    except AnalysisError:
+        return None
+    x0 = zc.position
+    err = float(abs(fit(x0)) * fit.derivative_std(x0) / zc.slope ** 2)
+    return err if np.isfinite(err) else None
 
 
 @dataclass
@@ -123,6 +157,7 @@ def d_ns(
     s, se, theta = signed_response(branches)
     zc, sfit = zero_crossing(pos, s, se, degree=degree, max_degree=max_degree, level=level,
                              extrapolate=extrapolate, bootstrap=bootstrap)
+    on_null_axis = False
     for _ in range(2):  # re-project on the direction of dR/dx at the null (module doc)
         axis = _null_axis(branches, zc.position, se)
         if axis is None:
@@ -130,6 +165,14 @@ def d_ns(
         s, se, theta = signed_response(branches, axis)
         zc, sfit = zero_crossing(pos, s, se, degree=degree, max_degree=max_degree, level=level,
                                  extrapolate=extrapolate, bootstrap=bootstrap)
+        on_null_axis = True
+    axis_se = _axis_error_um(branches, zc, theta) if on_null_axis else None
+    if axis_se and zc.ci is not None and zc.stderr:  # the axis was estimated too: widen by its share
+        total = math.hypot(zc.stderr, axis_se)
+        grow = total / zc.stderr
+        zc = replace(zc, stderr=total, ci=(zc.position - grow * (zc.position - zc.ci[0]),
+                                           zc.position + grow * (zc.ci[1] - zc.position)),
+                     note=f"{zc.note}; the error includes the projection axis's ({axis_se:.3g})")
     notes = []
     # branch crossing: fit f_ar − f_r where both exist, f_r smooth over valid positions
     fr = branches["resonance_hz"].values

@@ -98,7 +98,7 @@ def test_adaptive_on_a_full_recorded_sweep_needs_fewer_tunes(recorded, tmp_path,
     assert a_lo <= dense["d_ns_um"] <= a_hi or lo <= run["d_ns_um"] <= hi  # and consistent with it
     # each adaptive tune file is the recorded file itself (the instrument's own file is kept)
     recorded_bytes = {q.read_bytes() for q in (recorded / "L1000nN").glob("Tune*.txt")}
-    written = sorted((tmp_path / "adaptive").rglob("Tune_Adaptive_*.txt"))
+    written = sorted((tmp_path / "adaptive").rglob("Tune_LaserSweep_*.txt"))
     assert len(written) == run["n_positions"] and all(q.read_bytes() in recorded_bytes for q in written)
     print(f"recorded 30-position sweep: adaptive {run['n_positions']} tunes, D-NS {run['d_ns_um']:.3f} "
           f"[{a_lo:.3f}, {a_hi:.3f}] µm; dense 30 tunes, {dense['d_ns_um']:.3f} [{lo:.3f}, {hi:.3f}] µm")

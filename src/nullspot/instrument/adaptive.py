@@ -1,116 +1,196 @@
 """Adaptive D-NS search: choose each next laser position where it shrinks the interval fastest.
 
 Start from a few positions spread over the span; after each tune, re-fit the branches and the
-D-NS. The next position goes where the signed resonant response is least constrained near the
-current estimate — alternately just inside either end of the current confidence interval (the
-zero crossing is pinned best by points that straddle it). Every position lies on the stage grid
-(``lo + k·stage_resolution_um`` of the instrument) and none is measured twice, so the search never
-asks for a step finer than the stage resolves and spreads outward on that grid instead of piling
-points on one spot. Stop when the interval is narrower than ``tol_um``, the position budget is
-spent or every grid position near the estimate has been measured.
+D-NS (:func:`nullspot.experiment.dns.d_ns`, as ``analyze-sweep`` does on the same tunes). The
+next position goes near the current estimate — alternately just inside either end of the current
+confidence interval (the zero crossing is pinned best by points that straddle it). Every position
+is one the instrument can reach (:func:`~nullspot.instrument.protocol.reachable_position`: the
+stage grid ``lo + k·stage_resolution_um``, or a replay's recorded positions) and none is measured
+twice, so the search never asks for a step finer than the stage resolves and spreads outward on
+that grid instead of piling points on one spot.
+
+Stop when the interval is narrower than ``tol_um`` *and* comes from d_ns's local fit (the
+positions nearest the null, where a low-order polynomial describes the signed response), when the
+position budget is spent or when every reachable position has been measured. An interval from one
+polynomial across the sparse start positions does not count: the lever's response is not a cubic
+over a 30 µm span, and with 2–4 residual degrees of freedom that model error stays invisible (with
+slope detection such runs stopped after 6 tunes with a 0.7 nm interval 0.3 nm off the null).
+
+:func:`adaptive_d_ns` runs the search in memory; :func:`acquire_adaptive` writes it as a run folder
+exactly like a dense :func:`~nullspot.instrument.workflow.acquire` (tunes only: the log lists the
+positions measured, in the order measured, with an empty ``image_path``) and resumes like one: the
+search is replayed on the tunes already in the folder and continues where it stopped.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
 import numpy as np
 
 from ..errors import ParameterError
 from ..experiment.branches import fit_branches
 from ..experiment.dns import d_ns
 from ..experiment.errors import AnalysisError
-from ..experiment.io import read_tune
 from ..experiment.spectrogram import spectrogram
-from .protocol import DEFAULT_STAGE_RESOLUTION_UM, Instrument, reachable_position
-from .workflow import locate_resonance
+from ..store import StoreError
+from .protocol import Instrument, reachable_position
+from .workflow import LoadFolder, checked_run, run_folder
+
+__all__ = ["acquire_adaptive", "adaptive_d_ns"]
 
 
-def adaptive_d_ns(inst: Instrument, load_nn: float, span_um: tuple[float, float], *, tol_um: float = 0.2,
-                  start_points: int = 5, max_points: int = 30, tune_points: int = 1000,
-                  tune_half_width_hz: float = 60e3, locate_window_hz: tuple[float, float] = (150e3, 800e3),
-                  folder=None) -> dict:
-    """Acquire tunes adaptively until the D-NS interval is below ``tol_um``; returns the history."""
-    lo, hi = span_um
+def _check(span_um, tol_um: float, start_points: int, max_points: int) -> tuple[float, float]:
+    lo, hi = (float(v) for v in span_um)
     if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
-        raise ParameterError(f"span must satisfy START < END, got {span_um}")
-    if tol_um <= 0 or start_points < 3 or max_points < start_points:
+        raise ParameterError(f"span must satisfy START < END, got {tuple(span_um)}")
+    if not (tol_um > 0) or start_points < 3 or max_points < start_points:
         raise ParameterError("need tol_um > 0, start_points ≥ 3 and max_points ≥ start_points")
-    inst.set_load(load_nn)
-    inst.move_laser(lo)
-    fc = locate_resonance(inst, *locate_window_hz)
-    f_lo, f_hi = max(fc - tune_half_width_hz, 1.0), fc + tune_half_width_hz
+    return lo, hi
+
+
+def _fitted_locally(res, positions: Sequence[float]) -> bool:
+    """The D-NS came from d_ns's local fit: a signed-response fit over a window narrower than
+    the measured span (the positions nearest the null), not one polynomial across all of them."""
+    if res.method != "signed resonant response" or res.position_um is None:
+        return False
+    return 2 * res.signed_fit.x_scale < (max(positions) - min(positions)) * (1 - 1e-9)
+
+
+def _search(inst: Instrument, span: tuple[float, float], measure: Callable, *, tol_um: float,
+            start_points: int, max_points: int) -> dict:
+    """The search; ``measure(p)`` returns the tune (an xarray Dataset as read_tune gives) at ``p``."""
+    lo, hi = span
     tunes: list = []
     pos: list[float] = []
 
-    def measure(p: float) -> None:
-        inst.move_laser(p)
-        t = inst.acquire_tune(f_lo, f_hi, tune_points, None)
-        if folder is not None:
-            from ..atomic import write_with
-            from .workflow import tune_file_writer
-
-            path = write_with(folder / f"Tune_Adaptive_X{int(round(p * 1000)):03d}_L{int(load_nn)}nN_{len(pos):04d}.txt",
-                              tune_file_writer(t))
-            tunes.append(read_tune(path))
-        else:
-            import xarray as xr
-
-            tunes.append(xr.Dataset({"amplitude": ("frequency", t.amplitude_v), "phase": ("frequency", t.phase_deg)},
-                                    coords={"frequency": t.frequency_hz}))
+    def take(p: float | None) -> bool:
+        if p is None:
+            return False
+        tunes.append(measure(p))
         pos.append(float(p))
-
-    res_um = float(getattr(inst, "stage_resolution_um", DEFAULT_STAGE_RESOLUTION_UM))
-    if not (math.isfinite(res_um) and res_um > 0):
-        raise ParameterError(f"the instrument's stage_resolution_um must be a positive number, got {res_um!r}")
-    n_grid = int(math.floor((hi - lo) / res_um + 1e-9))
-
-    def free_grid_point(p: float, side: int) -> float | None:
-        """The stage-grid position (lo + k·resolution) nearest to p not yet measured, searching
-        toward ``side`` first: no step finer than the stage resolves, no position twice."""
-        k0 = min(max(int(round((p - lo) / res_um)), 0), n_grid)
-        for j in range(n_grid + 1):
-            for k in ((k0 + side * j, k0 - side * j) if j else (k0,)):
-                q = lo + k * res_um
-                if 0 <= k <= n_grid and all(abs(q - t) > 0.5 * res_um for t in pos):
-                    return float(q)
-        return None
-
-    def place(p: float, side: int = 1) -> float | None:
-        q = free_grid_point(p, side)
-        # a replay offers only its recorded positions
-        return None if q is None else reachable_position(inst, q, pos, (lo, hi))
+        return True
 
     for p in np.linspace(lo, hi, start_points):
-        p = place(float(p))
-        if p is not None:
-            measure(p)
+        take(reachable_position(inst, float(p), pos, span))
     history = []
     side = 1
     while True:
         try:
             res = d_ns(fit_branches(spectrogram(tunes, pos)))
-            est, ci = res.position_um, res.ci_um
+            est, ci, local = res.position_um, res.ci_um, _fitted_locally(res, pos)
         except AnalysisError:
-            est, ci = None, None
+            est, ci, local = None, None, False
         width = None if ci is None else float(ci[1] - ci[0])
         history.append({"n_positions": len(pos), "d_ns_um": est, "ci_um": None if ci is None else list(ci),
-                        "width_um": width})
-        if width is not None and width < tol_um:
+                        "width_um": width, "local_fit": local})
+        if width is not None and local and width < tol_um:
             break
         if len(pos) >= max_points:
             break
         if est is None or not (lo <= est <= hi):
-            gaps = np.diff(np.sort(pos))
-            i = int(np.argmax(gaps))
-            nxt = float(np.sort(pos)[i] + gaps[i] / 2)
+            srt = np.sort(pos)
+            i = int(np.argmax(np.diff(srt)))
+            nxt = float(srt[i] + (srt[i + 1] - srt[i]) / 2)
         else:
             half = 0.5 * (width if width is not None else (hi - lo) / 4)
             nxt = float(np.clip(est + side * max(0.5 * half, 0.25), lo, hi))
             side = -side
-        nxt = place(nxt, -side)
-        if nxt is None:
+        if not take(reachable_position(inst, nxt, pos, span, side=-side)):
             break  # every position the instrument offers in the span has been measured
-        measure(nxt)
-    return {"load_nN": load_nn, "positions_um": pos, "history": history, "d_ns_um": history[-1]["d_ns_um"],
-            "d_ns_ci_um": history[-1]["ci_um"], "converged": history[-1]["width_um"] is not None
-            and history[-1]["width_um"] < tol_um, "n_positions": len(pos)}
+    last = history[-1]
+    return {"positions_um": pos, "history": history, "d_ns_um": last["d_ns_um"], "d_ns_ci_um": last["ci_um"],
+            "converged": last["width_um"] is not None and last["local_fit"] and last["width_um"] < tol_um,
+            "n_positions": len(pos)}
+
+
+def adaptive_d_ns(inst: Instrument, load_nn: float, span_um: tuple[float, float], *, tol_um: float = 0.2,
+                  start_points: int = 5, max_points: int = 30, tune_points: int = 1000,
+                  tune_half_width_hz: float = 60e3, locate_window_hz: tuple[float, float] = (150e3, 800e3)) -> dict:
+    """The adaptive search at one load, in memory (no files); returns the history and the D-NS.
+
+    The tune window and points follow :func:`~nullspot.instrument.workflow.acquire`: the
+    instrument's own fixed window when it has one, else ±``tune_half_width_hz`` round the
+    resonance located at the span's start."""
+    import xarray as xr
+
+    from .workflow import locate_resonance
+
+    lo, hi = _check(span_um, tol_um, start_points, max_points)
+    inst.set_load(load_nn)
+    fixed = getattr(inst, "tune_window_hz", None)
+    if fixed is None:
+        inst.move_laser(lo)
+        fc = locate_resonance(inst, *locate_window_hz)
+        fixed = (max(fc - tune_half_width_hz, 1.0), fc + tune_half_width_hz)
+    points = getattr(inst, "tune_points", None) or tune_points
+
+    def measure(p: float):
+        inst.move_laser(p)
+        t = inst.acquire_tune(*fixed, points, None)
+        return xr.Dataset({"amplitude": ("frequency", t.amplitude_v), "phase": ("frequency", t.phase_deg)},
+                          coords={"frequency": t.frequency_hz})
+
+    r = _search(inst, (lo, hi), measure, tol_um=tol_um, start_points=start_points, max_points=max_points)
+    return {"load_nN": float(load_nn), **r}
+
+
+def acquire_adaptive(inst: Instrument, loads_nn: Sequence[float], span_um: Sequence[float], out: str | Path, *,
+                     tol_um: float, resume: bool = False, start_points: int = 5, max_points: int = 30,
+                     tune_points: int = 1000, tune_half_width_hz: float = 60e3,
+                     locate_window_hz: tuple[float, float] = (150e3, 800e3)) -> dict:
+    """The adaptive search at every load, written as a run folder like a dense ``acquire``
+    (``run.json``, ``L<load>nN/`` with ``Tune_LaserSweep_*`` files, the sweep log and
+    ``window.json``, and ``truth.json`` for a virtual instrument; no images).
+
+    ``span_um``: the positions whose range the search may use. ``resume``: continue an interrupted
+    run in ``out`` started with the same arguments — the search is replayed on the tunes its log
+    lists (no instrument call) and measures from where it stopped, so the finished folder equals
+    the uninterrupted run's. Returns the run summary with ``adaptive``: one search result per load.
+    """
+    from ..experiment.io import read_tune
+
+    positions = [float(v) for v in span_um]
+    lo, hi = _check((min(positions), max(positions)), tol_um, start_points, max_points)
+    loads, _ = checked_run(inst, loads_nn, [lo, hi])
+    settings = {"tune_half_width_hz": tune_half_width_hz, "tune_points": tune_points, "scan_size_m": None,
+                "image_lines": None, "image_points": None,
+                "adaptive": {"tol_um": tol_um, "start_points": start_points, "max_points": max_points}}
+    results = []
+    with run_folder(inst, out, loads, positions, settings, resume=resume) as run:
+        for load in loads:
+            sweep = run.load_folder(load, lo, locate_window_hz=locate_window_hz,
+                                    tune_half_width_hz=tune_half_width_hz, tune_points=tune_points)
+            on_file = sweep.measured
+            measure = _replaying(sweep, read_tune)
+            r = _search(inst, (lo, hi), measure, tol_um=tol_um, start_points=start_points, max_points=max_points)
+            if measure.replayed < on_file:
+                raise StoreError(f"{sweep.folder} lists {on_file} positions, but the search with these "
+                                 f"arguments stops after {measure.replayed}: not the same run")
+            run.finish_load(sweep, (lo, hi), r["n_positions"])
+            results.append({"load_nN": load, **r})
+        return run.summary(adaptive=results)
+
+
+def _replaying(sweep: LoadFolder, read_tune) -> Callable:
+    """``measure(p)`` for the search on a run folder: the tune already on file for the next log
+    row (a resumed run; it must be at ``p``), else a new one acquired and written; the search
+    always reads the tune back from its file, so a resumed search takes the same steps."""
+
+    def measure(p: float):
+        i = measure.calls
+        measure.calls += 1
+        if i < sweep.measured:
+            if abs(sweep.position(i) - p) > 1e-6:
+                raise StoreError(f"{sweep.folder}: position {i} of the log is {sweep.position(i):g} µm, the search "
+                                 f"asks for {p:g} µm: the folder was written by another search; resume needs the "
+                                 "same arguments")
+            measure.replayed += 1
+            return read_tune(sweep.tune_path(i))
+        return read_tune(sweep.measure(p))
+
+    measure.calls = 0
+    measure.replayed = 0
+    return measure

@@ -108,7 +108,7 @@ def register(app: typer.Typer) -> None:
 
                 span = model_positions_um(inst, load_list) or _positions("0:30:1")
             if adaptive_tol_um is not None:
-                _adaptive(inst, load_list, span, adaptive_tol_um, out, as_json,
+                _adaptive(inst, load_list, span, adaptive_tol_um, out, as_json, resume,
                           report=(lambda: _write_report(out, options.get("config"), quiet or as_json)) if report else None)
                 return
             summary = acquire(inst, load_list, span, out, resume=resume, progress=not quiet and not as_json)
@@ -251,32 +251,34 @@ def register(app: typer.Typer) -> None:
             raise FitFailed("fit-sweep: the model does not describe the data: " + "; ".join(res["reasons"]))
 
 
-def _adaptive(inst, loads: list[float], span, tol_um: float, out: Path, as_json: bool, report=None) -> None:
-    """``acquire --adaptive-tol-um``: the adaptive D-NS search per load (tunes only)."""
-    import numpy as np
+def _adaptive(inst, loads: list[float], span, tol_um: float, out: Path, as_json: bool, resume: bool,
+              report=None) -> None:
+    """``acquire --adaptive-tol-um``: the adaptive D-NS search per load (tunes only), written as a
+    run folder like a dense run's and resumable like one."""
+    from .adaptive import acquire_adaptive
 
-    from ..atomic import folder_lock
-    from .adaptive import adaptive_d_ns
+    summary = acquire_adaptive(inst, loads, span, out, tol_um=tol_um, resume=resume, max_points=max(len(span), 5))
+    truth = {}
+    if summary["truth"]:
+        import json
 
-    lo, hi = float(np.min(span)), float(np.max(span))
-    runs = []
-    with folder_lock(out):  # a second writer of the same folder gets an error naming this pid
-        for load in loads:
-            folder = out / f"L{int(round(load))}nN"
-            folder.mkdir(exist_ok=True)
-            r = adaptive_d_ns(inst, load, (lo, hi), tol_um=tol_um, max_points=max(len(span), 5), folder=folder)
-            if hasattr(inst, "truth"):
-                r["truth_ns_um"] = inst.truth(load, (lo, hi))["ns_um"]
-            r["dense_positions"] = len(span)
-            runs.append(r)
+        truth = {t["load_nN"]: t["ns_um"] for t in json.loads(Path(summary["truth"]).read_text())["per_load"]}
+    runs = summary["adaptive"]
+    for r in runs:
+        if r["load_nN"] in truth:
+            r["truth_ns_um"] = truth[r["load_nN"]]
+        r["dense_positions"] = len(span)
     written = report() if report is not None else None
     if as_json:
-        kit.echo_json({"adaptive": runs, **({"report": str(written)} if written else {})})
+        kit.echo_json({**summary, **({"report": str(written)} if written else {})})
         return
     for r in runs:
         ci = r["d_ns_ci_um"]
-        typer.echo(f"{r['load_nN']:g} nN: D-NS {r['d_ns_um']:.3f} µm, CI [{ci[0]:.3f}, {ci[1]:.3f}] after "
-                   f"{r['n_positions']} positions (dense sweep: {r['dense_positions']})"
+        typer.echo(f"{r['load_nN']:g} nN: D-NS {kit.fmt(r['d_ns_um'], '.3f')} µm"
+                   + (f", CI [{ci[0]:.3f}, {ci[1]:.3f}]" if ci else "")
+                   + f" after {r['n_positions']} positions (dense sweep: {r['dense_positions']})"
+                   + ("" if r["converged"] else "; not converged")
                    + (f"; model truth {r['truth_ns_um']:.3f} µm" if "truth_ns_um" in r else ""))
+    typer.echo(f"run folder {summary['run']}" + (f"; model truth in {summary['truth']}" if summary["truth"] else ""))
     if written:
         typer.echo(f"report: {written}")

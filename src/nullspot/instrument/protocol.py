@@ -85,19 +85,31 @@ class Instrument(Protocol):
 
 
 def reachable_position(inst: object, position_um: float, taken: Sequence[float],
-                       span_um: tuple[float, float] | None = None) -> float | None:
-    """Where an instrument can actually measure near ``position_um``, not yet in ``taken``.
+                       span_um: tuple[float, float], *, side: int = 1) -> float | None:
+    """The position nearest to ``position_um`` inside ``span_um`` where ``inst`` can measure and
+    nothing in ``taken`` was measured yet, or None when no such position is left.
 
-    Instruments with a finite set of positions (a replay: ``positions_um``) give the nearest of
-    those inside ``span_um`` not yet measured, or None when every one has been; others give
-    ``position_um`` itself.
+    Instruments with a finite set of positions (a replay: ``positions_um``) offer those; others
+    the stage grid ``lo + k·stage_resolution_um`` of the span, so no step is finer than the stage
+    resolves and no position is taken twice (positions within half a step count as the same).
+    Between two equally near candidates the one on ``side`` (+1: higher, −1: lower) wins.
     """
+    lo, hi = (float(v) for v in span_um)
     offered = getattr(inst, "positions_um", None)
-    if offered is None:
-        return float(position_um)
-    lo, hi = span_um if span_um is not None else (-math.inf, math.inf)
-    free = [float(p) for p in offered
-            if lo <= float(p) <= hi and all(abs(float(p) - q) > 1e-9 for q in taken)]
-    if not free:
+    if offered is not None:
+        candidates = np.array([float(p) for p in offered if lo <= float(p) <= hi], float)
+        same = 1e-9
+    else:
+        res = float(getattr(inst, "stage_resolution_um", DEFAULT_STAGE_RESOLUTION_UM))
+        if not (math.isfinite(res) and res > 0):
+            raise InstrumentError(f"the instrument's stage_resolution_um must be a positive number, got {res!r}")
+        candidates = lo + res * np.arange(int(math.floor((hi - lo) / res + 1e-9)) + 1)
+        same = 0.5 * res
+    taken = np.asarray(list(taken), float)
+    if taken.size:
+        candidates = candidates[np.all(np.abs(candidates[:, None] - taken[None, :]) > same, axis=1)]
+    if candidates.size == 0:
         return None
-    return min(free, key=lambda p: (abs(p - position_um), p))
+    d = np.abs(candidates - float(position_um))
+    best = np.flatnonzero(d <= d.min() + 1e-9 * max(1.0, abs(float(position_um))))
+    return float(candidates[best[-1] if side > 0 else best[0]])

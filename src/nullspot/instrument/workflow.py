@@ -97,6 +97,35 @@ def acquire(
     progress: bool = False,
 ) -> dict[str, Any]:
     """Run loads × positions on ``inst`` into the run folder ``out``; returns a summary."""
+    loads, pos = checked_run(inst, loads_nn, positions_um)
+    image = (scan_size_m, image_lines, image_points)
+    settings = {"tune_half_width_hz": tune_half_width_hz, "tune_points": tune_points, "scan_size_m": scan_size_m,
+                "image_lines": image_lines, "image_points": image_points, "adaptive": None}
+    with run_folder(inst, out, loads, pos, settings, resume=resume) as run:
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=len(loads) * len(pos), desc="acquire", unit="pos", leave=False)
+        try:
+            for load in loads:
+                sweep = run.load_folder(load, pos[0], locate_window_hz=locate_window_hz,
+                                        tune_half_width_hz=tune_half_width_hz, tune_points=tune_points)
+                for i, p in enumerate(pos):
+                    if i >= sweep.measured:
+                        sweep.measure(p, image)
+                    if bar is not None:
+                        bar.update(1)
+                run.finish_load(sweep, (min(pos), max(pos)), len(pos))
+        finally:
+            if bar is not None:
+                bar.close()
+        return run.summary(positions=len(pos))
+
+
+def checked_run(inst: Instrument, loads_nn: Sequence[float], positions_um: Sequence[float]):
+    """The run's loads and positions as floats, validated before anything moves (``check_position``
+    where the instrument has one, so a real stage is not driven through the run just to check it)."""
     loads = [float(v) for v in loads_nn]
     pos = [float(v) for v in positions_um]
     if not loads or any(not (math.isfinite(v) and v > 0) for v in loads):
@@ -106,7 +135,15 @@ def acquire(
     check = getattr(inst, "check_position", inst.move_laser)
     for p in pos:  # fail early, before anything is written, on positions off the lever or the stage
         check(p)
-    bias_v = float(getattr(inst, "dc_bias_v", 0.0))
+    return loads, pos
+
+
+@contextlib.contextmanager
+def run_folder(inst: Instrument, out: str | Path, loads: list[float], positions: list[float], settings: dict,
+               *, resume: bool):
+    """The run folder ``out``, locked against a second writer, with its ``run.json`` (loads,
+    positions, settings): a new folder must be empty, a resumed one must have been started with
+    the same loads, positions and settings. Yields the :class:`_Run` that writes into it."""
     run = Path(out)
     if run.exists() and not run.is_dir():
         raise StoreError(f"--out {run}: is a file, not a run folder")
@@ -114,90 +151,121 @@ def acquire(
         if not resume and any(p.name != LOCK_NAME for p in run.iterdir()):
             raise StoreError(f"{run} already holds a run; use --resume to continue it or choose another folder")
         clean_leftovers(run)  # temporaries a killed run left behind
-        return _acquire_locked(inst, loads, pos, run, bias_v, resume=resume, locate_window_hz=locate_window_hz,
-                               tune_half_width_hz=tune_half_width_hz, tune_points=tune_points,
-                               scan_size_m=scan_size_m, image_lines=image_lines, image_points=image_points,
-                               progress=progress)
+        meta_path = run / "run.json"
+        meta = {"loads_nN": loads, "positions_um": positions, **settings}
+        if meta_path.exists():
+            try:
+                old = json.loads(meta_path.read_text())
+            except (OSError, ValueError):
+                raise StoreError(f"{meta_path} is unreadable; cannot resume that run") from None
+            if not isinstance(old, dict) or {k: old.get(k) for k in meta} != meta:
+                raise StoreError(f"{run} was started with other loads/positions/settings; resume needs the same ones")
+        else:
+            _atomic(meta_path, lambda p: p.write_text(json.dumps(meta, indent=1)))
+        yield _Run(inst, run, loads)
 
 
-def _acquire_locked(inst, loads, pos, run: Path, bias_v: float, *, resume, locate_window_hz, tune_half_width_hz,
-                    tune_points, scan_size_m, image_lines, image_points, progress) -> dict[str, Any]:
-    meta_path = run / "run.json"
-    meta = {"loads_nN": loads, "positions_um": pos, "tune_half_width_hz": tune_half_width_hz,
-            "tune_points": tune_points, "scan_size_m": scan_size_m, "image_lines": image_lines,
-            "image_points": image_points}
-    if meta_path.exists():
-        try:
-            old = json.loads(meta_path.read_text())
-        except (OSError, ValueError):
-            raise StoreError(f"{meta_path} is unreadable; cannot resume that run") from None
-        if not isinstance(old, dict) or {k: old.get(k) for k in meta} != meta:
-            raise StoreError(f"{run} was started with other loads/positions/settings; resume needs the same ones")
-    else:
-        _atomic(meta_path, lambda p: p.write_text(json.dumps(meta, indent=1)))
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
+class _Run:
+    """Writes one run folder: a :class:`LoadFolder` per load, ``truth.json`` for a virtual instrument."""
 
-        bar = tqdm(total=len(loads) * len(pos), desc="acquire", unit="pos", leave=False)
-    t0 = datetime(2026, 1, 1, 12, 0, 0)
-    done_total = 0
-    truths = {}
-    try:
-        for load in loads:
-            folder = run / f"L{int(round(load))}nN"
-            if folder.is_symlink():
-                raise StoreError(f"{folder} is a symbolic link; a run folder's load folders must be real folders")
-            folder.mkdir(exist_ok=True)
-            log_path = folder / f"LaserSweep_log_DC{_tag(bias_v)}V_L{int(round(load))}nN.csv"
-            rows = _rows(log_path)
-            inst.set_load(load)
-            state = folder / "window.json"
-            fixed = getattr(inst, "tune_window_hz", None)  # an operator-set window (realistic virtual preset)
-            f_center = None if fixed is None else 0.5 * (fixed[0] + fixed[1])
-            if f_center is None and state.exists():
-                with contextlib.suppress(OSError, ValueError, KeyError, TypeError):
-                    f_center = float(json.loads(state.read_text())["f_center_hz"])
-            if f_center is None:
-                inst.move_laser(pos[0])
-                f_center = locate_resonance(inst, *locate_window_hz)
-                _atomic(state, lambda p: p.write_text(json.dumps({"f_center_hz": f_center})))
-            f_lo, f_hi = (fixed if fixed is not None else
+    def __init__(self, inst: Instrument, root: Path, loads: list[float]) -> None:
+        self.inst, self.root, self.loads = inst, root, loads
+        self.bias_v = float(getattr(inst, "dc_bias_v", 0.0))
+        self.acquired = 0  # positions of the run so far (resumed ones included): the log's clock
+        self.truths: dict[str, dict] = {}
+
+    def load_folder(self, load: float, first_position: float, **window) -> "LoadFolder":
+        return LoadFolder(self.inst, self.root, load, first_position, self.bias_v, self.acquired, **window)
+
+    def finish_load(self, sweep: "LoadFolder", span_um: tuple[float, float], positions: int) -> None:
+        """After a load: count its ``positions`` and write the model's truth over ``span_um``."""
+        self.acquired += positions
+        if hasattr(self.inst, "truth"):
+            self.truths[f"{sweep.load:g}"] = self.inst.truth(sweep.load, span_um)
+            _write_truth(self.root, self.truths, self.inst)
+
+    def summary(self, **extra) -> dict[str, Any]:
+        return {"run": str(self.root), "loads_nN": self.loads, **extra, "acquired": self.acquired,
+                "truth": str(self.root / "truth.json") if self.truths else None}
+
+
+class LoadFolder:
+    """One load's folder ``L<load>nN`` of a run: the tune window, the sweep log (row i = the i-th
+    finished position) and :meth:`measure`, which acquires at a position and writes its files and
+    log row atomically. ``measured`` positions (from an interrupted run's log) are kept, and
+    :meth:`tune_path` names the tune file of each."""
+
+    def __init__(self, inst: Instrument, run: Path, load: float, first_position: float, bias_v: float,
+                 clock_start: int, *, locate_window_hz: tuple[float, float], tune_half_width_hz: float,
+                 tune_points: int) -> None:
+        self.inst, self.load, self.bias_v, self.clock_start = inst, float(load), bias_v, clock_start
+        self.folder = run / f"L{int(round(load))}nN"
+        if self.folder.is_symlink():
+            raise StoreError(f"{self.folder} is a symbolic link; a run folder's load folders must be real folders")
+        self.folder.mkdir(exist_ok=True)
+        self.log_path = self.folder / f"LaserSweep_log_DC{_tag(bias_v)}V_L{int(round(load))}nN.csv"
+        self.rows = _rows(self.log_path)
+        inst.set_load(self.load)
+        state = self.folder / "window.json"
+        fixed = getattr(inst, "tune_window_hz", None)  # an operator-set window (realistic virtual preset)
+        f_center = None if fixed is None else 0.5 * (fixed[0] + fixed[1])
+        if f_center is None and state.exists():
+            with contextlib.suppress(OSError, ValueError, KeyError, TypeError):
+                f_center = float(json.loads(state.read_text())["f_center_hz"])
+        if f_center is None:
+            inst.move_laser(first_position)
+            f_center = locate_resonance(inst, *locate_window_hz)
+            _atomic(state, lambda p: p.write_text(json.dumps({"f_center_hz": f_center})))
+        self.f_center = f_center
+        self.window_hz = (fixed if fixed is not None else
                           (max(f_center - tune_half_width_hz, 1.0), f_center + tune_half_width_hz))
-            for i, p in enumerate(pos):
-                if i < len(rows):
-                    done_total += 1
-                    if bar is not None:
-                        bar.update(1)
-                    continue
-                inst.move_laser(p)
-                tune = inst.acquire_tune(f_lo, f_hi, getattr(inst, "tune_points", None) or tune_points, None)
-                image = inst.acquire_image(scan_size_m, image_lines, image_points)
-                xtag = f"X{int(round(p * 1000)):03d}"
-                stem = f"LaserSweep_{xtag}_DC{_tag(bias_v)}V_L{int(round(load))}nN_{i:04d}"
-                tpath = folder / f"Tune_{stem}.txt"
-                ipath = folder / f"PFM_{stem}.ibw"
-                _atomic(tpath, tune_file_writer(tune, {"LaserPositionUm": p}))
-                _atomic(ipath, _copy_from(image.source_file) if image.source_file is not None else
-                        lambda q: write_ibw(q, image.layers, scan_size_m=image.scan_size_m,
-                                            note=image.metadata, name=f"PFM{i:04d}"))
-                rows.append({"position_x_um": p, "dc_bias_V": bias_v, "load_nN": load,
-                             "setpoint_V": tune.metadata.get("DeflectionSetpointVolts", load * 1e-3),
-                             "invols_m_per_V": tune.metadata.get("InvOLS", float("nan")),
-                             "resonance_freq_Hz": f_center, "q_factor": float("nan"), "image_path": ipath.name,
-                             "timestamp": (t0 + timedelta(seconds=90 * done_total)).strftime("%Y-%m-%d %H:%M:%S")})
-                _atomic(log_path, lambda q: write_log(q, rows))
-                done_total += 1
-                if bar is not None:
-                    bar.update(1)
-            if hasattr(inst, "truth"):
-                truths[f"{load:g}"] = inst.truth(load, (min(pos), max(pos)))
-                _write_truth(run, truths, inst)
-    finally:
-        if bar is not None:
-            bar.close()
-    return {"run": str(run), "loads_nN": loads, "positions": len(pos), "acquired": done_total,
-            "truth": str(run / "truth.json") if truths else None}
+        self.tune_points = getattr(inst, "tune_points", None) or tune_points
+
+    @property
+    def measured(self) -> int:
+        """Positions finished (listed in the log)."""
+        return len(self.rows)
+
+    def position(self, i: int) -> float:
+        """Stage position (µm) of the i-th finished position."""
+        return float(self.rows[i]["position_x_um"])
+
+    def _stem(self, i: int, p: float) -> str:
+        return f"LaserSweep_X{int(round(p * 1000)):03d}_DC{_tag(self.bias_v)}V_L{int(round(self.load))}nN_{i:04d}"
+
+    def tune_path(self, i: int) -> Path:
+        """The tune file of the i-th finished position."""
+        return self.folder / f"Tune_{self._stem(i, self.position(i))}.txt"
+
+    def measure(self, p: float, image: tuple[float, int, int] | None = None) -> Path:
+        """Tune (and, with ``image`` = (scan size m, lines, points), a PFM image) at stage position
+        ``p``; the files, then the log row, written atomically. Returns the tune file."""
+        inst, i = self.inst, len(self.rows)
+        inst.move_laser(p)
+        tune = inst.acquire_tune(*self.window_hz, self.tune_points, None)
+        frame = inst.acquire_image(*image) if image is not None else None
+        stem = self._stem(i, p)
+        tpath = self.folder / f"Tune_{stem}.txt"
+        _atomic(tpath, tune_file_writer(tune, {"LaserPositionUm": p}))
+        ipath = None
+        if frame is not None:
+            ipath = self.folder / f"PFM_{stem}.ibw"
+            _atomic(ipath, _copy_from(frame.source_file) if frame.source_file is not None else
+                    lambda q: write_ibw(q, frame.layers, scan_size_m=frame.scan_size_m,
+                                        note=frame.metadata, name=f"PFM{i:04d}"))
+        self.rows.append({"position_x_um": p, "dc_bias_V": self.bias_v, "load_nN": self.load,
+                          "setpoint_V": tune.metadata.get("DeflectionSetpointVolts", self.load * 1e-3),
+                          "invols_m_per_V": tune.metadata.get("InvOLS", float("nan")),
+                          "resonance_freq_Hz": self.f_center, "q_factor": float("nan"),
+                          "image_path": "" if ipath is None else ipath.name,
+                          "timestamp": (_T0 + timedelta(seconds=90 * (self.clock_start + i))).strftime(
+                              "%Y-%m-%d %H:%M:%S")})
+        rows = list(self.rows)
+        _atomic(self.log_path, lambda q: write_log(q, rows))
+        return tpath
+
+
+_T0 = datetime(2026, 1, 1, 12, 0, 0)  # the virtual log's clock: 90 s per position from here
 
 
 def _copy_from(source: Path):

@@ -110,3 +110,90 @@ def test_stiffness_drift_moves_the_resonance_during_a_run(tmp_path):
     fr = analyze_sweep([str(folder)], log=find_log(folder)).branches["resonance_hz"].values
     ok = np.isfinite(fr)
     assert ok.sum() >= 4 and np.all(np.diff(fr[ok]) > 0)
+
+
+# --------------------------------------------------------------------------------------------
+# the adaptive acquisition writes and resumes a run folder like a dense run (issue #10)
+# --------------------------------------------------------------------------------------------
+
+ADAPTIVE_LOADS = [1000.0, 1750.0]
+ADAPTIVE_SPAN = np.arange(5.0, 35.0, 1.0)  # the virtual default span at these loads
+# a tolerance no interval reaches: every search takes its whole budget, 7 tunes per load
+ADAPTIVE_ARGS = {"tol_um": 1e-6, "max_points": 7}
+
+
+def _files(run):
+    from nullspot.atomic import LOCK_NAME
+
+    return {str(p.relative_to(run)): p.read_bytes() for p in sorted(run.rglob("*"))
+            if p.is_file() and p.name != LOCK_NAME}
+
+
+@pytest.fixture(scope="module")
+def adaptive_run(tmp_path_factory):
+    from nullspot.instrument.adaptive import acquire_adaptive
+
+    run = tmp_path_factory.mktemp("adaptive") / "run"
+    summary = acquire_adaptive(VirtualInstrument(VirtualConfig(seed=5)), ADAPTIVE_LOADS, ADAPTIVE_SPAN, run,
+                               **ADAPTIVE_ARGS)
+    return run, summary
+
+
+def test_adaptive_run_folder_is_a_dense_run_folder(adaptive_run, tmp_path, capsys):
+    run, summary = adaptive_run
+    dense = tmp_path / "dense"
+    acquire(VirtualInstrument(VirtualConfig(seed=5)), ADAPTIVE_LOADS, ADAPTIVE_SPAN[:2], dense,
+            image_lines=2, image_points=8)
+    for name in ("run.json", "truth.json"):  # the same keys
+        a, d = (json.loads((r / name).read_text()) for r in (run, dense))
+        assert set(a) == set(d), name
+    a, d = (json.loads((r / "truth.json").read_text()) for r in (run, dense))
+    assert [set(t) for t in a["per_load"]] == [set(t) for t in d["per_load"]] and a["loads_nN"] == ADAPTIVE_LOADS
+    for load, r in zip(ADAPTIVE_LOADS, summary["adaptive"]):
+        sub = f"L{int(load)}nN"
+        (log_a,), (log_d,) = (list((x / sub).glob("*.csv")) for x in (run, dense))
+        assert log_a.name == log_d.name  # the same log, the same columns
+        assert log_a.read_text().splitlines()[0] == log_d.read_text().splitlines()[0]
+        log = read_log(log_a)
+        # the log lists the positions measured, in the order measured, row i ↔ tune file i
+        assert list(log["position_x_um"]) == r["positions_um"] and len(r["positions_um"]) == 7
+        tunes = sorted((run / sub).glob("Tune_LaserSweep_X*_DCp0p000V_L*nN_*.txt"), key=lambda t: t.stem[-4:])
+        assert [int(t.stem[-4:]) for t in tunes] == list(range(7))
+        assert [t.name.split("_X")[1].split("_")[0] for t in tunes] == [f"{round(p * 1000)}" for p in r["positions_um"]]
+        assert not list((run / sub).glob("*.ibw")) and (run / sub / "window.json").exists()
+    # every downstream command reads it like a dense run
+    assert main(["analyze-sweep", str(run / "L1000nN"), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["d_ns_um"] == pytest.approx(summary["adaptive"][0]["d_ns_um"], abs=1e-9)  # the same analysis
+    assert main(["analyze-load", str(run), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["loads_nN"] == ADAPTIVE_LOADS and all(row["d_ns_um"] is not None for row in d["loads"])
+    assert main(["fit-sweep", str(run / "L1000nN"), "--json"]) in (0, 1)
+    d = json.loads(capsys.readouterr().out)
+    assert d["d_ns_um"] is not None and {"ok", "reasons", "f_cr_hz"} <= set(d)
+    assert main(["report", str(run), "--out", str(tmp_path / "report.html"), "--no-fit", "--quiet"]) == 0
+    assert (tmp_path / "report.html").stat().st_size > 0
+
+
+def test_interrupted_adaptive_run_resumes_to_the_uninterrupted_files(adaptive_run, tmp_path):
+    from nullspot.instrument.adaptive import acquire_adaptive
+
+    full, summary = adaptive_run
+    run = tmp_path / "run"
+    # step 1 locates the resonance of 1000 nN, steps 2–8 its 7 tunes, 9 that of 1750 nN: fail at its 3rd tune
+    with pytest.raises(InstrumentError, match="step 12"):
+        acquire_adaptive(VirtualInstrument(VirtualConfig(seed=5, fail_at_step=12)), ADAPTIVE_LOADS, ADAPTIVE_SPAN,
+                         run, **ADAPTIVE_ARGS)
+    assert len(read_log(next((run / "L1750nN").glob("*.csv")))) == 2 and not (run / "L1750nN" / "x").exists()
+    with pytest.raises(NullspotError, match="resume"):
+        acquire_adaptive(VirtualInstrument(VirtualConfig(seed=5)), ADAPTIVE_LOADS, ADAPTIVE_SPAN, run, **ADAPTIVE_ARGS)
+    with pytest.raises(NullspotError, match="other loads"):
+        acquire_adaptive(VirtualInstrument(VirtualConfig(seed=5)), ADAPTIVE_LOADS, ADAPTIVE_SPAN, run, tol_um=1e-5,
+                         max_points=7, resume=True)
+    with pytest.raises(NullspotError, match="other loads"):  # a dense resume of an adaptive folder
+        acquire(VirtualInstrument(VirtualConfig(seed=5)), ADAPTIVE_LOADS, ADAPTIVE_SPAN, run, resume=True)
+    vi = VirtualInstrument(VirtualConfig(seed=5))
+    resumed = acquire_adaptive(vi, ADAPTIVE_LOADS, ADAPTIVE_SPAN, run, resume=True, **ADAPTIVE_ARGS)
+    assert vi.steps == 5  # only the 5 tunes not yet on file were acquired
+    assert resumed["adaptive"] == summary["adaptive"] and resumed["acquired"] == summary["acquired"] == 14
+    assert _files(run) == _files(full)

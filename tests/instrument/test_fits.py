@@ -3,6 +3,8 @@
 import json
 import math
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -88,10 +90,14 @@ def test_cli(capsys, tmp_path, true_probe):
 
 
 def test_adaptive_needs_fewer_positions_than_a_dense_sweep(tmp_path):
+    """Where the dense sweep's interval is limited by its local window (a quadratic over 10 µm, at
+    the default noise), the adaptive search reaches a narrower one with far fewer tunes; where it is
+    limited by noise (40× the default), d_ns's local fit of the 8 positions nearest the null cannot
+    beat it, and the search stops once more positions stop narrowing the interval (issue #10)."""
     from nullspot.experiment import analyze_sweep
     from nullspot.instrument.adaptive import adaptive_d_ns
 
-    cfg = VirtualConfig(seed=2, noise_pm_per_rthz=0.2)
+    cfg = VirtualConfig(seed=2)
     dense_pos = np.arange(0.0, 35.0, 1.0)
     acquire(VirtualInstrument(cfg), [4000.0], dense_pos, tmp_path / "dense")
     dense = analyze_sweep([str(tmp_path / "dense" / "L4000nN")], log=find_log(tmp_path / "dense" / "L4000nN")).dns
@@ -100,5 +106,10 @@ def test_adaptive_needs_fewer_positions_than_a_dense_sweep(tmp_path):
     r = adaptive_d_ns(vi, 4000.0, (0.0, 34.0), tol_um=width, max_points=35)
     truth = vi.truth(4000.0, (0.0, 34.0))["ns_um"]
     assert r["converged"] and r["n_positions"] < dense_pos.size / 2
+    lo, hi = r["d_ns_ci_um"]
+    assert lo <= truth <= hi
+    noisy = VirtualInstrument(replace(cfg, noise_pm_per_rthz=0.2))
+    r = adaptive_d_ns(noisy, 4000.0, (0.0, 34.0), tol_um=1e-4, max_points=35)
+    assert not r["converged"] and r["n_positions"] < 20
     lo, hi = r["d_ns_ci_um"]
     assert lo <= truth <= hi

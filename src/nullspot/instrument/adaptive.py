@@ -2,19 +2,22 @@
 
 Start from a few positions spread over the span; after each tune, re-fit the branches and the
 D-NS (:func:`nullspot.experiment.dns.d_ns`, as ``analyze-sweep`` does on the same tunes). The
-next position goes near the current estimate — alternately just inside either end of the current
-confidence interval (the zero crossing is pinned best by points that straddle it). Every position
-is one the instrument can reach (:func:`~nullspot.instrument.protocol.reachable_position`: the
-stage grid ``lo + k·stage_resolution_um``, or a replay's recorded positions) and none is measured
-twice, so the search never asks for a step finer than the stage resolves and spreads outward on
-that grid instead of piling points on one spot.
+next position goes near the current estimate, alternately on either side (the zero crossing is
+pinned best by points that straddle it): no nearer than half the current half-width, and laid
+out outward about |B/A|/2.3 apart (:func:`_quadrature_length_um`) so that the positions round the
+null fix the projection axis as well as the zero. Every position is one the instrument can reach
+(:func:`~nullspot.instrument.protocol.reachable_position`: the stage grid
+``lo + k·stage_resolution_um``, or a replay's recorded positions) and none is measured twice, so
+the search never asks for a step finer than the stage resolves.
 
 Stop when the interval is narrower than ``tol_um`` *and* comes from d_ns's local fit (the
 positions nearest the null, where a low-order polynomial describes the signed response), when the
-position budget is spent or when every reachable position has been measured. An interval from one
-polynomial across the sparse start positions does not count: the lever's response is not a cubic
-over a 30 µm span, and with 2–4 residual degrees of freedom that model error stays invisible (with
-slope detection such runs stopped after 6 tunes with a 0.7 nm interval 0.3 nm off the null).
+position budget is spent, when every reachable position has been measured or when further
+positions stop narrowing the interval (:func:`_stalled`); only the first counts as converged. An
+interval from one polynomial across the sparse start positions does not count: the lever's
+response is not a cubic over a 30 µm span, and with 2–4 residual degrees of freedom that model
+error stays invisible (with slope detection such runs stopped after 6 tunes with a 0.7 nm
+interval 0.3 nm off the null).
 
 :func:`adaptive_d_ns` runs the search in memory; :func:`acquire_adaptive` writes it as a run folder
 exactly like a dense :func:`~nullspot.instrument.workflow.acquire` (tunes only: the log lists the
@@ -59,6 +62,34 @@ def _fitted_locally(res, positions: Sequence[float]) -> bool:
     return 2 * res.signed_fit.x_scale < (max(positions) - min(positions)) * (1 - 1e-9)
 
 
+def _quadrature_length_um(branches, res) -> float | None:
+    """|B/A| (µm): the quadrature residue B of the resonant peak at the null over the slope A of
+    its in-phase part (R ≈ A·(x − x_n) + iB near the null). The projection axis, and with it the
+    zero, is pinned only by positions spread over more than this length (the axis's share of the
+    D-NS error, :func:`nullspot.experiment.dns.d_ns`, is (|B/A|/rms spread) times the zero's own),
+    so the search lays its positions round the null about |B/A|/2.3 apart: eight of them then
+    spread |B/A| rms. None when there is no zero to measure it at."""
+    if res.position_um is None or not res.signed.slope:
+        return None
+    pos = branches["position"].values.astype(float)
+    R = branches["peak_re"].values + 1j * branches["peak_im"].values
+    q = (R * np.exp(-1j * np.radians(res.phase_axis_deg))).imag
+    near = np.argsort(np.abs(pos - res.position_um), kind="stable")[:3]
+    b = float(abs(np.mean(q[near])) / abs(res.signed.slope))
+    return b if math.isfinite(b) and b > 0 else None
+
+
+STALL_STEPS = 4  # local-fit steps without a 5 % narrower interval after which the search stops
+
+
+def _stalled(history: list[dict]) -> bool:
+    """The last :data:`STALL_STEPS` positions did not narrow the local fit's interval by 5 %: it is
+    noise-limited at d_ns's local window (the positions nearest the null, 8 of them up to 24
+    positions), and positions farther out do not enter that window — stop, not converged."""
+    local = [h["width_um"] for h in history if h["local_fit"] and h["width_um"] is not None]
+    return len(local) > STALL_STEPS and min(local[-STALL_STEPS:]) > 0.95 * local[-STALL_STEPS - 1]
+
+
 def _search(inst: Instrument, span: tuple[float, float], measure: Callable, *, tol_um: float,
             start_points: int, max_points: int) -> dict:
     """The search; ``measure(p)`` returns the tune (an xarray Dataset as read_tune gives) at ``p``."""
@@ -76,10 +107,13 @@ def _search(inst: Instrument, span: tuple[float, float], measure: Callable, *, t
     for p in np.linspace(lo, hi, start_points):
         take(reachable_position(inst, float(p), pos, span))
     history = []
-    side = 1
+    side, cluster = 1, 0
+    coarse = (hi - lo) / max(start_points - 1, 1) / 4
+    step = coarse  # until the quadrature residue is measured
     while True:
         try:
-            res = d_ns(fit_branches(spectrogram(tunes, pos)))
+            branches = fit_branches(spectrogram(tunes, pos))
+            res = d_ns(branches)
             est, ci, local = res.position_um, res.ci_um, _fitted_locally(res, pos)
         except AnalysisError:
             est, ci, local = None, None, False
@@ -88,16 +122,19 @@ def _search(inst: Instrument, span: tuple[float, float], measure: Callable, *, t
                         "width_um": width, "local_fit": local})
         if width is not None and local and width < tol_um:
             break
-        if len(pos) >= max_points:
+        if len(pos) >= max_points or _stalled(history):
             break
         if est is None or not (lo <= est <= hi):
             srt = np.sort(pos)
             i = int(np.argmax(np.diff(srt)))
             nxt = float(srt[i] + (srt[i + 1] - srt[i]) / 2)
         else:
+            b = _quadrature_length_um(branches, res)
+            if b is not None:
+                step = min(b / 2.3, coarse)
             half = 0.5 * (width if width is not None else (hi - lo) / 4)
-            nxt = float(np.clip(est + side * max(0.5 * half, 0.25), lo, hi))
-            side = -side
+            nxt = float(np.clip(est + side * max(0.5 * half, step * (cluster // 2 + 0.5)), lo, hi))
+            side, cluster = -side, cluster + 1
         if not take(reachable_position(inst, nxt, pos, span, side=-side)):
             break  # every position the instrument offers in the span has been measured
     last = history[-1]

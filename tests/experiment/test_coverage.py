@@ -1,6 +1,7 @@
 """The coverage study of benchmarks/coverage.py at small N: every nominal-95 % interval the package
 reports (analyze-sweep D-NS, analyze-load f_CR, analyze-contrast D-ESBS of trace, retrace and
-average) contains the virtual instrument's truth in at least 80 % of seeded runs.
+average, the adaptive acquisition's D-NS) contains the virtual instrument's truth in at least 80 %
+of seeded runs.
 
 With 20 runs a case whose true coverage is 0.95 falls below 0.8 (≥ 5 misses) with probability
 ≈ 0.003, so a failure here means an interval that does not mean 95 %, not bad luck. The seeds are
@@ -44,6 +45,19 @@ def test_every_interval_holds_its_coverage(study):
     assert len(scored) >= 16  # d_ns, f_cr × 2 detections × 2 loads + the D-ESBS on the lever
     low = {k: v["coverage"] for k, v in scored.items() if v["coverage"] < 0.8}
     assert not low, f"intervals below 80 % coverage: {low}"
+
+
+def test_adaptive_interval_holds_its_coverage(coverage_module):
+    """The adaptive acquisition's D-NS at 250 nN (Q ≈ 90: the largest quadrature residue, where the
+    interval once collapsed to ~4 nm ignoring its projection axis's error), 15 searches per
+    detection: below 0.8 means ≥ 4 misses, probability ≈ 0.005 at a true 0.95."""
+    study = coverage_module.run(15, jobs=2, kinds=("adaptive",), loads=(250.0,), noises=("noise1x",),
+                                adaptive_n=15, fit_cases=False)
+    assert set(study) == {"adaptive/displacement/250nN/noise1x", "adaptive/slope/250nN/noise1x"}
+    low = {k: v["coverage"] for k, v in study.items() if v["coverage"] < 0.8}
+    assert not low, f"adaptive intervals below 80 % coverage: {low}"
+    for k, v in study.items():  # an unbiased estimate: the bias well inside the interval
+        assert abs(v["bias"]) < 0.5 * v["half_width"], (k, v)
 
 
 @pytest.mark.xfail(strict=True, reason="issue #10, not fixed: the D-ESBS intervals use the domain means' "

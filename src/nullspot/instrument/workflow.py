@@ -8,7 +8,9 @@ is consistent and ``resume`` continues it. A virtual instrument also gets ``trut
 instrument saved its own file for a tune or an image (``TuneData.source_file``, e.g. Igor's
 ``Save/T`` of an Asylum tune) that file is copied in byte for byte; otherwise it is written from the
 arrays. Positions are validated before anything moves (``check_position`` where the instrument has
-one, so a real stage is not driven through the whole run just to check it).
+one, so a real stage is not driven through the whole run just to check it). The adaptive search
+(:func:`nullspot.instrument.adaptive.acquire_adaptive`) writes the same folder through the same
+:func:`run_folder` and :class:`LoadFolder`, with the positions it chose.
 """
 
 from __future__ import annotations

@@ -53,6 +53,9 @@ N_CHANNELS = len(CHANNELS)
 FREQUENCY_CHUNK = 2048
 #: Up to this many shared positions fields are evaluated with the closed-form Krylov functions.
 CLOSED_FORM_POSITIONS = 16
+#: Up to this many shared positions (one contact, real frequencies) :meth:`BeamModel.fields` runs
+#: the fused few-position kernel (:meth:`BeamModel._few_fields`).
+FEW_POSITIONS = 16
 _ES = CHANNELS.index("electrostatic")
 _U0 = CHANNELS.index("u0")
 _FT = CHANNELS.index("f0_lateral")
@@ -144,6 +147,8 @@ class BeamModel:
             return load_scale * electrostatic_line_load(probe, xc_load + xi * L, xc_load, width_ratio)
 
         self._load1, self._load2 = load1, load2
+        self._few_cache: dict = {}
+        self._few_const = None
         self.n_max = ser.n_terms(ser.MAX_ALPHA_L)
         # the load's particular solutions at x_c (j = 0..3) and at the free end (j = 2, 3) are
         # Σ_k λ^k B[k, col]: one small matrix product per call (None without a load)
@@ -537,6 +542,13 @@ class BeamModel:
         """
         omega = np.asarray(omega)
         one_contact = all(np.ndim(a) == 0 for a in (self.k1, self.k2, self.c1, self.c2))
+        x = np.asarray(x_over_l, float).ravel()
+        amps = np.asarray(amplitudes, float)
+        few = (one_contact and omega.ndim == 1 and omega.size > 0 and omega.dtype.kind in "fiu"
+               and amps.ndim == 2 and 0 < x.size <= FEW_POSITIONS)
+        if few:
+            self._require_load(amps)
+            return self._few_fields(omega, x, amps, tuple(orders))
         if omega.ndim != 1 or omega.size <= FREQUENCY_CHUNK or not one_contact:
             return self.solution(omega, amplitudes).fields(x_over_l, orders)
         out: dict[int, np.ndarray] = {}
@@ -547,6 +559,279 @@ class BeamModel:
                     out[j] = np.empty((omega.size,) + v.shape[1:], complex)
                 out[j][i:i + v.shape[0]] = v
         return out
+
+    # -- fused few-position kernel -------------------------------------------------------------
+    def _few_table(self, x: np.ndarray, orders: tuple[int, ...]) -> "_FewTable":
+        """The frequency-independent part of :meth:`_few_fields` for positions ``x`` (cached per model)."""
+        key = (x.tobytes(), orders)
+        hit = self._few_cache.get(key)
+        if hit is None:
+            hit = self._few_cache[key] = _FewTable(self, x, orders)
+            if len(self._few_cache) > 32:
+                self._few_cache.pop(next(iter(self._few_cache)))
+        return hit
+
+    def _few_contact(self, omega: np.ndarray, lam: np.ndarray, amps: np.ndarray):
+        """The contact rows of :meth:`contact_terms` laid out frequency-last for :meth:`_few_fields`.
+
+        Returns P (2, 2) real, Kq (2, 2, n) and Dq·amplitudes (2, n_out, n): the same rows in the
+        same frames as :meth:`contact_terms` (spring frame for rigid and cone-scalar tips, lever
+        frame for cone-full), for one contact, written as a few whole-array operations.
+        """
+        n = omega.size
+        su = self.stiffness_unit
+        kk = np.empty((2, n), complex)  # k1c, k2c (Eq. S3) in units of EI/L³
+        for row, (k, c) in enumerate(((self.k1, self.c1), (self.k2, self.c2))):
+            kk[row].real = float(k) / su
+            np.multiply(omega, float(c) / su, out=kk[row].imag)
+        const = self._few_contact_constants()
+        if const is None:  # tip height ≈ 0: the general routine
+            p_mat, kq, dq = self.contact_terms(omega)
+            return (np.asarray(p_mat).reshape(-1, 2, 2)[0], np.moveaxis(kq, 0, -1),
+                    np.moveaxis(dq @ amps.T, 0, -1))
+        kind, p_mat, ck, extra = const
+        if kind == "spring":  # rigid / cone-scalar: rows k1c (Aᵀn)ᵀ and k2c (Aᵀt)ᵀ
+            cone = extra
+            if cone is not None:
+                kk[1] = series_stiffness(kk[1], cone)
+            kq = kk[:, None, :] * ck[:, :, None]
+            drive = kk[:, None, :] * amps[:, (0, 1)].T[:, :, None]
+            af = amps[:, (2, _FT)].T * self.force_unit
+            if np.any(af):
+                drive = drive + af[:, :, None]
+        else:  # cone-full: numerators and denominator are linear in β = (1, k1c, k2c, k1c k2c)
+            apex, den = extra
+            beta = np.empty((4, n), complex)
+            beta[0] = 1.0
+            beta[1:3] = kk
+            np.multiply(kk[0], kk[1], out=beta[3])
+            inv = 1.0 / (den @ beta)
+            kq = (ck @ beta).reshape(2, 2, n) * inv
+            nd = np.tensordot(apex, amps, axes=([1], [1])).transpose(0, 2, 1).reshape(-1, 4)  # Dq·amps on β
+            drive = (nd @ beta).reshape(2, amps.shape[0], n) * inv
+        if self.tip_mass_ratio:
+            h = self.h
+            mvec = np.array([-self.tip_mass_ratio, -(h / 4.0) ** 2 * self.tip_mass_ratio])
+            kq = kq + (p_mat * mvec)[:, :, None] * lam
+        return p_mat, kq, drive
+
+    def _few_contact_constants(self):
+        """Frequency-independent pieces of :meth:`_few_contact` (None: use :meth:`contact_terms`)."""
+        if self._few_const is not None:
+            return self._few_const[0]
+        c, h, su, fu = self.contact, self.h, self.stiffness_unit, self.force_unit
+        tip = self.tip_model
+        if tip == "cone-full" and math.isinf(c.cone_lateral_stiffness) and math.isinf(c.cone_axial_stiffness):
+            tip = "rigid"
+        n, t = apex_frame(self.theta)
+        out = None
+        if h >= 1e-6 and tip != "cone-full":
+            p_mat = np.stack([n, t]) @ np.array([[0.0, 1.0 / h], [1.0, 0.0]])
+            ck = np.array([[n[1], h * n[0]], [t[1], h * t[0]]])
+            cone = c.cone_lateral_stiffness / su if tip == "cone-scalar" else None
+            out = ("spring", p_mat, ck, cone)
+        elif h >= 1e-6:  # cone-full, lever frame: K_eff = (K_c + det K_c adj C)/den, S likewise (Eq. S16)
+            cl, ca = su / c.cone_lateral_stiffness, su / c.cone_axial_stiffness
+            one, k1, k2, dk = np.eye(4)
+            nn, tt = np.outer(n, n), np.outer(t, t)
+            kc = nn[:, :, None] * k1 + tt[:, :, None] * k2  # K_c on β, (2, 2, 4)
+            den = one + cl * kc[0, 0] + ca * kc[1, 1] + cl * ca * dk
+            keff = kc + np.array([[ca, 0.0], [0.0, cl]])[:, :, None] * dk
+            s_op = np.array([[one + ca * kc[1, 1], -ca * kc[0, 1]], [-cl * kc[1, 0], one + cl * kc[0, 0]]])
+            p_mat = np.array([[0.0, 1.0 / h], [1.0, 0.0]])
+            kq = np.stack([keff[:, 1], h * keff[:, 0]], axis=1)  # (2, 2, 4)
+            apex = np.zeros((2, N_CHANNELS, 4))
+            apex[:, 0] = np.einsum("rib,i->rb", keff, n)
+            apex[:, 1] = np.einsum("rib,i->rb", keff, t)
+            apex[:, 2] = np.einsum("rib,i->rb", s_op, n) * fu
+            apex[:, _FT] = np.einsum("rib,i->rb", s_op, t) * fu
+            out = ("beta", p_mat, kq.reshape(4, 4), (apex, den))
+        self._few_const = (out,)
+        return out
+
+    def _few_fields(self, omega: np.ndarray, x: np.ndarray, amps: np.ndarray,
+                    orders: tuple[int, ...]) -> dict[int, np.ndarray]:
+        """:meth:`fields` for one contact at a few shared positions: one fused pass over the frequencies.
+
+        The same equations as :meth:`_solve_drives` and :meth:`BeamSolution.fields`: every basis
+        value the solve and the evaluation need (S₁..S₄ and their derivatives at x_c, at the
+        overhang's end and at the positions, and the load's particular solutions) is a λ-series
+        Σ_k λ^k T[c, k] with a frequency-independent table T (:class:`_FewTable`), so all of them
+        come from one real matrix product with the powers λ^k; the overhang block G and the two
+        contact rows are then eliminated on whole (2, 2, n) stacks and the 2×2 system in (a, b)
+        is solved by Cramer's rule (forward stable for 2×2), all frequency-last. Where the
+        overhang's block may be singular (|α|·overhang ≥ 1) and is, the general path is used.
+        """
+        omega = np.asarray(omega, float)
+        tab = self._few_table(x, orders)
+        n = omega.size
+        ls, g = self.lam_scale, self.g
+        w_max = float(np.max(omega))
+        if not (w_max > 0.0 and math.isfinite(w_max)):
+            return self.solution(omega, amps).fields(x, orders)
+        s_max = (ls * w_max * math.sqrt(w_max * w_max + g * g)) ** 0.25
+        nt = min(ser.n_terms(s_max * tab.x_max), self.n_max)
+        lam = np.empty(n, complex)
+        np.multiply(omega, omega, out=lam.real)
+        lam.real *= ls
+        np.multiply(omega, -ls * g, out=lam.imag)
+        pw = np.empty((nt, n), complex)
+        pw[0] = 1.0
+        pw[1:] = lam
+        np.cumprod(pw, axis=0, out=pw)
+        y = (tab.table[:, :nt] @ pw.view(float)).view(complex)  # (C, n): every basis value
+        n_out = amps.shape[0]
+        u, e = amps[:, _U0], amps[:, _ES]
+        has_u, has_e = bool(np.any(u)), tab.has_load and bool(np.any(e))
+        w = y[0:16].reshape(4, 4, n)  # (z..z‴ at x_c, [S₃, S₄, S₁, P₁], n)
+        pvec = None  # particular state at x_c⁻ (base motion, load), (4, n_out, n)
+        if has_u:
+            pvec = w[:, 2, None, :] * u[:, None]
+        if has_e:
+            pe = w[:, 3, None, :] * e[:, None]
+            pvec = pe if pvec is None else pvec + pe
+        p_mat, kq, drive = self._few_contact(omega, lam, amps)
+        pr = p_mat @ _JUMP  # P R: J = R ((z″, z‴)⁻ − (z″, z‴)⁺)
+        hn = None
+        if tab.overhang:
+            gm = y[16:24].reshape(2, 4, n)  # z″, z‴ of S₁..S₄ at the overhang's end
+            g22 = gm[:, 2:4]
+            det = g22[0, 0] * g22[1, 1] - g22[0, 1] * g22[1, 0]
+            if s_max * self.layout.overhang >= 1.0:
+                scale = np.abs(g22[0, 0]) ** 2 + np.abs(g22[0, 1] * g22[1, 0])
+                if not np.all(np.abs(det) >= 1e-6 * scale):
+                    return self.solution(omega, amps).fields(x, orders)
+            gi = g22[::-1, ::-1].transpose(1, 0, 2) * (_ADJ_SIGN / det)  # G₂₂⁻¹
+            hmat = (gi[:, :, None, :] * gm[None, :, 0:2]).sum(1)  # (z″, z‴)⁺ = −hmat q − hn
+            if has_e:
+                hn = (gi[:, :, None, :] * (y[24:26, None, :] * e[:, None])[None]).sum(1)
+            qmat = np.empty((2, 4, n), complex)
+            qmat[:, 0:2] = kq + (pr[:, :, None, None] * hmat[None]).sum(1)
+        else:
+            qmat = np.empty((2, 4, n), complex)
+            qmat[:, 0:2] = kq
+        qmat[:, 2:4] = pr[:, :, None]
+        # contact rows P R (y⁻ − y⁺) + Kq q = D: [Kq + P R hmat, P R] (z, z′, z″, z‴)⁻ = D − P R hn
+        mat = (qmat[:, :, None, :] * w[None, :, 0:2]).sum(1)  # (2, 2, n) on (a, b)
+        rhs = drive
+        if hn is not None:
+            rhs = rhs - (pr[:, :, None, None] * hn[None]).sum(1)
+        if pvec is not None:
+            rhs = rhs - (qmat[:, :, None, :] * pvec[None]).sum(1)
+        with np.errstate(divide="ignore", invalid="ignore"):  # row equilibration, partial pivoting
+            mag = np.abs(mat)
+            scale = 1.0 / np.maximum(mag[:, 0], mag[:, 1])  # (2, n)
+            swap = mag[1, 0] * scale[1] > mag[0, 0] * scale[0]
+            if np.any(swap):
+                mat = np.where(swap, mat[::-1], mat)
+                rhs = np.where(swap, rhs[::-1], rhs)
+                scale = np.where(swap, scale[::-1], scale)
+            mat = mat * scale[:, None]
+            rhs = rhs * scale[:, None]
+            f = mat[1, 0] / mat[0, 0]
+            b = (rhs[1] - f * rhs[0]) / (mat[1, 1] - f * mat[0, 1])
+            ab = np.stack([(rhs[0] - mat[0, 1] * b) / mat[0, 0], b])  # (a, b), (2, n_out, n)
+        # exactly at an undamped eigenfrequency the system is singular and the state infinite
+        state = None
+        if tab.needs_state:
+            state = (w[:, 0:2, None, :] * ab[None]).sum(1)
+            if pvec is not None:
+                state = state + pvec
+        nj = len(orders)
+        parts = []
+        if tab.n1:
+            e1 = y[tab.o1:tab.o1 + nj * 4 * tab.n1].reshape(nj, 4, tab.n1, n)
+            v = (e1[:, 0:2, None] * ab[None, :, :, None, :]).sum(1)
+            if has_u:
+                v = v + e1[:, 2, None] * u[None, :, None, None]
+            if has_e:
+                v = v + e1[:, 3, None] * e[None, :, None, None]
+            parts.append((tab.i1, v))
+        if tab.n2 and tab.cubic is not None:  # m2: Eq. S11 from the state at x_c⁻
+            parts.append((tab.i2, (tab.cubic[:, :, None, :, None] * state[None, :, :, None, :]).sum(1)))
+        elif tab.n2:  # overhang: initial-value basis from (z, z′, z″⁺, z‴⁺) + the load's particular part
+            coef = np.empty((4, n_out, n), complex)
+            coef[0:2] = state[0:2]
+            coef[2:4] = (hmat[:, :, None, :] * state[None, 0:2]).sum(1)
+            if hn is not None:
+                coef[2:4] += hn
+            coef[2:4] *= -1.0
+            e2 = y[tab.o2:tab.o2 + nj * 5 * tab.n2].reshape(nj, 5, tab.n2, n)
+            v = (e2[:, 0:4, None] * coef[None, :, :, None, :]).sum(1)
+            if has_e:
+                v = v + e2[:, 4, None] * e[None, :, None, None]
+            parts.append((tab.i2, v))
+        if len(parts) == 1:
+            res = parts[0][1]
+        else:
+            res = np.empty((nj, n_out, x.size, n), complex)
+            for idx, v in parts:
+                res[:, :, idx] = v
+        return {j: np.moveaxis(res[jj], -1, 0) for jj, j in enumerate(orders)}
+
+
+#: Signs of the adjugate of a stack of 2×2 matrices laid out (2, 2, n).
+_ADJ_SIGN = np.array([[1.0, -1.0], [-1.0, 1.0]])[:, :, None]
+#: R in J = (−Δz‴, Δz″) = R Δ(z″, z‴) (the contact's moment and shear jumps, Eq. S10).
+_JUMP = np.array([[0.0, -1.0], [1.0, 0.0]])
+
+
+class _FewTable:
+    """Series coefficients of every basis value :meth:`BeamModel._few_fields` needs (per model and positions).
+
+    ``table`` (C, n_max): row c gives Σ_k λ^k table[c, k] of one value — z..z‴ of S₃, S₄, S₁ and
+    of the load's particular solution at x_c (16 rows), z″, z‴ of S₁..S₄ and of the overhang's
+    particular solution at its end (10 rows, m3/m4), and d^j/dx^j (SI) at the positions for the
+    requested orders (segment 1: S₃, S₄, S₁, P₁; overhang: S₁..S₄, P₂). Rows come from
+    :func:`nullspot._series.series_rows` of power and moment tables (the basis's one index).
+    """
+
+    def __init__(self, bm: BeamModel, x: np.ndarray, orders: tuple[int, ...]) -> None:
+        lay, L = bm.layout, bm.probe.length
+        nmax = bm.n_max
+        m_max = 4 * nmax + 3
+        self.has_load = bm._load_matrix is not None
+        self.overhang = lay.overhang > 0
+        in1 = x <= lay.contact * (1 + 1e-15)
+        self.i1, self.i2 = np.nonzero(in1)[0], np.nonzero(~in1)[0]
+        x1, x2 = x[self.i1], x[self.i2] - lay.contact
+        self.n1, self.n2 = x1.size, x2.size
+        self.x_max = max(lay.contact, lay.overhang)
+
+        def power(xs, r, j):
+            return ser.series_rows(ser.pad_table(ser.power_table(xs, m_max)), r, j, nmax)  # (nmax, nx)
+
+        def moment(load, xs, j):
+            if not self.has_load:
+                return np.zeros((nmax, xs.size))
+            return ser.series_rows(ser.pad_table(ser.moment_table(load, 0.0, xs, m_max)), 3, j, nmax)
+
+        xc = np.array([lay.contact])
+        blocks = [np.stack([power(xc, 2, j), power(xc, 3, j), power(xc, 0, j), moment(bm._load1, xc, j)])[..., 0]
+                  for j in range(4)]  # (4 kinds, nmax) each
+        rows = [np.concatenate(blocks)]
+        if self.overhang:
+            xd = np.array([lay.overhang])
+            rows.append(np.stack([power(xd, i, j)[:, 0] for j in (2, 3) for i in range(4)]))
+            rows.append(np.stack([moment(bm._load2, xd, j)[:, 0] for j in (2, 3)]))
+        self.o1 = sum(r.shape[0] for r in rows)
+        if self.n1:
+            for j in orders:
+                kinds = [power(x1, 2, j), power(x1, 3, j), power(x1, 0, j), moment(bm._load1, x1, j)]
+                rows.append(np.concatenate([k.T for k in kinds]) / L**j)  # (4·n1, nmax)
+        self.o2 = sum(r.shape[0] for r in rows)
+        self.cubic = None
+        if self.n2 and lay.cubic:  # m2: d^j/dξ^j of Σ_k state_k ξ^k/k!, per order (j, 4, n2)
+            self.cubic = np.zeros((len(orders), 4, self.n2))
+            for jj, j in enumerate(orders):
+                for k in range(j, 4):
+                    self.cubic[jj, k] = x2 ** (k - j) / math.factorial(k - j) / L**j
+        elif self.n2:
+            for j in orders:
+                kinds = [power(x2, i, j) for i in range(4)] + [moment(bm._load2, x2, j)]
+                rows.append(np.concatenate([k.T for k in kinds]) / L**j)  # (5·n2, nmax)
+        self.needs_state = bool(self.n2)
+        self.table = np.ascontiguousarray(np.concatenate(rows))
 
 
 def cubic_extrapolation(state: np.ndarray, xi: np.ndarray, order: int = 0) -> np.ndarray:

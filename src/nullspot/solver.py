@@ -574,46 +574,52 @@ class BeamModel:
     def _few_contact(self, omega: np.ndarray, lam: np.ndarray, amps: np.ndarray):
         """The contact rows of :meth:`contact_terms` laid out frequency-last for :meth:`_few_fields`.
 
-        Returns P (2, 2) real, Kq (2, 2, n) and Dq·amplitudes (2, n_out, n): the same rows in the
-        same frames as :meth:`contact_terms` (spring frame for rigid and cone-scalar tips, lever
-        frame for cone-full), for one contact, written as a few whole-array operations.
+        Returns P R (2, 2) real (R of :data:`_JUMP`), Kq (2, 2, n) and Dq·amplitudes (2, n_out, n):
+        the same rows in the same frames as :meth:`contact_terms` (spring frame for rigid and
+        cone-scalar tips, lever frame for cone-full), for one contact, in a few whole-array steps.
         """
         n = omega.size
-        su = self.stiffness_unit
-        kk = np.empty((2, n), complex)  # k1c, k2c (Eq. S3) in units of EI/L³
-        for row, (k, c) in enumerate(((self.k1, self.c1), (self.k2, self.c2))):
-            kk[row].real = float(k) / su
-            np.multiply(omega, float(c) / su, out=kk[row].imag)
         const = self._few_contact_constants()
         if const is None:  # tip height ≈ 0: the general routine
             p_mat, kq, dq = self.contact_terms(omega)
-            return (np.asarray(p_mat).reshape(-1, 2, 2)[0], np.moveaxis(kq, 0, -1),
+            return (np.asarray(p_mat).reshape(-1, 2, 2)[0] @ _JUMP, np.moveaxis(kq, 0, -1),
                     np.moveaxis(dq @ amps.T, 0, -1))
         kind, p_mat, ck, extra = const
-        if kind == "spring":  # rigid / cone-scalar: rows k1c (Aᵀn)ᵀ and k2c (Aᵀt)ᵀ
-            cone = extra
-            if cone is not None:
-                kk[1] = series_stiffness(kk[1], cone)
-            kq = kk[:, None, :] * ck[:, :, None]
-            drive = kk[:, None, :] * amps[:, (0, 1)].T[:, :, None]
-            af = amps[:, (2, _FT)].T * self.force_unit
-            if np.any(af):
-                drive = drive + af[:, :, None]
-        else:  # cone-full: numerators and denominator are linear in β = (1, k1c, k2c, k1c k2c)
-            apex, den = extra
-            beta = np.empty((4, n), complex)
-            beta[0] = 1.0
-            beta[1:3] = kk
-            np.multiply(kk[0], kk[1], out=beta[3])
-            inv = 1.0 / (den @ beta)
-            kq = (ck @ beta).reshape(2, 2, n) * inv
-            nd = np.tensordot(apex, amps, axes=([1], [1])).transpose(0, 2, 1).reshape(-1, 4)  # Dq·amps on β
-            drive = (nd @ beta).reshape(2, amps.shape[0], n) * inv
+        su = self.stiffness_unit
+        k_re = np.array([float(self.k1), float(self.k2)]) / su  # k1c, k2c = k + iωc (Eq. S3), units EI/L³
+        k_im = np.array([float(self.c1), float(self.c2)]) / su
+        if kind == "spring" and extra is None:  # rigid: Kq = k_c ck, linear in ω
+            kq = np.empty((2, 2, n), complex)
+            kq.real[...] = (k_re[:, None] * ck)[:, :, None]
+            np.multiply((k_im[:, None] * ck)[:, :, None], omega, out=kq.imag)
+            ad = amps[:, (0, 1)].T  # (2, n_out)
+            drive = np.empty((2, amps.shape[0], n), complex)
+            drive.real[...] = (k_re[:, None] * ad + amps[:, (2, _FT)].T * self.force_unit)[:, :, None]
+            np.multiply((k_im[:, None] * ad)[:, :, None], omega, out=drive.imag)
+        else:
+            kk = k_re[:, None] + (1j * k_im)[:, None] * omega  # (2, n)
+            if kind == "spring":  # cone-scalar: k2 in series with the cone (Eq. S18)
+                kk[1] = series_stiffness(kk[1], extra)
+                kq = kk[:, None, :] * ck[:, :, None]
+                drive = kk[:, None, :] * amps[:, (0, 1)].T[:, :, None]
+                af = amps[:, (2, _FT)].T * self.force_unit
+                if af.any():
+                    drive += af[:, :, None]
+            else:  # cone-full: numerators and denominator are linear in β = (1, k1c, k2c, k1c k2c)
+                apex, den = extra
+                beta = np.empty((4, n), complex)
+                beta[0] = 1.0
+                beta[1:3] = kk
+                np.multiply(kk[0], kk[1], out=beta[3])
+                inv = 1.0 / (den @ beta)
+                kq = (ck @ beta).reshape(2, 2, n) * inv
+                nd = np.tensordot(apex, amps, axes=([1], [1])).transpose(0, 2, 1).reshape(-1, 4)  # Dq·amps on β
+                drive = (nd @ beta).reshape(2, amps.shape[0], n) * inv
         if self.tip_mass_ratio:
             h = self.h
             mvec = np.array([-self.tip_mass_ratio, -(h / 4.0) ** 2 * self.tip_mass_ratio])
             kq = kq + (p_mat * mvec)[:, :, None] * lam
-        return p_mat, kq, drive
+        return p_mat @ _JUMP, kq, drive
 
     def _few_contact_constants(self):
         """Frequency-independent pieces of :meth:`_few_contact` (None: use :meth:`contact_terms`)."""
@@ -655,64 +661,68 @@ class BeamModel:
 
         The same equations as :meth:`_solve_drives` and :meth:`BeamSolution.fields`: every basis
         value the solve and the evaluation need (S₁..S₄ and their derivatives at x_c, at the
-        overhang's end and at the positions, and the load's particular solutions) is a λ-series
-        Σ_k λ^k T[c, k] with a frequency-independent table T (:class:`_FewTable`), so all of them
-        come from one real matrix product with the powers λ^k; the overhang block G and the two
+        overhang's end and at the positions, and the particular solutions of the drives used) is
+        a λ-series Σ_k λ^k T[c, k] with a frequency-independent table T (:class:`_FewTable`), so
+        all of them come from two real matrix products with the powers λ^k (one for the clamped
+        segment, one with fewer terms for the short overhang); the overhang block G and the two
         contact rows are then eliminated on whole (2, 2, n) stacks and the 2×2 system in (a, b)
-        is solved by Cramer's rule (forward stable for 2×2), all frequency-last. Where the
+        is solved by row equilibration and partial pivoting, all frequency-last. Where the
         overhang's block may be singular (|α|·overhang ≥ 1) and is, the general path is used.
         """
         omega = np.asarray(omega, float)
-        tab = self._few_table(x, orders)
         n = omega.size
         ls, g = self.lam_scale, self.g
-        w_max = float(np.max(omega))
+        w_max = float(omega.max())
         if not (w_max > 0.0 and math.isfinite(w_max)):
             return self.solution(omega, amps).fields(x, orders)
-        s_max = (ls * w_max * math.sqrt(w_max * w_max + g * g)) ** 0.25
+        u, e = amps[:, _U0], amps[:, _ES]
+        has_u, has_e = bool(u.any()), self._load_matrix is not None and bool(e.any())
+        tab = self._few_table(x, orders).select(has_u, has_e)
+        s_max = (ls * w_max * math.sqrt(w_max * w_max + g * g)) ** 0.25  # |α|L at the highest frequency
         nt = min(ser.n_terms(s_max * tab.x_max), self.n_max)
-        lam = np.empty(n, complex)
+        nt_d = min(ser.n_terms(s_max * tab.x_d), nt)
+        pw = np.empty((nt, n), complex)  # λ^k
+        pw[0] = 1.0
+        lam = pw[1] if nt > 1 else np.empty(n, complex)
         np.multiply(omega, omega, out=lam.real)
         lam.real *= ls
         np.multiply(omega, -ls * g, out=lam.imag)
-        pw = np.empty((nt, n), complex)
-        pw[0] = 1.0
-        pw[1:] = lam
-        np.cumprod(pw, axis=0, out=pw)
-        y = (tab.table[:, :nt] @ pw.view(float)).view(complex)  # (C, n): every basis value
+        for k in range(2, nt):
+            np.multiply(pw[k - 1], lam, out=pw[k])
+        wf = pw.view(float)
+        y = (tab.table_c[:, :nt] @ wf).view(complex)  # (C, n): the clamped segment's values
+        yd = (tab.table_d[:, :nt_d] @ wf[:nt_d]).view(complex) if tab.table_d.shape[0] else None
+        blk = tab.blocks
+        w = tab.get(y, "w", n)  # (z..z‴ at x_c, [S₃, S₄], n)
         n_out = amps.shape[0]
-        u, e = amps[:, _U0], amps[:, _ES]
-        has_u, has_e = bool(np.any(u)), tab.has_load and bool(np.any(e))
-        w = y[0:16].reshape(4, 4, n)  # (z..z‴ at x_c, [S₃, S₄, S₁, P₁], n)
         pvec = None  # particular state at x_c⁻ (base motion, load), (4, n_out, n)
         if has_u:
-            pvec = w[:, 2, None, :] * u[:, None]
+            pvec = tab.get(y, "wu", n)[:, None, :] * u[:, None]
         if has_e:
-            pe = w[:, 3, None, :] * e[:, None]
+            pe = tab.get(y, "we", n)[:, None, :] * e[:, None]
             pvec = pe if pvec is None else pvec + pe
-        p_mat, kq, drive = self._few_contact(omega, lam, amps)
-        pr = p_mat @ _JUMP  # P R: J = R ((z″, z‴)⁻ − (z″, z‴)⁺)
+        pr, kq, drive = self._few_contact(omega, lam, amps)
         hn = None
-        if tab.overhang:
-            gm = y[16:24].reshape(2, 4, n)  # z″, z‴ of S₁..S₄ at the overhang's end
+        qmat = np.empty((2, 4, n), complex)
+        if "g" in blk:
+            gm = tab.get(yd, "g", n)  # z″, z‴ of S₁..S₄ at the overhang's end, (2, 4, n)
             g22 = gm[:, 2:4]
             det = g22[0, 0] * g22[1, 1] - g22[0, 1] * g22[1, 0]
             if s_max * self.layout.overhang >= 1.0:
                 scale = np.abs(g22[0, 0]) ** 2 + np.abs(g22[0, 1] * g22[1, 0])
                 if not np.all(np.abs(det) >= 1e-6 * scale):
                     return self.solution(omega, amps).fields(x, orders)
-            gi = g22[::-1, ::-1].transpose(1, 0, 2) * (_ADJ_SIGN / det)  # G₂₂⁻¹
-            hmat = (gi[:, :, None, :] * gm[None, :, 0:2]).sum(1)  # (z″, z‴)⁺ = −hmat q − hn
+            det = _ADJ_SIGN / det
+            det *= g22[::-1, ::-1].transpose(1, 0, 2)  # G₂₂⁻¹
+            hmat = (det[:, :, None, :] * gm[None, :, 0:2]).sum(1)  # (z″, z‴)⁺ = −hmat q − hn
             if has_e:
-                hn = (gi[:, :, None, :] * (y[24:26, None, :] * e[:, None])[None]).sum(1)
-            qmat = np.empty((2, 4, n), complex)
-            qmat[:, 0:2] = kq + (pr[:, :, None, None] * hmat[None]).sum(1)
+                hn = (det[:, :, None, :] * (tab.get(yd, "ge", n)[:, None, :] * e[:, None])[None]).sum(1)
+            np.add(kq, (pr[:, :, None, None] * hmat[None]).sum(1), out=qmat[:, 0:2])
         else:
-            qmat = np.empty((2, 4, n), complex)
             qmat[:, 0:2] = kq
         qmat[:, 2:4] = pr[:, :, None]
         # contact rows P R (y⁻ − y⁺) + Kq q = D: [Kq + P R hmat, P R] (z, z′, z″, z‴)⁻ = D − P R hn
-        mat = (qmat[:, :, None, :] * w[None, :, 0:2]).sum(1)  # (2, 2, n) on (a, b)
+        mat = (qmat[:, :, None, :] * w[None]).sum(1)  # (2, 2, n) on (a, b)
         rhs = drive
         if hn is not None:
             rhs = rhs - (pr[:, :, None, None] * hn[None]).sum(1)
@@ -722,44 +732,43 @@ class BeamModel:
             mag = np.abs(mat)
             scale = 1.0 / np.maximum(mag[:, 0], mag[:, 1])  # (2, n)
             swap = mag[1, 0] * scale[1] > mag[0, 0] * scale[0]
-            if np.any(swap):
+            if swap.any():
                 mat = np.where(swap, mat[::-1], mat)
                 rhs = np.where(swap, rhs[::-1], rhs)
                 scale = np.where(swap, scale[::-1], scale)
             mat = mat * scale[:, None]
             rhs = rhs * scale[:, None]
             f = mat[1, 0] / mat[0, 0]
-            b = (rhs[1] - f * rhs[0]) / (mat[1, 1] - f * mat[0, 1])
-            ab = np.stack([(rhs[0] - mat[0, 1] * b) / mat[0, 0], b])  # (a, b), (2, n_out, n)
+            ab = np.empty((2, n_out, n), complex)  # (a, b)
+            np.divide(rhs[1] - f * rhs[0], mat[1, 1] - f * mat[0, 1], out=ab[1])
+            np.divide(rhs[0] - mat[0, 1] * ab[1], mat[0, 0], out=ab[0])
         # exactly at an undamped eigenfrequency the system is singular and the state infinite
-        state = None
-        if tab.needs_state:
-            state = (w[:, 0:2, None, :] * ab[None]).sum(1)
-            if pvec is not None:
-                state = state + pvec
         nj = len(orders)
         parts = []
-        if tab.n1:
-            e1 = y[tab.o1:tab.o1 + nj * 4 * tab.n1].reshape(nj, 4, tab.n1, n)
-            v = (e1[:, 0:2, None] * ab[None, :, :, None, :]).sum(1)
+        if "e1" in blk:
+            e1 = tab.get(y, "e1", n)  # (nj, 2, n1, n)
+            v = (e1[:, :, None] * ab[None, :, :, None, :]).sum(1)
             if has_u:
-                v = v + e1[:, 2, None] * u[None, :, None, None]
+                v += tab.get(y, "e1u", n)[:, None] * u[None, :, None, None]
             if has_e:
-                v = v + e1[:, 3, None] * e[None, :, None, None]
+                v += tab.get(y, "e1e", n)[:, None] * e[None, :, None, None]
             parts.append((tab.i1, v))
-        if tab.n2 and tab.cubic is not None:  # m2: Eq. S11 from the state at x_c⁻
-            parts.append((tab.i2, (tab.cubic[:, :, None, :, None] * state[None, :, :, None, :]).sum(1)))
-        elif tab.n2:  # overhang: initial-value basis from (z, z′, z″⁺, z‴⁺) + the load's particular part
-            coef = np.empty((4, n_out, n), complex)
-            coef[0:2] = state[0:2]
-            coef[2:4] = (hmat[:, :, None, :] * state[None, 0:2]).sum(1)
-            if hn is not None:
-                coef[2:4] += hn
-            coef[2:4] *= -1.0
-            e2 = y[tab.o2:tab.o2 + nj * 5 * tab.n2].reshape(nj, 5, tab.n2, n)
-            v = (e2[:, 0:4, None] * coef[None, :, :, None, :]).sum(1)
-            if has_e:
-                v = v + e2[:, 4, None] * e[None, :, None, None]
+        if tab.i2.size:
+            state = (w[:, :, None, :] * ab[None]).sum(1)  # z..z‴ at x_c⁻, (4, n_out, n)
+            if pvec is not None:
+                state += pvec
+            if tab.cubic is not None:  # m2: Eq. S11 from the state at x_c⁻
+                v = (tab.cubic[:, :, None, :, None] * state[None, :, :, None, :]).sum(1)
+            else:  # overhang: initial-value basis from (z, z′, z″⁺, z‴⁺) + the load's particular part
+                coef = np.empty((4, n_out, n), complex)
+                coef[0:2] = state[0:2]
+                coef[2:4] = (hmat[:, :, None, :] * state[None, 0:2]).sum(1)
+                if hn is not None:
+                    coef[2:4] += hn
+                coef[2:4] *= -1.0
+                v = (tab.get(yd, "e2", n)[:, :, None] * coef[None, :, :, None, :]).sum(1)
+                if has_e:
+                    v += tab.get(yd, "e2e", n)[:, None] * e[None, :, None, None]
             parts.append((tab.i2, v))
         if len(parts) == 1:
             res = parts[0][1]
@@ -779,59 +788,93 @@ _JUMP = np.array([[0.0, -1.0], [1.0, 0.0]])
 class _FewTable:
     """Series coefficients of every basis value :meth:`BeamModel._few_fields` needs (per model and positions).
 
-    ``table`` (C, n_max): row c gives Σ_k λ^k table[c, k] of one value — z..z‴ of S₃, S₄, S₁ and
-    of the load's particular solution at x_c (16 rows), z″, z‴ of S₁..S₄ and of the overhang's
-    particular solution at its end (10 rows, m3/m4), and d^j/dx^j (SI) at the positions for the
-    requested orders (segment 1: S₃, S₄, S₁, P₁; overhang: S₁..S₄, P₂). Rows come from
-    :func:`nullspot._series.series_rows` of power and moment tables (the basis's one index).
+    Named blocks of rows, each row the coefficients T[k] of one value Σ_k λ^k T[k] (built by
+    :func:`nullspot._series.series_rows` from power and moment tables, the basis's one index):
+
+    - clamped segment (``table_c``): ``w`` z..z‴ of S₃, S₄ at x_c (4, 2); ``wu``/``we`` z..z‴ of
+      S₁ (base motion) and of the load's particular solution P₁ at x_c (4,); ``e1`` d^j/dx^j (SI)
+      of S₃, S₄ at the segment-1 positions (nj, 2, n1), ``e1u``/``e1e`` of S₁ and P₁ (nj, n1);
+    - overhang (``table_d``, ξ ≤ overhang, fewer terms): ``g`` z″, z‴ of S₁..S₄ at its end (2, 4),
+      ``ge`` of its particular solution P₂ (2,); ``e2`` d^j/dx^j (SI) of S₁..S₄ at the overhang
+      positions (nj, 4, n2), ``e2e`` of P₂ (nj, n2).
+
+    :meth:`select` keeps the blocks of the drives in use (base motion, load).
     """
 
     def __init__(self, bm: BeamModel, x: np.ndarray, orders: tuple[int, ...]) -> None:
         lay, L = bm.layout, bm.probe.length
         nmax = bm.n_max
         m_max = 4 * nmax + 3
-        self.has_load = bm._load_matrix is not None
-        self.overhang = lay.overhang > 0
+        has_load = bm._load_matrix is not None
         in1 = x <= lay.contact * (1 + 1e-15)
         self.i1, self.i2 = np.nonzero(in1)[0], np.nonzero(~in1)[0]
         x1, x2 = x[self.i1], x[self.i2] - lay.contact
-        self.n1, self.n2 = x1.size, x2.size
-        self.x_max = max(lay.contact, lay.overhang)
+        self.x_max, self.x_d = lay.contact, lay.overhang
 
-        def power(xs, r, j):
-            return ser.series_rows(ser.pad_table(ser.power_table(xs, m_max)), r, j, nmax)  # (nmax, nx)
+        def power(xs, r, j):  # (nmax, nx)
+            return ser.series_rows(ser.pad_table(ser.power_table(xs, m_max)), r, j, nmax)
 
         def moment(load, xs, j):
-            if not self.has_load:
+            if not has_load:
                 return np.zeros((nmax, xs.size))
             return ser.series_rows(ser.pad_table(ser.moment_table(load, 0.0, xs, m_max)), 3, j, nmax)
 
-        xc = np.array([lay.contact])
-        blocks = [np.stack([power(xc, 2, j), power(xc, 3, j), power(xc, 0, j), moment(bm._load1, xc, j)])[..., 0]
-                  for j in range(4)]  # (4 kinds, nmax) each
-        rows = [np.concatenate(blocks)]
-        if self.overhang:
-            xd = np.array([lay.overhang])
-            rows.append(np.stack([power(xd, i, j)[:, 0] for j in (2, 3) for i in range(4)]))
-            rows.append(np.stack([moment(bm._load2, xd, j)[:, 0] for j in (2, 3)]))
-        self.o1 = sum(r.shape[0] for r in rows)
-        if self.n1:
-            for j in orders:
-                kinds = [power(x1, 2, j), power(x1, 3, j), power(x1, 0, j), moment(bm._load1, x1, j)]
-                rows.append(np.concatenate([k.T for k in kinds]) / L**j)  # (4·n1, nmax)
-        self.o2 = sum(r.shape[0] for r in rows)
+        xc, xd = np.array([lay.contact]), np.array([lay.overhang])
+        c_blocks = {"w": np.stack([np.stack([power(xc, 2, j)[:, 0], power(xc, 3, j)[:, 0]]) for j in range(4)]),
+                    "wu": np.stack([power(xc, 0, j)[:, 0] for j in range(4)]),
+                    "we": np.stack([moment(bm._load1, xc, j)[:, 0] for j in range(4)])}
+        d_blocks = {}
+        if lay.overhang > 0:
+            d_blocks["g"] = np.stack([np.stack([power(xd, i, j)[:, 0] for i in range(4)]) for j in (2, 3)])
+            d_blocks["ge"] = np.stack([moment(bm._load2, xd, j)[:, 0] for j in (2, 3)])
+        if x1.size:  # (…, n1, nmax) blocks, derivatives in SI
+            c_blocks["e1"] = np.stack([np.stack([power(x1, 2, j).T, power(x1, 3, j).T]) / L**j for j in orders])
+            c_blocks["e1u"] = np.stack([power(x1, 0, j).T / L**j for j in orders])
+            c_blocks["e1e"] = np.stack([moment(bm._load1, x1, j).T / L**j for j in orders])
         self.cubic = None
-        if self.n2 and lay.cubic:  # m2: d^j/dξ^j of Σ_k state_k ξ^k/k!, per order (j, 4, n2)
-            self.cubic = np.zeros((len(orders), 4, self.n2))
+        if x2.size and lay.cubic:  # m2: d^j/dξ^j of Σ_k state_k ξ^k/k!, per order (nj, 4, n2)
+            self.cubic = np.zeros((len(orders), 4, x2.size))
             for jj, j in enumerate(orders):
                 for k in range(j, 4):
                     self.cubic[jj, k] = x2 ** (k - j) / math.factorial(k - j) / L**j
-        elif self.n2:
-            for j in orders:
-                kinds = [power(x2, i, j) for i in range(4)] + [moment(bm._load2, x2, j)]
-                rows.append(np.concatenate([k.T for k in kinds]) / L**j)  # (5·n2, nmax)
-        self.needs_state = bool(self.n2)
-        self.table = np.ascontiguousarray(np.concatenate(rows))
+        elif x2.size:
+            d_blocks["e2"] = np.stack([np.stack([power(x2, i, j).T for i in range(4)]) / L**j for j in orders])
+            d_blocks["e2e"] = np.stack([moment(bm._load2, x2, j).T / L**j for j in orders])
+        self._all = (c_blocks, d_blocks)
+        self._selected: dict = {}
+        self.nmax = nmax
+
+    def select(self, has_u: bool, has_e: bool) -> "_FewTable":
+        """The table restricted to the blocks used with (and without) base motion and load (cached)."""
+        key = (has_u, has_e)
+        hit = self._selected.get(key)
+        if hit is not None:
+            return hit
+        skip = {"wu", "e1u"} if not has_u else set()
+        if not has_e:
+            skip |= {"we", "e1e", "ge", "e2e"}
+        out = object.__new__(_FewTable)
+        out.__dict__.update({k: v for k, v in self.__dict__.items() if k not in ("_all", "_selected")})
+        out.blocks = {}
+        tables = []
+        for src in self._all:
+            rows, start = [], 0
+            for name, arr in src.items():
+                if name in skip:
+                    continue
+                flat = arr.reshape(-1, self.nmax)
+                out.blocks[name] = (start, start + flat.shape[0], arr.shape[:-1])
+                rows.append(flat)
+                start += flat.shape[0]
+            tables.append(np.ascontiguousarray(np.concatenate(rows)) if rows else np.zeros((0, self.nmax)))
+        out.table_c, out.table_d = tables
+        self._selected[key] = out
+        return out
+
+    def get(self, y: np.ndarray, name: str, n: int) -> np.ndarray:
+        """Block ``name`` of the values ``y`` (rows of one table), shaped (block shape…, n)."""
+        start, stop, shape = self.blocks[name]
+        return y[start:stop].reshape(shape + (n,))
 
 
 def cubic_extrapolation(state: np.ndarray, xi: np.ndarray, order: int = 0) -> np.ndarray:

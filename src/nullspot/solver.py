@@ -147,8 +147,8 @@ class BeamModel:
             return load_scale * electrostatic_line_load(probe, xc_load + xi * L, xc_load, width_ratio)
 
         self._load1, self._load2 = load1, load2
+        self._one_contact = all(np.ndim(a) == 0 for a in (self.k1, self.k2, self.c1, self.c2))
         self._few_cache: dict = {}
-        self._few_const = None
         self.n_max = ser.n_terms(ser.MAX_ALPHA_L)
         # the load's particular solutions at x_c (j = 0..3) and at the free end (j = 2, 3) are
         # Σ_k λ^k B[k, col]: one small matrix product per call (None without a load)
@@ -541,14 +541,10 @@ class BeamModel:
         written into the result, so temporaries stay the size of one chunk.
         """
         omega = np.asarray(omega)
-        one_contact = all(np.ndim(a) == 0 for a in (self.k1, self.k2, self.c1, self.c2))
-        x = np.asarray(x_over_l, float).ravel()
-        amps = np.asarray(amplitudes, float)
-        few = (one_contact and omega.ndim == 1 and omega.size > 0 and omega.dtype.kind in "fiu"
-               and amps.ndim == 2 and 0 < x.size <= FEW_POSITIONS)
-        if few:
-            self._require_load(amps)
-            return self._few_fields(omega, x, amps, tuple(orders))
+        if (self._one_contact and omega.ndim == 1 and omega.dtype.kind in "fiu" and omega.size
+                and np.ndim(amplitudes) == 2 and 0 < np.size(x_over_l) <= FEW_POSITIONS):
+            return self._few_fields(omega, x_over_l, amplitudes, orders)
+        one_contact = self._one_contact
         if omega.ndim != 1 or omega.size <= FREQUENCY_CHUNK or not one_contact:
             return self.solution(omega, amplitudes).fields(x_over_l, orders)
         out: dict[int, np.ndarray] = {}
@@ -561,102 +557,25 @@ class BeamModel:
         return out
 
     # -- fused few-position kernel -------------------------------------------------------------
-    def _few_table(self, x: np.ndarray, orders: tuple[int, ...]) -> "_FewTable":
-        """The frequency-independent part of :meth:`_few_fields` for positions ``x`` (cached per model)."""
-        key = (x.tobytes(), orders)
-        hit = self._few_cache.get(key)
-        if hit is None:
-            hit = self._few_cache[key] = _FewTable(self, x, orders)
-            if len(self._few_cache) > 32:
-                self._few_cache.pop(next(iter(self._few_cache)))
-        return hit
+    def _few_plan(self, x_over_l, orders, amplitudes) -> "_FewPlan":
+        """Everything of :meth:`_few_fields` that does not depend on the frequencies (cached per model)."""
+        x = np.asarray(x_over_l, float).ravel()
+        amps = np.asarray(amplitudes, float)
+        key = (x.tobytes(), tuple(orders), amps.tobytes(), amps.shape)
+        plan = self._few_cache.get(key)
+        if plan is None:
+            self._require_load(amps)
+            tkey = (x.tobytes(), tuple(orders))
+            table = self._few_cache.get(tkey)
+            if table is None:
+                table = self._few_cache[tkey] = _FewTable(self, x, tuple(orders))
+            plan = _FewPlan(self, table, x, amps)
+            if len(self._few_cache) > 64:
+                self._few_cache.clear()
+            self._few_cache[key] = plan
+        return plan
 
-    def _few_contact(self, omega: np.ndarray, lam: np.ndarray, amps: np.ndarray):
-        """The contact rows of :meth:`contact_terms` laid out frequency-last for :meth:`_few_fields`.
-
-        Returns P R (2, 2) real (R of :data:`_JUMP`), Kq (2, 2, n) and Dq·amplitudes (2, n_out, n):
-        the same rows in the same frames as :meth:`contact_terms` (spring frame for rigid and
-        cone-scalar tips, lever frame for cone-full), for one contact, in a few whole-array steps.
-        """
-        n = omega.size
-        const = self._few_contact_constants()
-        if const is None:  # tip height ≈ 0: the general routine
-            p_mat, kq, dq = self.contact_terms(omega)
-            return (np.asarray(p_mat).reshape(-1, 2, 2)[0] @ _JUMP, np.moveaxis(kq, 0, -1),
-                    np.moveaxis(dq @ amps.T, 0, -1))
-        kind, p_mat, ck, extra = const
-        su = self.stiffness_unit
-        k_re = np.array([float(self.k1), float(self.k2)]) / su  # k1c, k2c = k + iωc (Eq. S3), units EI/L³
-        k_im = np.array([float(self.c1), float(self.c2)]) / su
-        if kind == "spring" and extra is None:  # rigid: Kq = k_c ck, linear in ω
-            kq = np.empty((2, 2, n), complex)
-            kq.real[...] = (k_re[:, None] * ck)[:, :, None]
-            np.multiply((k_im[:, None] * ck)[:, :, None], omega, out=kq.imag)
-            ad = amps[:, (0, 1)].T  # (2, n_out)
-            drive = np.empty((2, amps.shape[0], n), complex)
-            drive.real[...] = (k_re[:, None] * ad + amps[:, (2, _FT)].T * self.force_unit)[:, :, None]
-            np.multiply((k_im[:, None] * ad)[:, :, None], omega, out=drive.imag)
-        else:
-            kk = k_re[:, None] + (1j * k_im)[:, None] * omega  # (2, n)
-            if kind == "spring":  # cone-scalar: k2 in series with the cone (Eq. S18)
-                kk[1] = series_stiffness(kk[1], extra)
-                kq = kk[:, None, :] * ck[:, :, None]
-                drive = kk[:, None, :] * amps[:, (0, 1)].T[:, :, None]
-                af = amps[:, (2, _FT)].T * self.force_unit
-                if af.any():
-                    drive += af[:, :, None]
-            else:  # cone-full: numerators and denominator are linear in β = (1, k1c, k2c, k1c k2c)
-                apex, den = extra
-                beta = np.empty((4, n), complex)
-                beta[0] = 1.0
-                beta[1:3] = kk
-                np.multiply(kk[0], kk[1], out=beta[3])
-                inv = 1.0 / (den @ beta)
-                kq = (ck @ beta).reshape(2, 2, n) * inv
-                nd = np.tensordot(apex, amps, axes=([1], [1])).transpose(0, 2, 1).reshape(-1, 4)  # Dq·amps on β
-                drive = (nd @ beta).reshape(2, amps.shape[0], n) * inv
-        if self.tip_mass_ratio:
-            h = self.h
-            mvec = np.array([-self.tip_mass_ratio, -(h / 4.0) ** 2 * self.tip_mass_ratio])
-            kq = kq + (p_mat * mvec)[:, :, None] * lam
-        return p_mat @ _JUMP, kq, drive
-
-    def _few_contact_constants(self):
-        """Frequency-independent pieces of :meth:`_few_contact` (None: use :meth:`contact_terms`)."""
-        if self._few_const is not None:
-            return self._few_const[0]
-        c, h, su, fu = self.contact, self.h, self.stiffness_unit, self.force_unit
-        tip = self.tip_model
-        if tip == "cone-full" and math.isinf(c.cone_lateral_stiffness) and math.isinf(c.cone_axial_stiffness):
-            tip = "rigid"
-        n, t = apex_frame(self.theta)
-        out = None
-        if h >= 1e-6 and tip != "cone-full":
-            p_mat = np.stack([n, t]) @ np.array([[0.0, 1.0 / h], [1.0, 0.0]])
-            ck = np.array([[n[1], h * n[0]], [t[1], h * t[0]]])
-            cone = c.cone_lateral_stiffness / su if tip == "cone-scalar" else None
-            out = ("spring", p_mat, ck, cone)
-        elif h >= 1e-6:  # cone-full, lever frame: K_eff = (K_c + det K_c adj C)/den, S likewise (Eq. S16)
-            cl, ca = su / c.cone_lateral_stiffness, su / c.cone_axial_stiffness
-            one, k1, k2, dk = np.eye(4)
-            nn, tt = np.outer(n, n), np.outer(t, t)
-            kc = nn[:, :, None] * k1 + tt[:, :, None] * k2  # K_c on β, (2, 2, 4)
-            den = one + cl * kc[0, 0] + ca * kc[1, 1] + cl * ca * dk
-            keff = kc + np.array([[ca, 0.0], [0.0, cl]])[:, :, None] * dk
-            s_op = np.array([[one + ca * kc[1, 1], -ca * kc[0, 1]], [-cl * kc[1, 0], one + cl * kc[0, 0]]])
-            p_mat = np.array([[0.0, 1.0 / h], [1.0, 0.0]])
-            kq = np.stack([keff[:, 1], h * keff[:, 0]], axis=1)  # (2, 2, 4)
-            apex = np.zeros((2, N_CHANNELS, 4))
-            apex[:, 0] = np.einsum("rib,i->rb", keff, n)
-            apex[:, 1] = np.einsum("rib,i->rb", keff, t)
-            apex[:, 2] = np.einsum("rib,i->rb", s_op, n) * fu
-            apex[:, _FT] = np.einsum("rib,i->rb", s_op, t) * fu
-            out = ("beta", p_mat, kq.reshape(4, 4), (apex, den))
-        self._few_const = (out,)
-        return out
-
-    def _few_fields(self, omega: np.ndarray, x: np.ndarray, amps: np.ndarray,
-                    orders: tuple[int, ...]) -> dict[int, np.ndarray]:
+    def _few_fields(self, omega: np.ndarray, x_over_l, amplitudes, orders) -> dict[int, np.ndarray]:
         """:meth:`fields` for one contact at a few shared positions: one fused pass over the frequencies.
 
         The same equations as :meth:`_solve_drives` and :meth:`BeamSolution.fields`: every basis
@@ -665,59 +584,69 @@ class BeamModel:
         a λ-series Σ_k λ^k T[c, k] with a frequency-independent table T (:class:`_FewTable`), so
         all of them come from two real matrix products with the powers λ^k (one for the clamped
         segment, one with fewer terms for the short overhang); the overhang block G and the two
-        contact rows are then eliminated on whole (2, 2, n) stacks and the 2×2 system in (a, b)
-        is solved by row equilibration and partial pivoting, all frequency-last. Where the
-        overhang's block may be singular (|α|·overhang ≥ 1) and is, the general path is used.
+        contact rows (:class:`_FewPlan`) are then eliminated on whole (2, 2, n) stacks and the
+        2×2 system in (a, b) is solved by row equilibration and partial pivoting, all
+        frequency-last. Where the overhang's block may be singular (|α|·overhang ≥ 1) and is,
+        the general path is used.
         """
+        plan = self._few_plan(x_over_l, orders, amplitudes)
         omega = np.asarray(omega, float)
         n = omega.size
-        ls, g = self.lam_scale, self.g
         w_max = float(omega.max())
         if not (w_max > 0.0 and math.isfinite(w_max)):
-            return self.solution(omega, amps).fields(x, orders)
-        u, e = amps[:, _U0], amps[:, _ES]
-        has_u, has_e = bool(u.any()), self._load_matrix is not None and bool(e.any())
-        tab = self._few_table(x, orders).select(has_u, has_e)
+            return self.solution(omega, plan.amps).fields(plan.x, orders)
+        ls, g = self.lam_scale, self.g
         s_max = (ls * w_max * math.sqrt(w_max * w_max + g * g)) ** 0.25  # |α|L at the highest frequency
-        nt = min(ser.n_terms(s_max * tab.x_max), self.n_max)
-        nt_d = min(ser.n_terms(s_max * tab.x_d), nt)
-        pw = np.empty((nt, n), complex)  # λ^k
+        table_c, table_d = plan.tables(s_max)
+        nt = max(table_c.shape[1], table_d.shape[1], 2)
+        pw = np.empty((nt, n), complex)  # λ^k, k < nt
         pw[0] = 1.0
-        lam = pw[1] if nt > 1 else np.empty(n, complex)
+        lam = pw[1]
         np.multiply(omega, omega, out=lam.real)
         lam.real *= ls
         np.multiply(omega, -ls * g, out=lam.imag)
-        for k in range(2, nt):
-            np.multiply(pw[k - 1], lam, out=pw[k])
+        if nt > 2:
+            if n <= 256:
+                pw[2:] = lam
+                np.cumprod(pw[1:], axis=0, out=pw[1:])
+            else:
+                for k in range(2, nt):
+                    np.multiply(pw[k - 1], lam, out=pw[k])
         wf = pw.view(float)
-        y = (tab.table_c[:, :nt] @ wf).view(complex)  # (C, n): the clamped segment's values
-        yd = (tab.table_d[:, :nt_d] @ wf[:nt_d]).view(complex) if tab.table_d.shape[0] else None
-        blk = tab.blocks
-        w = tab.get(y, "w", n)  # (z..z‴ at x_c, [S₃, S₄], n)
-        n_out = amps.shape[0]
+        y = (table_c @ wf[:table_c.shape[1]]).view(complex)  # (C, n): the clamped segment's values
+        tab = plan.table
+        get = tab.get
+        w = get(y, "w", n)  # (z..z‴ at x_c, [S₃, S₄], n)
+        has_u, has_e = plan.has_u, plan.has_e
         pvec = None  # particular state at x_c⁻ (base motion, load), (4, n_out, n)
         if has_u:
-            pvec = tab.get(y, "wu", n)[:, None, :] * u[:, None]
+            pvec = get(y, "wu", n)[:, None, :] * plan.u_col
         if has_e:
-            pe = tab.get(y, "we", n)[:, None, :] * e[:, None]
+            pe = get(y, "we", n)[:, None, :] * plan.e_col
             pvec = pe if pvec is None else pvec + pe
-        pr, kq, drive = self._few_contact(omega, lam, amps)
-        hn = None
+        kq, drive = plan.contact(omega, lam)
+        pr = plan.pr
+        hn = hmat = None
         qmat = np.empty((2, 4, n), complex)
-        if "g" in blk:
-            gm = tab.get(yd, "g", n)  # z″, z‴ of S₁..S₄ at the overhang's end, (2, 4, n)
+        if table_d.shape[0]:
+            yd = (table_d @ wf[:table_d.shape[1]]).view(complex)
+            gm = get(yd, "g", n)  # z″, z‴ of S₁..S₄ at the overhang's end, (2, 4, n)
             g22 = gm[:, 2:4]
-            det = g22[0, 0] * g22[1, 1] - g22[0, 1] * g22[1, 0]
+            det = g22[0, 0] * g22[1, 1]
+            det -= g22[0, 1] * g22[1, 0]
             if s_max * self.layout.overhang >= 1.0:
                 scale = np.abs(g22[0, 0]) ** 2 + np.abs(g22[0, 1] * g22[1, 0])
-                if not np.all(np.abs(det) >= 1e-6 * scale):
-                    return self.solution(omega, amps).fields(x, orders)
-            det = _ADJ_SIGN / det
-            det *= g22[::-1, ::-1].transpose(1, 0, 2)  # G₂₂⁻¹
-            hmat = (det[:, :, None, :] * gm[None, :, 0:2]).sum(1)  # (z″, z‴)⁺ = −hmat q − hn
+                if not (np.abs(det) >= 1e-6 * scale).all():
+                    return self.solution(omega, plan.amps).fields(plan.x, orders)
+            gi = g22[::-1, ::-1].transpose(1, 0, 2) * (_ADJ_SIGN / det)  # G₂₂⁻¹
+            hmat = gi[:, 0, None] * gm[0, None, 0:2]  # G₂₂⁻¹ G₂₁: (z″, z‴)⁺ = −hmat q − hn
+            hmat += gi[:, 1, None] * gm[1, None, 0:2]
             if has_e:
-                hn = (det[:, :, None, :] * (tab.get(yd, "ge", n)[:, None, :] * e[:, None])[None]).sum(1)
-            np.add(kq, (pr[:, :, None, None] * hmat[None]).sum(1), out=qmat[:, 0:2])
+                ge = get(yd, "ge", n)[:, None, :] * plan.e_col  # (2, n_out, n)
+                hn = gi[:, 0, None] * ge[0]
+                hn += gi[:, 1, None] * ge[1]
+            np.add(kq, pr[:, 0, None, None] * hmat[0], out=qmat[:, 0:2])
+            qmat[:, 0:2] += pr[:, 1, None, None] * hmat[1]
         else:
             qmat[:, 0:2] = kq
         qmat[:, 2:4] = pr[:, :, None]
@@ -725,58 +654,62 @@ class BeamModel:
         mat = (qmat[:, :, None, :] * w[None]).sum(1)  # (2, 2, n) on (a, b)
         rhs = drive
         if hn is not None:
-            rhs = rhs - (pr[:, :, None, None] * hn[None]).sum(1)
+            rhs = rhs - pr[:, 0, None, None] * hn[0]
+            rhs -= pr[:, 1, None, None] * hn[1]
         if pvec is not None:
             rhs = rhs - (qmat[:, :, None, :] * pvec[None]).sum(1)
         with np.errstate(divide="ignore", invalid="ignore"):  # row equilibration, partial pivoting
             mag = np.abs(mat)
-            scale = 1.0 / np.maximum(mag[:, 0], mag[:, 1])  # (2, n)
-            swap = mag[1, 0] * scale[1] > mag[0, 0] * scale[0]
+            scale = np.maximum(mag[:, 0], mag[:, 1])  # (2, n)
+            swap = mag[1, 0] * scale[0] > mag[0, 0] * scale[1]
             if swap.any():
                 mat = np.where(swap, mat[::-1], mat)
                 rhs = np.where(swap, rhs[::-1], rhs)
                 scale = np.where(swap, scale[::-1], scale)
+            np.reciprocal(scale, out=scale)
             mat = mat * scale[:, None]
             rhs = rhs * scale[:, None]
             f = mat[1, 0] / mat[0, 0]
-            ab = np.empty((2, n_out, n), complex)  # (a, b)
+            ab = np.empty((2, plan.n_out, n), complex)  # (a, b)
             np.divide(rhs[1] - f * rhs[0], mat[1, 1] - f * mat[0, 1], out=ab[1])
             np.divide(rhs[0] - mat[0, 1] * ab[1], mat[0, 0], out=ab[0])
         # exactly at an undamped eigenfrequency the system is singular and the state infinite
-        nj = len(orders)
         parts = []
-        if "e1" in blk:
-            e1 = tab.get(y, "e1", n)  # (nj, 2, n1, n)
-            v = (e1[:, :, None] * ab[None, :, :, None, :]).sum(1)
+        if tab.n1:
+            e1 = get(y, "e1", n)  # (nj, 2, n1, n)
+            v = e1[:, 0, None] * ab[0, None, :, None]
+            v += e1[:, 1, None] * ab[1, None, :, None]
             if has_u:
-                v += tab.get(y, "e1u", n)[:, None] * u[None, :, None, None]
+                v += get(y, "e1u", n)[:, None] * plan.u_eval
             if has_e:
-                v += tab.get(y, "e1e", n)[:, None] * e[None, :, None, None]
+                v += get(y, "e1e", n)[:, None] * plan.e_eval
             parts.append((tab.i1, v))
-        if tab.i2.size:
+        if tab.n2:
             state = (w[:, :, None, :] * ab[None]).sum(1)  # z..z‴ at x_c⁻, (4, n_out, n)
             if pvec is not None:
                 state += pvec
             if tab.cubic is not None:  # m2: Eq. S11 from the state at x_c⁻
                 v = (tab.cubic[:, :, None, :, None] * state[None, :, :, None, :]).sum(1)
             else:  # overhang: initial-value basis from (z, z′, z″⁺, z‴⁺) + the load's particular part
-                coef = np.empty((4, n_out, n), complex)
+                coef = np.empty((4, plan.n_out, n), complex)
                 coef[0:2] = state[0:2]
-                coef[2:4] = (hmat[:, :, None, :] * state[None, 0:2]).sum(1)
+                np.multiply(hmat[:, 0, None], state[0], out=coef[2:4])
+                coef[2:4] += hmat[:, 1, None] * state[1]
                 if hn is not None:
                     coef[2:4] += hn
                 coef[2:4] *= -1.0
-                v = (tab.get(yd, "e2", n)[:, :, None] * coef[None, :, :, None, :]).sum(1)
+                v = (get(yd, "e2", n)[:, :, None] * coef[None, :, :, None, :]).sum(1)
                 if has_e:
-                    v += tab.get(yd, "e2e", n)[:, None] * e[None, :, None, None]
+                    v += get(yd, "e2e", n)[:, None] * plan.e_eval
             parts.append((tab.i2, v))
         if len(parts) == 1:
             res = parts[0][1]
         else:
-            res = np.empty((nj, n_out, x.size, n), complex)
+            res = np.empty(parts[0][1].shape[:2] + (tab.n1 + tab.n2, n), complex)
             for idx, v in parts:
                 res[:, :, idx] = v
-        return {j: np.moveaxis(res[jj], -1, 0) for jj, j in enumerate(orders)}
+        res = res.transpose(0, 3, 1, 2)  # (nj, n, n_out, nx)
+        return {j: res[jj] for jj, j in enumerate(tab.orders)}
 
 
 #: Signs of the adjugate of a stack of 2×2 matrices laid out (2, 2, n).
@@ -809,6 +742,7 @@ class _FewTable:
         in1 = x <= lay.contact * (1 + 1e-15)
         self.i1, self.i2 = np.nonzero(in1)[0], np.nonzero(~in1)[0]
         x1, x2 = x[self.i1], x[self.i2] - lay.contact
+        self.n1, self.n2, self.orders = x1.size, x2.size, orders
         self.x_max, self.x_d = lay.contact, lay.overhang
 
         def power(xs, r, j):  # (nmax, nx)
@@ -876,6 +810,120 @@ class _FewTable:
         start, stop, shape = self.blocks[name]
         return y[start:stop].reshape(shape + (n,))
 
+
+
+class _FewPlan:
+    """The frequency-independent part of one :meth:`BeamModel._few_fields` call (positions, orders, drives).
+
+    Holds the table blocks of the drives in use, the drive amplitudes shaped for the kernel,
+    and the contact rows of :meth:`BeamModel.contact_terms` reduced to constants: for one contact
+    the impedances are k + iωc (Eq. S3), so a rigid tip's rows are constant + iω·constant, a
+    cone-scalar tip's are linear in (k1c, k2c_eff) (Eq. S18) and a cone-full tip's (Eq. S16) are
+    N(β)/den(β) with numerators and denominator linear in β = (1, k1c, k2c, k1c k2c). The frames
+    are those of :meth:`BeamModel.contact_terms` (spring frame for rigid and cone-scalar tips,
+    lever frame for cone-full); a tip height ≈ 0 uses :meth:`BeamModel.contact_terms` itself.
+    """
+
+    def __init__(self, bm: BeamModel, table: _FewTable, x: np.ndarray, amps: np.ndarray) -> None:
+        self.bm, self.x, self.amps = bm, x, amps
+        self.n_out = amps.shape[0]
+        u, e = amps[:, _U0], amps[:, _ES]
+        self.has_u, self.has_e = bool(u.any()), bm._load_matrix is not None and bool(e.any())
+        self.table = table.select(self.has_u, self.has_e)
+        self.u_col, self.e_col = u[:, None] + 0j, e[:, None] + 0j
+        self.u_eval, self.e_eval = u[None, :, None, None] + 0j, e[None, :, None, None] + 0j
+        self._tables: dict = {}
+        c, h, su, fu = bm.contact, bm.h, bm.stiffness_unit, bm.force_unit
+        tip = bm.tip_model
+        if tip == "cone-full" and math.isinf(c.cone_lateral_stiffness) and math.isinf(c.cone_axial_stiffness):
+            tip = "rigid"
+        n, t = apex_frame(bm.theta)
+        self.k_re = np.array([float(bm.k1), float(bm.k2)]) / su  # k1c, k2c = k_re + iω k_im (EI/L³)
+        self.k_im = np.array([float(bm.c1), float(bm.c2)]) / su
+        ad, af = amps[:, (0, 1)].T, amps[:, (2, _FT)].T * fu  # (2, n_out): sample and tip-force drives
+        p_mat = None
+        if h < 1e-6:
+            self.kind = "general"
+        elif tip != "cone-full":  # spring frame: rows k1c (Aᵀn)ᵀ, k2c (Aᵀt)ᵀ
+            p_mat = np.stack([n, t]) @ np.array([[0.0, 1.0 / h], [1.0, 0.0]])
+            ck = np.array([[n[1], h * n[0]], [t[1], h * t[0]]])
+            if tip == "rigid":
+                self.kind = "rigid"
+                self.kq_re = (self.k_re[:, None] * ck)[:, :, None]
+                self.kq_im = (self.k_im[:, None] * ck)[:, :, None]
+                self.dr_re = (self.k_re[:, None] * ad + af)[:, :, None]
+                self.dr_im = (self.k_im[:, None] * ad)[:, :, None]
+            else:
+                self.kind = "cone-scalar"
+                self.cone = c.cone_lateral_stiffness / su
+                self.ck, self.ad, self.af = ck[:, :, None], ad[:, :, None], af[:, :, None]
+        else:  # cone-full, lever frame: K_eff = (K_c + det K_c adj C)/den, S likewise (Eq. S16)
+            self.kind = "cone-full"
+            cl, ca = su / c.cone_lateral_stiffness, su / c.cone_axial_stiffness
+            one, k1, k2, dk = np.eye(4)
+            nn, tt = np.outer(n, n), np.outer(t, t)
+            kc = nn[:, :, None] * k1 + tt[:, :, None] * k2  # K_c on β, (2, 2, 4)
+            self.den = one + cl * kc[0, 0] + ca * kc[1, 1] + cl * ca * dk
+            keff = kc + np.array([[ca, 0.0], [0.0, cl]])[:, :, None] * dk
+            s_op = np.array([[one + ca * kc[1, 1], -ca * kc[0, 1]], [-cl * kc[1, 0], one + cl * kc[0, 0]]])
+            p_mat = np.array([[0.0, 1.0 / h], [1.0, 0.0]])
+            self.ck = np.stack([keff[:, 1], h * keff[:, 0]], axis=1).reshape(4, 4)  # Kq·den on β
+            dq = (np.einsum("rib,i,o->rob", keff, n, ad[0]) + np.einsum("rib,i,o->rob", keff, t, ad[1])
+                  + np.einsum("rib,i,o->rob", s_op, n, af[0]) + np.einsum("rib,i,o->rob", s_op, t, af[1]))
+            self.nd = dq.reshape(-1, 4)  # Dq·amplitudes·den on β, (2·n_out, 4)
+        if p_mat is None:
+            p_mat = np.asarray(bm.contact_terms(np.array([1.0]))[0]).reshape(-1, 2, 2)[0]
+        self.p_mat, self.pr = p_mat, p_mat @ _JUMP  # P and P R (R of _JUMP)
+        self.mass = None
+        if bm.tip_mass_ratio:  # Kq += P diag(−m_T/m λ, −(H/4)² m_T/m λ) (Eqs. S6, S8)
+            mvec = np.array([-bm.tip_mass_ratio, -(h / 4.0) ** 2 * bm.tip_mass_ratio])
+            self.mass = (p_mat * mvec)[:, :, None] + 0j
+
+    def tables(self, s_max: float) -> tuple[np.ndarray, np.ndarray]:
+        """Contiguous tables of the clamped segment and the overhang, truncated for |α|L ≤ ``s_max``."""
+        bm, tab = self.bm, self.table
+        nt = min(ser.n_terms(s_max * tab.x_max), bm.n_max)
+        nt_d = min(ser.n_terms(s_max * tab.x_d), nt) if tab.table_d.shape[0] else 0
+        hit = self._tables.get((nt, nt_d))
+        if hit is None:
+            hit = self._tables[(nt, nt_d)] = (np.ascontiguousarray(tab.table_c[:, :nt]),
+                                              np.ascontiguousarray(tab.table_d[:, :nt_d]))
+        return hit
+
+    def contact(self, omega: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Kq (2, 2, n) and Dq·amplitudes (2, n_out, n) at the frequencies ``omega``."""
+        n = omega.size
+        kind = self.kind
+        if kind == "rigid":
+            kq = np.empty((2, 2, n), complex)
+            kq.real[...] = self.kq_re
+            np.multiply(self.kq_im, omega, out=kq.imag)
+            drive = np.empty((2, self.n_out, n), complex)
+            drive.real[...] = self.dr_re
+            np.multiply(self.dr_im, omega, out=drive.imag)
+        elif kind == "general":
+            _, kq, dq = self.bm.contact_terms(omega)
+            kq, drive = kq.transpose(1, 2, 0), (dq @ self.amps.T).transpose(1, 2, 0)
+        else:
+            kk = np.empty((2, n), complex)
+            kk.real[...] = self.k_re[:, None]
+            np.multiply(self.k_im[:, None], omega, out=kk.imag)
+            if kind == "cone-scalar":  # k2 in series with the cone (Eq. S18)
+                kk[1] = series_stiffness(kk[1], self.cone)
+                kq = kk[:, None, :] * self.ck
+                drive = kk[:, None, :] * self.ad
+                drive += self.af
+            else:  # cone-full
+                beta = np.empty((4, n), complex)
+                beta[0] = 1.0
+                beta[1:3] = kk
+                np.multiply(kk[0], kk[1], out=beta[3])
+                inv = 1.0 / (self.den @ beta)
+                kq = (self.ck @ beta).reshape(2, 2, n) * inv
+                drive = (self.nd @ beta).reshape(2, self.n_out, n) * inv
+        if self.mass is not None:
+            kq = kq + self.mass * lam
+        return kq, drive
 
 def cubic_extrapolation(state: np.ndarray, xi: np.ndarray, order: int = 0) -> np.ndarray:
     """Cubic extrapolation across the overhang (Eq. S11) and its ξ-derivatives.

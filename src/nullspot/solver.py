@@ -27,6 +27,7 @@ with a compliant cone (full 2×2 balance by default).
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,6 +57,9 @@ CLOSED_FORM_POSITIONS = 16
 #: Up to this many shared positions (one contact, real frequencies) :meth:`BeamModel.fields` runs
 #: the fused few-position kernel (:meth:`BeamModel._few_fields`).
 FEW_POSITIONS = 16
+#: Frequencies per block of the few-position kernel: its reused workspace is ~0.4 kB per frequency
+#: and position, so a block stays in cache and no call allocates (and page-faults) fresh temporaries.
+_FEW_CHUNK = 4096
 _ES = CHANNELS.index("electrostatic")
 _U0 = CHANNELS.index("u0")
 _FT = CHANNELS.index("f0_lateral")
@@ -597,119 +601,161 @@ class BeamModel:
             return self.solution(omega, plan.amps).fields(plan.x, orders)
         ls, g = self.lam_scale, self.g
         s_max = (ls * w_max * math.sqrt(w_max * w_max + g * g)) ** 0.25  # |α|L at the highest frequency
-        table_c, table_d = plan.tables(s_max)
-        nt = max(table_c.shape[1], table_d.shape[1], 2)
-        pw = np.empty((nt, n), complex)  # λ^k, k < nt
-        pw[0] = 1.0
-        lam = pw[1]
-        np.multiply(omega, omega, out=lam.real)
-        lam.real *= ls
-        np.multiply(omega, -ls * g, out=lam.imag)
-        if nt > 2:
-            if n <= 256:
-                pw[2:] = lam
-                np.cumprod(pw[1:], axis=0, out=pw[1:])
-            else:
-                for k in range(2, nt):
-                    np.multiply(pw[k - 1], lam, out=pw[k])
-        wf = pw.view(float)
-        y = (table_c @ wf[:table_c.shape[1]]).view(complex)  # (C, n): the clamped segment's values
+        if s_max * self.layout.overhang >= 1.0 and self._overhang_singular(omega):
+            return self.solution(omega, plan.amps).fields(plan.x, orders)
         tab = plan.table
-        get = tab.get
+        if not tab.contiguous:
+            return self.solution(omega, plan.amps).fields(plan.x, orders)
+        table_c, table_d = plan.tables(s_max)
+        res = np.empty((len(tab.orders), n, plan.n_out, tab.n1 + tab.n2), complex)
+        out = res.transpose(0, 2, 3, 1)  # (nj, n_out, nx, n) view the kernel writes into
+        chunk = _FEW_CHUNK
+        ws = plan.workspace(min(n, chunk))
+        for i in range(0, n, chunk):
+            m = min(chunk, n - i)
+            if m != ws.n:
+                ws = plan.workspace(m, keep=False)
+            self._few_kernel(omega[i:i + m], plan, ws, table_c, table_d, out[..., i:i + m])
+        return {j: res[jj] for jj, j in enumerate(tab.orders)}
+
+    def _overhang_singular(self, omega: np.ndarray) -> bool:
+        """True where the overhang's free-end block G₂₂ is near-singular at some of ``omega`` (see :meth:`_solve_drives`)."""
+        lam = self.lam(omega)
+        _, d, _, _ = self._ends(lam, with_load=False)
+        d1, d2, d4 = d[0], d[1], lam * d[3]
+        det = d1 * d1 - d2 * d4
+        return not bool(np.all(np.abs(det) >= 1e-6 * (np.abs(d1) ** 2 + np.abs(d2 * d4))))
+
+    def _few_kernel(self, omega, plan: "_FewPlan", ws: "_FewWorkspace", table_c, table_d, out) -> None:
+        """One block of :meth:`_few_fields`: all temporaries live in the reused workspace ``ws``."""
+        mul, add, sub = np.multiply, np.add, np.subtract
+        n = omega.size
+        nt_c, nt_d = table_c.shape[1], table_d.shape[1]
+        nt = max(nt_c, nt_d, 2)
+        pw = ws.pw[:nt]  # λ^k
+        lam = pw[1]
+        ls = self.lam_scale
+        mul(omega, omega, out=lam.real)
+        lam.real *= ls
+        mul(omega, -ls * self.g, out=lam.imag)
+        for k in range(2, nt):
+            mul(pw[k - 1], lam, out=pw[k])
+        wf = ws.pw_f[:nt]
+        np.matmul(table_c, wf[:nt_c], out=ws.y_f)  # every basis value of the clamped segment
+        tab, get, y = plan.table, plan.table.get, ws.y
         w = get(y, "w", n)  # (z..z‴ at x_c, [S₃, S₄], n)
         has_u, has_e = plan.has_u, plan.has_e
         pvec = None  # particular state at x_c⁻ (base motion, load), (4, n_out, n)
-        if has_u:
-            pvec = get(y, "wu", n)[:, None, :] * plan.u_col
-        if has_e:
-            pe = get(y, "we", n)[:, None, :] * plan.e_col
-            pvec = pe if pvec is None else pvec + pe
-        kq, drive = plan.contact(omega, lam)
-        pr = plan.pr
-        hn = hmat = None
-        qmat = np.empty((2, 4, n), complex)
-        if table_d.shape[0]:
-            yd = (table_d @ wf[:table_d.shape[1]]).view(complex)
-            gm = get(yd, "g", n)  # z″, z‴ of S₁..S₄ at the overhang's end, (2, 4, n)
-            g22 = gm[:, 2:4]
-            det = g22[0, 0] * g22[1, 1]
-            det -= g22[0, 1] * g22[1, 0]
-            if s_max * self.layout.overhang >= 1.0:
-                scale = np.abs(g22[0, 0]) ** 2 + np.abs(g22[0, 1] * g22[1, 0])
-                if not (np.abs(det) >= 1e-6 * scale).all():
-                    return self.solution(omega, plan.amps).fields(plan.x, orders)
-            gi = g22[::-1, ::-1].transpose(1, 0, 2) * (_ADJ_SIGN / det)  # G₂₂⁻¹
-            hmat = gi[:, 0, None] * gm[0, None, 0:2]  # G₂₂⁻¹ G₂₁: (z″, z‴)⁺ = −hmat q − hn
-            hmat += gi[:, 1, None] * gm[1, None, 0:2]
+        if has_u or has_e:
+            pvec = ws.pvec
+            if has_u:
+                mul(get(y, "wu", n)[:, None, :], plan.u_col, out=pvec)
             if has_e:
-                ge = get(yd, "ge", n)[:, None, :] * plan.e_col  # (2, n_out, n)
-                hn = gi[:, 0, None] * ge[0]
-                hn += gi[:, 1, None] * ge[1]
-            np.add(kq, pr[:, 0, None, None] * hmat[0], out=qmat[:, 0:2])
-            qmat[:, 0:2] += pr[:, 1, None, None] * hmat[1]
+                if has_u:
+                    pvec += get(y, "we", n)[:, None, :] * plan.e_col
+                else:
+                    mul(get(y, "we", n)[:, None, :], plan.e_col, out=pvec)
+        kq, drive = plan.contact(omega, lam, ws)
+        pr = plan.pr_c
+        qmat, t22 = ws.qmat, ws.t22
+        hn = hmat = yd = None
+        if nt_d:
+            np.matmul(table_d, wf[:nt_d], out=ws.yd_f)
+            yd = ws.yd
+            gm = get(yd, "g", n)  # z″, z‴ of S₁..S₄ at the overhang's end, (2, 4, n)
+            g00, g01, g10, g11 = gm[0, 2], gm[0, 3], gm[1, 2], gm[1, 3]
+            inv, gi = ws.v1, ws.gi
+            mul(g00, g11, out=inv)
+            inv -= mul(g01, g10, out=ws.v2)
+            np.reciprocal(inv, out=inv)
+            mul(g11, inv, out=gi[0, 0])  # G₂₂⁻¹ = adj G₂₂ / det
+            mul(g00, inv, out=gi[1, 1])
+            np.negative(inv, out=inv)
+            mul(g01, inv, out=gi[0, 1])
+            mul(g10, inv, out=gi[1, 0])
+            hmat = ws.hmat  # G₂₂⁻¹ G₂₁: (z″, z‴)⁺ = −hmat q − hn
+            mul(gi[:, 0, None], gm[0, None, 0:2], out=hmat)
+            hmat += mul(gi[:, 1, None], gm[1, None, 0:2], out=t22)
+            if has_e:
+                ge = get(yd, "ge", n)
+                hn, tn = ws.hn, ws.t2n
+                mul(gi[:, 0, None] * ge[0], plan.e_col[None], out=hn)
+                hn += mul(gi[:, 1, None] * ge[1], plan.e_col[None], out=tn)
+            q2 = qmat[:, 0:2]
+            mul(pr[:, 0, None, None], hmat[0], out=q2)
+            q2 += mul(pr[:, 1, None, None], hmat[1], out=t22)
+            q2 += kq
         else:
             qmat[:, 0:2] = kq
-        qmat[:, 2:4] = pr[:, :, None]
         # contact rows P R (y⁻ − y⁺) + Kq q = D: [Kq + P R hmat, P R] (z, z′, z″, z‴)⁻ = D − P R hn
-        mat = (qmat[:, :, None, :] * w[None]).sum(1)  # (2, 2, n) on (a, b)
-        rhs = drive
+        mat = ws.mat
+        mul(qmat[:, 0, None], w[0], out=mat)
+        for k in range(1, 4):
+            mat += mul(qmat[:, k, None], w[k], out=t22)
+        rhs, tn = ws.rhs, ws.t2n
+        rhs[...] = drive
         if hn is not None:
-            rhs = rhs - pr[:, 0, None, None] * hn[0]
-            rhs -= pr[:, 1, None, None] * hn[1]
+            rhs -= mul(pr[:, 0, None, None], hn[0], out=tn)
+            rhs -= mul(pr[:, 1, None, None], hn[1], out=tn)
         if pvec is not None:
-            rhs = rhs - (qmat[:, :, None, :] * pvec[None]).sum(1)
+            for k in range(4):
+                rhs -= mul(qmat[:, k, None], pvec[k], out=tn)
         with np.errstate(divide="ignore", invalid="ignore"):  # row equilibration, partial pivoting
-            mag = np.abs(mat)
-            scale = np.maximum(mag[:, 0], mag[:, 1])  # (2, n)
-            swap = mag[1, 0] * scale[0] > mag[0, 0] * scale[1]
+            mag, scale = ws.mag, ws.scale
+            np.abs(mat, out=mag)
+            np.maximum(mag[:, 0], mag[:, 1], out=scale)
+            swap = mul(mag[1, 0], scale[0], out=ws.r1) > mul(mag[0, 0], scale[1], out=ws.r2)
             if swap.any():
-                mat = np.where(swap, mat[::-1], mat)
-                rhs = np.where(swap, rhs[::-1], rhs)
-                scale = np.where(swap, scale[::-1], scale)
+                mat[...] = np.where(swap, mat[::-1], mat)
+                rhs[...] = np.where(swap, rhs[::-1], rhs)
+                scale[...] = np.where(swap, scale[::-1], scale)
             np.reciprocal(scale, out=scale)
-            mat = mat * scale[:, None]
-            rhs = rhs * scale[:, None]
-            f = mat[1, 0] / mat[0, 0]
-            ab = np.empty((2, plan.n_out, n), complex)  # (a, b)
-            np.divide(rhs[1] - f * rhs[0], mat[1, 1] - f * mat[0, 1], out=ab[1])
-            np.divide(rhs[0] - mat[0, 1] * ab[1], mat[0, 0], out=ab[0])
+            sc = ws.scale_c
+            sc[...] = scale
+            mat *= sc[:, None]
+            rhs *= sc[:, None]
+            f = np.divide(mat[1, 0], mat[0, 0], out=ws.v1)
+            ab = ws.ab  # (a, b), (2, n_out, n)
+            den = sub(mat[1, 1], mul(f, mat[0, 1], out=ws.v2), out=ws.v2)
+            sub(rhs[1], mul(f, rhs[0], out=ab[1]), out=ab[1])
+            ab[1] /= den
+            sub(rhs[0], mul(mat[0, 1], ab[1], out=ab[0]), out=ab[0])
+            ab[0] /= mat[0, 0]
         # exactly at an undamped eigenfrequency the system is singular and the state infinite
-        parts = []
         if tab.n1:
             e1 = get(y, "e1", n)  # (nj, 2, n1, n)
-            v = e1[:, 0, None] * ab[0, None, :, None]
-            v += e1[:, 1, None] * ab[1, None, :, None]
+            o1 = out[:, :, tab.s1]
+            t1 = ws.t_e1
+            mul(e1[:, 0, None], ab[0, None, :, None], out=o1)
+            o1 += mul(e1[:, 1, None], ab[1, None, :, None], out=t1)
             if has_u:
-                v += get(y, "e1u", n)[:, None] * plan.u_eval
+                o1 += mul(get(y, "e1u", n)[:, None], plan.u_eval, out=t1)
             if has_e:
-                v += get(y, "e1e", n)[:, None] * plan.e_eval
-            parts.append((tab.i1, v))
+                o1 += mul(get(y, "e1e", n)[:, None], plan.e_eval, out=t1)
         if tab.n2:
-            state = (w[:, :, None, :] * ab[None]).sum(1)  # z..z‴ at x_c⁻, (4, n_out, n)
+            state = ws.state  # z..z‴ at x_c⁻, (4, n_out, n)
+            mul(w[:, 0, None], ab[0], out=state)
+            state += mul(w[:, 1, None], ab[1], out=ws.t4n)
             if pvec is not None:
                 state += pvec
+            o2 = out[:, :, tab.s2]
             if tab.cubic is not None:  # m2: Eq. S11 from the state at x_c⁻
-                v = (tab.cubic[:, :, None, :, None] * state[None, :, :, None, :]).sum(1)
+                o2[...] = (tab.cubic[:, :, None, :, None] * state[None, :, :, None, :]).sum(1)
             else:  # overhang: initial-value basis from (z, z′, z″⁺, z‴⁺) + the load's particular part
-                coef = np.empty((4, plan.n_out, n), complex)
+                coef = ws.coef
                 coef[0:2] = state[0:2]
-                np.multiply(hmat[:, 0, None], state[0], out=coef[2:4])
-                coef[2:4] += hmat[:, 1, None] * state[1]
+                mul(hmat[:, 0, None], state[0], out=coef[2:4])
+                coef[2:4] += mul(hmat[:, 1, None], state[1], out=tn)
                 if hn is not None:
                     coef[2:4] += hn
-                coef[2:4] *= -1.0
-                v = (get(yd, "e2", n)[:, :, None] * coef[None, :, :, None, :]).sum(1)
+                np.negative(coef[2:4], out=coef[2:4])
+                e2 = get(yd, "e2", n)
+                t2 = ws.t_e2
+                mul(e2[:, 0, None], coef[0, None, :, None], out=o2)
+                for k in range(1, 4):
+                    o2 += mul(e2[:, k, None], coef[k, None, :, None], out=t2)
                 if has_e:
-                    v += get(yd, "e2e", n)[:, None] * plan.e_eval
-            parts.append((tab.i2, v))
-        if len(parts) == 1:
-            res = parts[0][1]
-        else:
-            res = np.empty(parts[0][1].shape[:2] + (tab.n1 + tab.n2, n), complex)
-            for idx, v in parts:
-                res[:, :, idx] = v
-        res = res.transpose(0, 3, 1, 2)  # (nj, n, n_out, nx)
-        return {j: res[jj] for jj, j in enumerate(tab.orders)}
+                    o2 += mul(get(yd, "e2e", n)[:, None], plan.e_eval, out=t2)
 
 
 #: Signs of the adjugate of a stack of 2×2 matrices laid out (2, 2, n).
@@ -743,6 +789,10 @@ class _FewTable:
         self.i1, self.i2 = np.nonzero(in1)[0], np.nonzero(~in1)[0]
         x1, x2 = x[self.i1], x[self.i2] - lay.contact
         self.n1, self.n2, self.orders = x1.size, x2.size, orders
+        contiguous = [idx.size == 0 or idx[-1] - idx[0] + 1 == idx.size for idx in (self.i1, self.i2)]
+        self.contiguous = all(contiguous)  # each segment's positions one run (else: the general path)
+        self.s1, self.s2 = (slice(int(idx[0]), int(idx[-1]) + 1) if idx.size else slice(0, 0)
+                            for idx in (self.i1, self.i2))
         self.x_max, self.x_d = lay.contact, lay.overhang
 
         def power(xs, r, j):  # (nmax, nx)
@@ -874,6 +924,8 @@ class _FewPlan:
         if p_mat is None:
             p_mat = np.asarray(bm.contact_terms(np.array([1.0]))[0]).reshape(-1, 2, 2)[0]
         self.p_mat, self.pr = p_mat, p_mat @ _JUMP  # P and P R (R of _JUMP)
+        self.pr_c = self.pr + 0j
+        self._workspaces: dict = {}
         self.mass = None
         if bm.tip_mass_ratio:  # Kq += P diag(−m_T/m λ, −(H/4)² m_T/m λ) (Eqs. S6, S8)
             mvec = np.array([-bm.tip_mass_ratio, -(h / 4.0) ** 2 * bm.tip_mass_ratio])
@@ -890,15 +942,27 @@ class _FewPlan:
                                               np.ascontiguousarray(tab.table_d[:, :nt_d]))
         return hit
 
-    def contact(self, omega: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Kq (2, 2, n) and Dq·amplitudes (2, n_out, n) at the frequencies ``omega``."""
+    def workspace(self, n: int, keep: bool = True) -> "_FewWorkspace":
+        """The temporaries of :meth:`BeamModel._few_kernel` for blocks of ``n`` frequencies (reused per thread)."""
+        key = (threading.get_ident(), n)
+        ws = self._workspaces.get(key)
+        if ws is None:
+            ws = _FewWorkspace(self, n)
+            if keep:
+                if len(self._workspaces) > 4:
+                    self._workspaces.clear()
+                self._workspaces[key] = ws
+        return ws
+
+    def contact(self, omega: np.ndarray, lam: np.ndarray, ws: "_FewWorkspace") -> tuple[np.ndarray, np.ndarray]:
+        """Kq (2, 2, n) and Dq·amplitudes (2, n_out, n) at the frequencies ``omega`` (λ = ``lam``)."""
         n = omega.size
         kind = self.kind
         if kind == "rigid":
-            kq = np.empty((2, 2, n), complex)
+            kq = ws.kq
             kq.real[...] = self.kq_re
             np.multiply(self.kq_im, omega, out=kq.imag)
-            drive = np.empty((2, self.n_out, n), complex)
+            drive = ws.drive
             drive.real[...] = self.dr_re
             np.multiply(self.dr_im, omega, out=drive.imag)
         elif kind == "general":
@@ -924,6 +988,32 @@ class _FewPlan:
         if self.mass is not None:
             kq = kq + self.mass * lam
         return kq, drive
+
+
+class _FewWorkspace:
+    """Preallocated temporaries of one :class:`_FewPlan` for blocks of ``n`` frequencies (complex unless noted)."""
+
+    def __init__(self, plan: _FewPlan, n: int) -> None:
+        tab, no = plan.table, plan.n_out
+        nj = len(tab.orders)
+        self.n = n
+        self.pw = np.empty((plan.bm.n_max, n), complex)
+        self.pw[0] = 1.0
+        self.pw_f = self.pw.view(float)
+        self.y_f = np.empty((tab.table_c.shape[0], 2 * n))
+        self.yd_f = np.empty((tab.table_d.shape[0], 2 * n))
+        self.y, self.yd = self.y_f.view(complex), self.yd_f.view(complex)
+        c = complex
+        self.kq, self.gi, self.hmat, self.t22, self.mat = (np.empty((2, 2, n), c) for _ in range(5))
+        self.drive, self.hn, self.t2n, self.rhs, self.ab = (np.empty((2, no, n), c) for _ in range(5))
+        self.pvec, self.state, self.t4n, self.coef = (np.empty((4, no, n), c) for _ in range(4))
+        self.qmat = np.empty((2, 4, n), c)
+        self.qmat[:, 2:4] = plan.pr_c[:, :, None]
+        self.v1, self.v2 = np.empty(n, c), np.empty(n, c)
+        self.mag, self.scale, self.scale_c = np.empty((2, 2, n)), np.empty((2, n)), np.empty((2, n), c)
+        self.r1, self.r2 = np.empty(n), np.empty(n)
+        self.t_e1 = np.empty((nj, no, tab.n1, n), c)
+        self.t_e2 = np.empty((nj, no, tab.n2, n), c)
 
 def cubic_extrapolation(state: np.ndarray, xi: np.ndarray, order: int = 0) -> np.ndarray:
     """Cubic extrapolation across the overhang (Eq. S11) and its ξ-derivatives.

@@ -16,6 +16,7 @@ series instead. Field maps on many positions keep the series (two real matrix pr
 
 from __future__ import annotations
 
+from bisect import bisect_left
 from math import lgamma, log
 
 import numpy as np
@@ -34,10 +35,18 @@ def n_terms(s_max: float, tol: float = 1e-18) -> int:
     if s_max <= 1e-300:
         return 2
     ls = log(s_max)
-    n = 2
-    while 4 * n * ls - lgamma(4 * n + 1.0) > log(tol):
+    log_tol = log(tol)
+    # start from the tabulated bound (the stopping values log s_n grow with n), then check exactly
+    n = 2 + bisect_left(_LOG_S_STOP, ls) if tol == 1e-18 else 2
+    while n > 2 and not 4 * (n - 1) * ls - lgamma(4 * (n - 1) + 1.0) > log_tol:
+        n -= 1
+    while 4 * n * ls - lgamma(4 * n + 1.0) > log_tol:
         n += 1
     return n + 1
+
+
+#: log s_n below which n_terms stops at n (n = 2, 3, …) for the default tolerance 1e-18.
+_LOG_S_STOP = [(log(1e-18) + lgamma(4 * n + 1.0)) / (4 * n) for n in range(2, 400)]
 
 
 #: Below this |α|x the closed-form S₃, S₄ lose digits to cancellation (cosh s − cos s ≈ s²,

@@ -597,7 +597,7 @@ class BeamModel:
         omega = np.asarray(omega, float)
         n = omega.size
         w_max = float(omega.max())
-        if not (w_max > 0.0 and math.isfinite(w_max)):
+        if not (math.isfinite(w_max) and float(omega.min()) > 0.0):  # NaN, inf, ω ≤ 0: the general path
             return self.solution(omega, plan.amps).fields(plan.x, orders)
         ls, g = self.lam_scale, self.g
         s_max = (ls * w_max * math.sqrt(w_max * w_max + g * g)) ** 0.25  # |α|L at the highest frequency
@@ -926,6 +926,7 @@ class _FewPlan:
         self.p_mat, self.pr = p_mat, p_mat @ _JUMP  # P and P R (R of _JUMP)
         self.pr_c = self.pr + 0j
         self._workspaces: dict = {}
+        self._last: tuple = (None, None)  # (s_max, tables) of the previous call
         self.mass = None
         if bm.tip_mass_ratio:  # Kq += P diag(−m_T/m λ, −(H/4)² m_T/m λ) (Eqs. S6, S8)
             mvec = np.array([-bm.tip_mass_ratio, -(h / 4.0) ** 2 * bm.tip_mass_ratio])
@@ -933,6 +934,8 @@ class _FewPlan:
 
     def tables(self, s_max: float) -> tuple[np.ndarray, np.ndarray]:
         """Contiguous tables of the clamped segment and the overhang, truncated for |α|L ≤ ``s_max``."""
+        if s_max == self._last[0]:
+            return self._last[1]
         bm, tab = self.bm, self.table
         nt = min(ser.n_terms(s_max * tab.x_max), bm.n_max)
         nt_d = min(ser.n_terms(s_max * tab.x_d), nt) if tab.table_d.shape[0] else 0
@@ -940,6 +943,7 @@ class _FewPlan:
         if hit is None:
             hit = self._tables[(nt, nt_d)] = (np.ascontiguousarray(tab.table_c[:, :nt]),
                                               np.ascontiguousarray(tab.table_d[:, :nt_d]))
+        self._last = (s_max, hit)
         return hit
 
     def workspace(self, n: int, keep: bool = True) -> "_FewWorkspace":

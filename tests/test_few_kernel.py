@@ -1,0 +1,100 @@
+"""The fused few-position kernel of ``BeamModel.fields`` (issue #13) against the general path.
+
+``BeamModel.fields`` at ≤ FEW_POSITIONS shared positions for one contact takes every basis value
+from λ-series tables and eliminates the contact and overhang rows on frequency-last stacks; the
+general path (``BeamModel.solution(...).fields``: closed-form Krylov functions, the reduced solve
+of ``_solve_drives``) is an independent evaluation of the same equations (Eq. S10). Both lose
+~ε·e^{|α|L} to the clamped beam's growing/decaying cancellation and ε·cond near an
+eigenfrequency, so they must agree to 1e-11 + 1e-14·e^{|α|L} + 1e-15·cond of the field scale
+at each frequency (largest |d^j z/dx^j| over the lever; the tolerance of test_reduced_solve.py),
+far inside the 1e-5 agreement with the independent references.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import nullspot as ns
+from nullspot import solver
+from nullspot.drive import unit_amplitudes
+
+ALL_CHANNELS = np.array([1e-12, 1e-12, 1e-10, 3.0, 1e-12, 1e-10])
+X_BOTH = np.array([0.0, 0.3, 0.9, 0.97, 0.999, 1.0])  # both segments (x_c/L = 0.952 for Multi75E-G)
+
+
+def _general(bm, omega, x, amps, orders=(0, 1, 2, 3)):
+    return bm.solution(omega, amps).fields(x, orders)
+
+
+def _check(bm, omega, x, amps, orders=(0, 1, 2, 3)):
+    got = bm.fields(omega, x, amps, orders)
+    ref = _general(bm, omega, x, amps, orders)
+    # the field scale of each frequency: over the whole lever (one position may sit on a node)
+    over = _general(bm, omega, np.linspace(0.0, 1.0, 41), amps, orders)
+    cond = np.linalg.cond(bm.assemble(omega).matrix)
+    allow = 1e-11 + 1e-14 * np.exp(np.abs(bm.lam(omega)) ** 0.25) + 1e-15 * cond
+    for j in orders:
+        assert got[j].shape == ref[j].shape == (omega.size, amps.shape[0], x.size)
+        assert np.all(np.isfinite(got[j]))
+        scale = np.abs(over[j]).max(axis=(1, 2))
+        err = np.abs(got[j] - ref[j]).max(axis=(1, 2)) / scale
+        assert np.all(err < allow), (j, float(np.max(err / allow)))
+    return got
+
+
+@pytest.mark.parametrize("model", ["m1", "m2", "m3", "m4"])
+@pytest.mark.parametrize("tip_model", ["rigid", "cone-scalar", "cone-full"])
+@pytest.mark.parametrize("k", [1.0, 1e4, 1e12])
+def test_few_kernel_matches_general_path(multi75, model, tip_model, k):
+    c = ns.Contact(normal_stiffness=k, lateral_ratio=0.5, lateral_damping=1e-6, tip_model=tip_model)
+    bm = ns.BeamModel(multi75, c, model)
+    omega = 2 * np.pi * np.geomspace(50.0, 0.95 * bm.max_frequency(), 157)
+    amps = np.stack([ALL_CHANNELS, unit_amplitudes("d1", 3e-12), unit_amplitudes("electrostatic", 3.0)])
+    _check(bm, omega, X_BOTH, amps)
+    _check(bm, omega, np.array([0.9]), amps[1:2], orders=(0, 1))
+
+
+@pytest.mark.parametrize("change", [dict(tip_mass=2e-12), dict(tip_height=0.0), dict(air_damping=0.0)])
+@pytest.mark.parametrize("model", ["m1", "m3", "m4"])
+def test_few_kernel_other_probes(multi75, change, model):
+    p = multi75.replace(**change)
+    c = ns.Contact(normal_stiffness=3e3, lateral_ratio=0.5, sample_slope=0.1, normal_damping=0.0
+                   if change.get("air_damping") == 0.0 else 20e-6)
+    bm = ns.BeamModel(p, c, model)
+    amps = ALL_CHANNELS.copy()
+    if p.tip_height == 0.0:
+        amps[3] = 0.0  # no gap: the body load is undefined (and refused)
+    omega = 2 * np.pi * (np.linspace(1e3, 0.9 * bm.max_frequency(), 300) + 0.37)
+    _check(bm, omega, X_BOTH, amps[None])
+
+
+def test_few_kernel_blocks_calls_and_fallbacks(multi75):
+    bm = ns.BeamModel(multi75, ns.Contact(normal_stiffness=1500.0), "m3")
+    amps = ALL_CHANNELS[None]
+    # a long axis is solved in blocks of _FEW_CHUNK with one workspace: same as one general solve
+    omega = 2 * np.pi * np.linspace(1e3, 1e6, solver._FEW_CHUNK + 123)
+    first = _check(bm, omega, np.array([0.5, 0.99]), amps)
+    # results of a call are not overwritten by the next call (the workspace is internal)
+    keep = {j: v.copy() for j, v in first.items()}
+    bm.fields(omega[::-1].copy(), np.array([0.5, 0.99]), amps)
+    assert all(np.array_equal(first[j], keep[j]) for j in keep)
+    # positions that interleave the two segments take the general path (same numbers)
+    x_mixed = np.array([0.5, 0.99, 0.6])
+    got, ref = bm.fields(omega[:50], x_mixed, amps), _general(bm, omega[:50], x_mixed, amps)
+    assert all(np.array_equal(got[j], ref[j]) for j in got)
+
+
+def test_few_kernel_overhang_resonance(multi75):
+    """A long overhang whose clamped mode (αΔ = 1.8751) is on the grid: the general path takes over."""
+    p = multi75.replace(tip_setback=0.4 * multi75.length, air_damping=0.0)
+    bm = ns.BeamModel(p, ns.Contact(normal_stiffness=100.0), "m3")
+    amps = ALL_CHANNELS.copy()
+    amps[3] = 0.0  # the long overhang touches the sample: no body load
+    w = math.sqrt((1.8751040687120917 / 0.4) ** 4 / bm.lam_scale)
+    omega = w * (1 + np.linspace(-1e-3, 1e-3, 41))
+    got = bm.fields(omega, np.array([0.3, 0.8]), amps[None])
+    ref = _general(bm, omega, np.array([0.3, 0.8]), amps[None])
+    assert all(np.array_equal(got[j], ref[j]) for j in got)
+    away = w * np.linspace(0.2, 0.6, 60)  # below it the kernel itself runs
+    _check(bm, away, np.array([0.3, 0.8]), amps[None])

@@ -638,8 +638,13 @@ class BeamModel:
         mul(omega, omega, out=lam.real)
         lam.real *= ls
         mul(omega, -ls * self.g, out=lam.imag)
-        for k in range(2, nt):
-            mul(pw[k - 1], lam, out=pw[k])
+        small = n <= _FEW_SMALL
+        if small:  # few frequencies: fewer, larger operations
+            pw[2:] = lam
+            np.cumprod(pw[1:], axis=0, out=pw[1:])
+        else:
+            for k in range(2, nt):
+                mul(pw[k - 1], lam, out=pw[k])
         wf = ws.pw_f[:nt]
         np.matmul(table_c, wf[:nt_c], out=ws.y_f)  # every basis value of the clamped segment
         tab, get, y = plan.table, plan.table.get, ws.y
@@ -668,38 +673,37 @@ class BeamModel:
             mul(g00, g11, out=inv)
             inv -= mul(g01, g10, out=ws.v2)
             np.reciprocal(inv, out=inv)
-            mul(g11, inv, out=gi[0, 0])  # G₂₂⁻¹ = adj G₂₂ / det
-            mul(g00, inv, out=gi[1, 1])
-            np.negative(inv, out=inv)
-            mul(g01, inv, out=gi[0, 1])
-            mul(g10, inv, out=gi[1, 0])
             hmat = ws.hmat  # G₂₂⁻¹ G₂₁: (z″, z‴)⁺ = −hmat q − hn
-            mul(gi[:, 0, None], gm[0, None, 0:2], out=hmat)
-            hmat += mul(gi[:, 1, None], gm[1, None, 0:2], out=t22)
+            if small:
+                mul(gm[_ADJ_ROWS, _ADJ_COLS], _ADJ_SIGN * inv, out=gi)  # G₂₂⁻¹ = adj G₂₂ / det
+                _contract(gi, gm[:, 0:2], hmat, t22, small)
+            else:
+                mul(g11, inv, out=gi[0, 0])
+                mul(g00, inv, out=gi[1, 1])
+                np.negative(inv, out=inv)
+                mul(g01, inv, out=gi[0, 1])
+                mul(g10, inv, out=gi[1, 0])
+                _contract(gi, gm[:, 0:2], hmat, t22, small)
             if has_e:
-                ge = get(yd, "ge", n)
-                hn, tn = ws.hn, ws.t2n
-                mul(gi[:, 0, None] * ge[0], plan.e_col[None], out=hn)
-                hn += mul(gi[:, 1, None] * ge[1], plan.e_col[None], out=tn)
+                hn = ws.hn
+                _contract(gi, get(yd, "ge", n)[:, None, :] * plan.e_col, hn, ws.t2n, small)
             q2 = qmat[:, 0:2]
-            mul(pr[:, 0, None, None], hmat[0], out=q2)
-            q2 += mul(pr[:, 1, None, None], hmat[1], out=t22)
+            _contract(pr[:, :, None], hmat, q2, t22, small)
             q2 += kq
         else:
             qmat[:, 0:2] = kq
         # contact rows P R (y⁻ − y⁺) + Kq q = D: [Kq + P R hmat, P R] (z, z′, z″, z‴)⁻ = D − P R hn
         mat = ws.mat
-        mul(qmat[:, 0, None], w[0], out=mat)
-        for k in range(1, 4):
-            mat += mul(qmat[:, k, None], w[k], out=t22)
+        _contract(qmat, w, mat, t22, small)
         rhs, tn = ws.rhs, ws.t2n
-        rhs[...] = drive
-        if hn is not None:
-            rhs -= mul(pr[:, 0, None, None], hn[0], out=tn)
-            rhs -= mul(pr[:, 1, None, None], hn[1], out=tn)
-        if pvec is not None:
-            for k in range(4):
-                rhs -= mul(qmat[:, k, None], pvec[k], out=tn)
+        if hn is None and pvec is None:
+            rhs = drive
+        else:
+            rhs[...] = drive
+            if hn is not None:
+                rhs -= _contract(pr[:, :, None], hn, tn, ws.t2n_b, small)
+            if pvec is not None:
+                rhs -= _contract(qmat, pvec, tn, ws.t2n_b, small)
         with np.errstate(divide="ignore", invalid="ignore"):  # row equilibration, partial pivoting
             mag, scale = ws.mag, ws.scale
             np.abs(mat, out=mag)
@@ -733,9 +737,7 @@ class BeamModel:
             if has_e:
                 o1 += mul(get(y, "e1e", n)[:, None], plan.e_eval, out=t1)
         if tab.n2:
-            state = ws.state  # z..z‴ at x_c⁻, (4, n_out, n)
-            mul(w[:, 0, None], ab[0], out=state)
-            state += mul(w[:, 1, None], ab[1], out=ws.t4n)
+            state = _contract(w, ab, ws.state, ws.t4n, small)  # z..z‴ at x_c⁻, (4, n_out, n)
             if pvec is not None:
                 state += pvec
             o2 = out[:, :, tab.s2]
@@ -744,8 +746,7 @@ class BeamModel:
             else:  # overhang: initial-value basis from (z, z′, z″⁺, z‴⁺) + the load's particular part
                 coef = ws.coef
                 coef[0:2] = state[0:2]
-                mul(hmat[:, 0, None], state[0], out=coef[2:4])
-                coef[2:4] += mul(hmat[:, 1, None], state[1], out=tn)
+                _contract(hmat, state[0:2], coef[2:4], tn, small)
                 if hn is not None:
                     coef[2:4] += hn
                 np.negative(coef[2:4], out=coef[2:4])
@@ -758,8 +759,26 @@ class BeamModel:
                     o2 += mul(get(yd, "e2e", n)[:, None], plan.e_eval, out=t2)
 
 
-#: Signs of the adjugate of a stack of 2×2 matrices laid out (2, 2, n).
+#: Signs of the adjugate of a stack of 2×2 matrices laid out (2, 2, n), and where its entries sit
+#: in the overhang's (2, 4, n) block G (G₂₂ = columns 2, 3).
 _ADJ_SIGN = np.array([[1.0, -1.0], [-1.0, 1.0]])[:, :, None]
+_ADJ_ROWS, _ADJ_COLS = np.array([[1, 0], [1, 0]]), np.array([[3, 3], [2, 2]])
+#: Up to this many frequencies per block the kernel prefers fewer, larger numpy operations.
+_FEW_SMALL = 256
+
+
+def _contract(a: np.ndarray, b: np.ndarray, out: np.ndarray, tmp: np.ndarray, small: bool) -> np.ndarray:
+    """out[r, c] = Σ_k a[r, k] b[k, c] over stacks laid out frequency-last (a (R, K, n|1), b (K, C, n)).
+
+    Few frequencies: one product and one sum; many: K products accumulated in place (no temporary
+    larger than ``out``; ``tmp`` has its shape).
+    """
+    if small:
+        return np.sum(a[:, :, None] * b[None], axis=1, out=out)
+    np.multiply(a[:, 0, None], b[0], out=out)
+    for k in range(1, a.shape[1]):
+        out += np.multiply(a[:, k, None], b[k], out=tmp)
+    return out
 #: R in J = (−Δz‴, Δz″) = R Δ(z″, z‴) (the contact's moment and shear jumps, Eq. S10).
 _JUMP = np.array([[0.0, -1.0], [1.0, 0.0]])
 
@@ -1009,7 +1028,7 @@ class _FewWorkspace:
         self.y, self.yd = self.y_f.view(complex), self.yd_f.view(complex)
         c = complex
         self.kq, self.gi, self.hmat, self.t22, self.mat = (np.empty((2, 2, n), c) for _ in range(5))
-        self.drive, self.hn, self.t2n, self.rhs, self.ab = (np.empty((2, no, n), c) for _ in range(5))
+        self.drive, self.hn, self.t2n, self.t2n_b, self.rhs, self.ab = (np.empty((2, no, n), c) for _ in range(6))
         self.pvec, self.state, self.t4n, self.coef = (np.empty((4, no, n), c) for _ in range(4))
         self.qmat = np.empty((2, 4, n), c)
         self.qmat[:, 2:4] = plan.pr_c[:, :, None]

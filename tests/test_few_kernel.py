@@ -98,3 +98,26 @@ def test_few_kernel_overhang_resonance(multi75):
     assert all(np.array_equal(got[j], ref[j]) for j in got)
     away = w * np.linspace(0.2, 0.6, 60)  # below it the kernel itself runs
     _check(bm, away, np.array([0.3, 0.8]), amps[None])
+
+
+@pytest.mark.parametrize("model", ["m1", "m2", "m3", "m4"])
+@pytest.mark.parametrize("tip_model", ["rigid", "cone-scalar", "cone-full"])
+def test_few_kernel_contact_batches(multi75, model, tip_model):
+    """Batches of contacts (k* from 1 to 1e12 N/m), on a (contact, frequency) grid and entry by entry."""
+    ks = np.geomspace(1.0, 1e12, 13)
+    c = ns.Contact.isotropic(1e4, tip_model=tip_model)
+    bm = ns.BeamModel(multi75, c, model, normal_stiffness=ks, lateral_stiffness=0.5 * ks,
+                      normal_damping=np.linspace(0.0, 1e-4, ks.size))
+    amps = np.stack([ALL_CHANNELS, unit_amplitudes("d1", 3e-12)])
+    f_max = 0.9 * bm.max_frequency()
+    for omega in (2 * np.pi * np.geomspace(50.0, f_max, 29)[None, :], 2 * np.pi * np.geomspace(1e3, f_max, ks.size)):
+        got = bm.fields(omega, X_BOTH, amps)
+        ref = _general(bm, omega, X_BOTH, amps)
+        lam = np.broadcast_to(bm.lam(omega), got[0].shape[:-2])
+        cond = np.linalg.cond(bm.assemble(omega).matrix)
+        allow = 1e-11 + 1e-14 * np.exp(np.abs(lam) ** 0.25) + 1e-15 * cond
+        over = _general(bm, omega, np.linspace(0.0, 1.0, 41), amps)  # field scale over the lever
+        for j in got:
+            assert got[j].shape == ref[j].shape == lam.shape + (2, X_BOTH.size)
+            err = np.abs(got[j] - ref[j]).max(axis=(-2, -1)) / np.abs(over[j]).max(axis=(-2, -1))
+            assert np.all(err < allow), (j, float(np.max(err / allow)))

@@ -152,6 +152,7 @@ class BeamModel:
 
         self._load1, self._load2 = load1, load2
         self._one_contact = all(np.ndim(a) == 0 for a in (self.k1, self.k2, self.c1, self.c2))
+        self._flat_batch = all(np.ndim(a) <= 1 for a in (self.k1, self.k2, self.c1, self.c2))
         self._few_cache: dict = {}
         self.n_max = ser.n_terms(ser.MAX_ALPHA_L)
         # the load's particular solutions at x_c (j = 0..3) and at the free end (j = 2, 3) are
@@ -545,8 +546,9 @@ class BeamModel:
         written into the result, so temporaries stay the size of one chunk.
         """
         omega = np.asarray(omega)
-        if (self._one_contact and omega.ndim == 1 and omega.dtype.kind in "fiu" and omega.size
-                and np.ndim(amplitudes) == 2 and 0 < np.size(x_over_l) <= FEW_POSITIONS):
+        if (omega.dtype.kind in "fiu" and omega.size and np.ndim(amplitudes) == 2
+                and 0 < np.size(x_over_l) <= FEW_POSITIONS
+                and (omega.ndim == 1 if self._one_contact else self._flat_batch)):
             return self._few_fields(omega, x_over_l, amplitudes, orders)
         one_contact = self._one_contact
         if omega.ndim != 1 or omega.size <= FREQUENCY_CHUNK or not one_contact:
@@ -595,7 +597,6 @@ class BeamModel:
         """
         plan = self._few_plan(x_over_l, orders, amplitudes)
         omega = np.asarray(omega, float)
-        n = omega.size
         w_max = float(omega.max())
         if not (math.isfinite(w_max) and float(omega.min()) > 0.0):  # NaN, inf, ω ≤ 0: the general path
             return self.solution(omega, plan.amps).fields(plan.x, orders)
@@ -604,8 +605,18 @@ class BeamModel:
         if s_max * self.layout.overhang >= 1.0 and self._overhang_singular(omega):
             return self.solution(omega, plan.amps).fields(plan.x, orders)
         tab = plan.table
-        if not tab.contiguous:
+        if not tab.contiguous or (not self._one_contact and plan.kind == "general"):
             return self.solution(omega, plan.amps).fields(plan.x, orders)
+        sh = omega.shape
+        k_re = k_im = None
+        if not self._one_contact:  # a batch of contacts: one entry per (contact, frequency), flattened
+            ks = [self._batch(np.asarray(a, float), omega) for a in (self.k1, self.k2, self.c1, self.c2)]
+            sh = np.broadcast_shapes(sh, *(k.shape for k in ks))
+            flat = [np.broadcast_to(k, sh).ravel() for k in ks]
+            k_re = np.stack(flat[0:2]) / self.stiffness_unit  # k1c, k2c = k_re + iω k_im (Eq. S3)
+            k_im = np.stack(flat[2:4]) / self.stiffness_unit
+            omega = np.broadcast_to(omega, sh).ravel()
+        n = omega.size
         table_c, table_d = plan.tables(s_max)
         res = np.empty((len(tab.orders), n, plan.n_out, tab.n1 + tab.n2), complex)
         out = res.transpose(0, 2, 3, 1)  # (nj, n_out, nx, n) view the kernel writes into
@@ -615,7 +626,9 @@ class BeamModel:
             m = min(chunk, n - i)
             if m != ws.n:
                 ws = plan.workspace(m, keep=False)
-            self._few_kernel(omega[i:i + m], plan, ws, table_c, table_d, out[..., i:i + m])
+            ki = None if k_re is None else (k_re[:, i:i + m], k_im[:, i:i + m])
+            self._few_kernel(omega[i:i + m], plan, ws, table_c, table_d, out[..., i:i + m], ki)
+        res = res.reshape((len(tab.orders),) + sh + res.shape[2:])
         return {j: res[jj] for jj, j in enumerate(tab.orders)}
 
     def _overhang_singular(self, omega: np.ndarray) -> bool:
@@ -626,8 +639,12 @@ class BeamModel:
         det = d1 * d1 - d2 * d4
         return not bool(np.all(np.abs(det) >= 1e-6 * (np.abs(d1) ** 2 + np.abs(d2 * d4))))
 
-    def _few_kernel(self, omega, plan: "_FewPlan", ws: "_FewWorkspace", table_c, table_d, out) -> None:
-        """One block of :meth:`_few_fields`: all temporaries live in the reused workspace ``ws``."""
+    def _few_kernel(self, omega, plan: "_FewPlan", ws: "_FewWorkspace", table_c, table_d, out,
+                    contacts=None) -> None:
+        """One block of :meth:`_few_fields`: all temporaries live in the reused workspace ``ws``.
+
+        ``contacts`` = (k_re, k_im), each (2, n), for a batch of contacts (None: the model's one contact).
+        """
         mul, add, sub = np.multiply, np.add, np.subtract
         n = omega.size
         nt_c, nt_d = table_c.shape[1], table_d.shape[1]
@@ -660,7 +677,7 @@ class BeamModel:
                     pvec += get(y, "we", n)[:, None, :] * plan.e_col
                 else:
                     mul(get(y, "we", n)[:, None, :], plan.e_col, out=pvec)
-        kq, drive = plan.contact(omega, lam, ws)
+        kq, drive = plan.contact(omega, lam, ws, contacts)
         pr = plan.pr_c
         qmat, t22 = ws.qmat, ws.t22
         hn = hmat = yd = None
@@ -907,8 +924,9 @@ class _FewPlan:
         if tip == "cone-full" and math.isinf(c.cone_lateral_stiffness) and math.isinf(c.cone_axial_stiffness):
             tip = "rigid"
         n, t = apex_frame(bm.theta)
-        self.k_re = np.array([float(bm.k1), float(bm.k2)]) / su  # k1c, k2c = k_re + iω k_im (EI/L³)
-        self.k_im = np.array([float(bm.c1), float(bm.c2)]) / su
+        one = bm._one_contact  # else k_re, k_im come per entry with each call
+        self.k_re = np.array([float(bm.k1), float(bm.k2)]) / su if one else None  # k1c, k2c = k_re + iω k_im
+        self.k_im = np.array([float(bm.c1), float(bm.c2)]) / su if one else None
         ad, af = amps[:, (0, 1)].T, amps[:, (2, _FT)].T * fu  # (2, n_out): sample and tip-force drives
         p_mat = None
         if h < 1e-6:
@@ -918,10 +936,12 @@ class _FewPlan:
             ck = np.array([[n[1], h * n[0]], [t[1], h * t[0]]])
             if tip == "rigid":
                 self.kind = "rigid"
-                self.kq_re = (self.k_re[:, None] * ck)[:, :, None]
-                self.kq_im = (self.k_im[:, None] * ck)[:, :, None]
-                self.dr_re = (self.k_re[:, None] * ad + af)[:, :, None]
-                self.dr_im = (self.k_im[:, None] * ad)[:, :, None]
+                self.ck_rigid, self.ad_rigid, self.af_rigid = ck, ad, af
+                if one:
+                    self.kq_re = (self.k_re[:, None] * ck)[:, :, None]
+                    self.kq_im = (self.k_im[:, None] * ck)[:, :, None]
+                    self.dr_re = (self.k_re[:, None] * ad + af)[:, :, None]
+                    self.dr_im = (self.k_im[:, None] * ad)[:, :, None]
             else:
                 self.kind = "cone-scalar"
                 self.cone = c.cone_lateral_stiffness / su
@@ -977,11 +997,25 @@ class _FewPlan:
                 self._workspaces[key] = ws
         return ws
 
-    def contact(self, omega: np.ndarray, lam: np.ndarray, ws: "_FewWorkspace") -> tuple[np.ndarray, np.ndarray]:
-        """Kq (2, 2, n) and Dq·amplitudes (2, n_out, n) at the frequencies ``omega`` (λ = ``lam``)."""
+    def contact(self, omega: np.ndarray, lam: np.ndarray, ws: "_FewWorkspace",
+                contacts=None) -> tuple[np.ndarray, np.ndarray]:
+        """Kq (2, 2, n) and Dq·amplitudes (2, n_out, n) at the frequencies ``omega`` (λ = ``lam``).
+
+        ``contacts`` = (k_re, k_im), each (2, n): one contact per entry (k1c, k2c = k_re + iω k_im).
+        """
         n = omega.size
         kind = self.kind
-        if kind == "rigid":
+        k_re, k_im = (self.k_re[:, None], self.k_im[:, None]) if contacts is None else contacts
+        if kind == "rigid" and contacts is not None:
+            kq, drive, ck, ad = ws.kq, ws.drive, self.ck_rigid, self.ad_rigid
+            np.multiply(ck[:, :, None], k_re[:, None, :], out=kq.real)
+            np.multiply(ck[:, :, None], k_im[:, None, :], out=kq.imag)
+            kq.imag *= omega
+            np.multiply(ad[:, :, None], k_re[:, None, :], out=drive.real)
+            drive.real += self.af_rigid[:, :, None]
+            np.multiply(ad[:, :, None], k_im[:, None, :], out=drive.imag)
+            drive.imag *= omega
+        elif kind == "rigid":
             kq = ws.kq
             kq.real[...] = self.kq_re
             np.multiply(self.kq_im, omega, out=kq.imag)
@@ -993,8 +1027,8 @@ class _FewPlan:
             kq, drive = kq.transpose(1, 2, 0), (dq @ self.amps.T).transpose(1, 2, 0)
         else:
             kk = np.empty((2, n), complex)
-            kk.real[...] = self.k_re[:, None]
-            np.multiply(self.k_im[:, None], omega, out=kk.imag)
+            kk.real[...] = k_re
+            np.multiply(k_im, omega, out=kk.imag)
             if kind == "cone-scalar":  # k2 in series with the cone (Eq. S18)
                 kk[1] = series_stiffness(kk[1], self.cone)
                 kq = kk[:, None, :] * self.ck

@@ -6,7 +6,8 @@ frequency, 4×4 LAPACK solve per frequency); it is driven through the same publi
 
 - per frequency at one position: ``BeamModel.fields`` at one x for 2000 and for 20 frequencies,
   models m1–m4, piezo and electrostatic drive; and a batch of 100 contacts × 20 frequencies
-  (cost per contact·frequency);
+  (cost per contact·frequency); with the cost of one complex multiply on this machine now, as a
+  yardstick of how loaded it is;
 - field map: Multi75E-G, m3, piezo + electrostatic drive, 600 positions × 2000 frequencies, peak
   memory (tracemalloc), and the peak of a 20 000 × 600 map;
 - operating points: f_CR + D-NS, S-NS, D-ESBS, S-ESBS per stiffness, batched over 200 k* and
@@ -70,8 +71,10 @@ def peak_mib(fn):
     return peak
 
 
-def line(label, new, old=None, unit="µs", scale=1e6, extra=""):
+def line(label, new, old=None, unit="µs", scale=1e6, extra="", target=None):
     ratio = f"   {old / new:5.1f}× faster than pre-#13 ({old * scale:8.2f} {unit})" if old is not None else ""
+    if target is not None:
+        extra += f"   target ≤ {target:g} {unit}: {'met' if new * scale <= target else 'NOT met'}"
     print(f"  {label:<46s}: {new * scale:8.2f} {unit}{ratio}{extra}")
 
 
@@ -82,6 +85,10 @@ def main(quick: bool = False) -> None:
     print(f"nullspot solver benchmark (one core, CPU time) — {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}")
 
+    ref = np.linspace(1.0, 2.0, 2000) * (1 + 1j)
+    t_mul = {n: cpu_best(lambda n=n: ref[:n] * ref[:n], repeat=5) for n in (20, 2000)}
+    print(f"(machine now: one complex multiply of 2000 / 20 elements takes {t_mul[2000] * 1e6:.2f} / "
+          f"{t_mul[20] * 1e6:.2f} µs; ~1.6 / 0.4 µs on an idle core)")
     print("per frequency at one position (x = 0.9 L), BeamModel.fields:")
     for n in (2000, 20):
         om = 2 * np.pi * np.linspace(10e3, 700e3, n)
@@ -92,7 +99,8 @@ def main(quick: bool = False) -> None:
                 for key, mod in (("new", current), ("old", frozen)):
                     bm = mod.BeamModel(probe, contact, model)
                     t[key] = cpu_best(lambda bm=bm: bm.fields(om, np.array([0.9]), amps), repeat=3) / n
-                line(f"{n:5d} frequencies, {model}, {dname}", t["new"], t["old"])
+                line(f"{n:5d} frequencies, {model}, {dname}", t["new"], t["old"], target=0.3 if n > 20 else 1.0,
+                     extra=f"   ({t['new'] * n * 1e6:.0f} µs a call)" if n <= 20 else "")
     ks = np.geomspace(1e2, 1e6, 100)
     om = 2 * np.pi * np.linspace(10e3, 700e3, 20)
     for model in ("m1", "m4"):
@@ -102,7 +110,8 @@ def main(quick: bool = False) -> None:
             for key, mod in (("new", current), ("old", frozen)):
                 bm = mod.BeamModel(probe, ns.Contact.isotropic(1e4), model, normal_stiffness=ks, lateral_stiffness=ks)
                 t[key] = cpu_best(lambda bm=bm: bm.fields(om[None, :], np.array([0.9]), amps), repeat=3) / (ks.size * om.size)
-            line(f"100 k* × 20 frequencies, {model}, {dname}", t["new"], t["old"], extra="  per k*·frequency")
+            line(f"100 k* × 20 frequencies, {model}, {dname}", t["new"], t["old"], extra="  per k*·frequency",
+                 target=1.0)
 
     print("field map (m3, piezo + electrostatic, z and z′):")
     drive = ns.Drive.piezo() + ns.Drive.body_electrostatic(3.0, 1.0)

@@ -721,20 +721,14 @@ class BeamModel:
                 rhs -= _contract(pr[:, :, None], hn, tn, ws.t2n_b, small)
             if pvec is not None:
                 rhs -= _contract(qmat, pvec, tn, ws.t2n_b, small)
-        with np.errstate(divide="ignore", invalid="ignore"):  # row equilibration, partial pivoting
+        with np.errstate(divide="ignore", invalid="ignore"):  # scaled partial pivoting
             mag, scale = ws.mag, ws.scale
             np.abs(mat, out=mag)
-            np.maximum(mag[:, 0], mag[:, 1], out=scale)
+            np.maximum(mag[:, 0], mag[:, 1], out=scale)  # row scales: the pivot is the larger |m_r0|/s_r
             swap = mul(mag[1, 0], scale[0], out=ws.r1) > mul(mag[0, 0], scale[1], out=ws.r2)
             if swap.any():
                 mat[...] = np.where(swap, mat[::-1], mat)
                 rhs[...] = np.where(swap, rhs[::-1], rhs)
-                scale[...] = np.where(swap, scale[::-1], scale)
-            np.reciprocal(scale, out=scale)
-            sc = ws.scale_c
-            sc[...] = scale
-            mat *= sc[:, None]
-            rhs *= sc[:, None]
             f = np.divide(mat[1, 0], mat[0, 0], out=ws.v1)
             ab = ws.ab  # (a, b), (2, n_out, n)
             den = sub(mat[1, 1], mul(f, mat[0, 1], out=ws.v2), out=ws.v2)
@@ -1067,7 +1061,7 @@ class _FewWorkspace:
         self.qmat = np.empty((2, 4, n), c)
         self.qmat[:, 2:4] = plan.pr_c[:, :, None]
         self.v1, self.v2 = np.empty(n, c), np.empty(n, c)
-        self.mag, self.scale, self.scale_c = np.empty((2, 2, n)), np.empty((2, n)), np.empty((2, n), c)
+        self.mag, self.scale = np.empty((2, 2, n)), np.empty((2, n))
         self.r1, self.r2 = np.empty(n), np.empty(n)
         self.t_e1 = np.empty((nj, no, tab.n1, n), c)
         self.t_e2 = np.empty((nj, no, tab.n2, n), c)

@@ -10,6 +10,7 @@ at each frequency (largest |d^j z/dx^j| over the lever; the tolerance of test_re
 far inside the 1e-5 agreement with the independent references.
 """
 
+import itertools
 import math
 
 import numpy as np
@@ -43,16 +44,18 @@ def _check(bm, omega, x, amps, orders=(0, 1, 2, 3)):
     return got
 
 
-@pytest.mark.parametrize("model", ["m1", "m2", "m3", "m4"])
-@pytest.mark.parametrize("tip_model", ["rigid", "cone-scalar", "cone-full"])
-@pytest.mark.parametrize("k", [1.0, 1e4, 1e12])
+#: (model, tip model, k* in N/m): every model and tip from a soft to a 1e12 N/m contact.
+CASES = list(itertools.product(solver.MODELS, ("rigid", "cone-scalar", "cone-full"), (1.0, 1e4, 1e12)))
+
+
+@pytest.mark.parametrize(("model", "tip_model", "k"), CASES)
 def test_few_kernel_matches_general_path(multi75, model, tip_model, k):
-    c = ns.Contact(normal_stiffness=k, lateral_ratio=0.5, lateral_damping=1e-6, tip_model=tip_model)
-    bm = ns.BeamModel(multi75, c, model)
-    omega = 2 * np.pi * np.geomspace(50.0, 0.95 * bm.max_frequency(), 157)
+    contact = ns.Contact(tip_model=tip_model, normal_stiffness=k, lateral_ratio=0.5, lateral_damping=1e-6)
+    bm = ns.BeamModel(multi75, contact, model)
     amps = np.stack([ALL_CHANNELS, unit_amplitudes("d1", 3e-12), unit_amplitudes("electrostatic", 3.0)])
-    _check(bm, omega, X_BOTH, amps)
-    _check(bm, omega, np.array([0.9]), amps[1:2], orders=(0, 1))
+    for omega in (2 * np.pi * np.geomspace(50.0, 0.95 * bm.max_frequency(), 157),):
+        _check(bm, omega, X_BOTH, amps)
+        _check(bm, omega, np.array([0.9]), amps[1:2], orders=(0, 1))
 
 
 @pytest.mark.parametrize("change", [dict(tip_mass=2e-12), dict(tip_height=0.0), dict(air_damping=0.0)])

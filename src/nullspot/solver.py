@@ -656,12 +656,11 @@ class BeamModel:
         lam.real *= ls
         mul(omega, -ls * self.g, out=lam.imag)
         small = n <= _FEW_SMALL
-        if small:  # few frequencies: fewer, larger operations
-            pw[2:] = lam
-            np.cumprod(pw[1:], axis=0, out=pw[1:])
-        else:
-            for k in range(2, nt):
-                mul(pw[k - 1], lam, out=pw[k])
+        have = 2  # λ^k for k < have; doubling: λ^(have+i) = λ^(1+i) λ^(have−1)
+        while have < nt:
+            m = min(have - 1, nt - have)
+            mul(pw[1:1 + m], pw[have - 1], out=pw[have:have + m])
+            have += m
         wf = ws.pw_f[:nt]
         np.matmul(table_c, wf[:nt_c], out=ws.y_f)  # every basis value of the clamped segment
         tab, get, y = plan.table, plan.table.get, ws.y
@@ -776,6 +775,9 @@ _ADJ_SIGN = np.array([[1.0, -1.0], [-1.0, 1.0]])[:, :, None]
 _ADJ_ROWS, _ADJ_COLS = np.array([[1, 0], [1, 0]]), np.array([[3, 3], [2, 2]])
 #: Up to this many frequencies per block the kernel prefers fewer, larger numpy operations.
 _FEW_SMALL = 256
+#: Workspaces of the few-position kernel kept for reuse (process-wide, least recently used dropped).
+_FEW_POOL = 4
+_WORKSPACES: dict = {}
 
 
 def _contract(a: np.ndarray, b: np.ndarray, out: np.ndarray, tmp: np.ndarray, small: bool) -> np.ndarray:
@@ -946,7 +948,7 @@ class _FewPlan:
             one, k1, k2, dk = np.eye(4)
             nn, tt = np.outer(n, n), np.outer(t, t)
             kc = nn[:, :, None] * k1 + tt[:, :, None] * k2  # K_c on β, (2, 2, 4)
-            self.den = one + cl * kc[0, 0] + ca * kc[1, 1] + cl * ca * dk
+            self.den = (one + cl * kc[0, 0] + ca * kc[1, 1] + cl * ca * dk)[None, :]
             keff = kc + np.array([[ca, 0.0], [0.0, cl]])[:, :, None] * dk
             s_op = np.array([[one + ca * kc[1, 1], -ca * kc[0, 1]], [-cl * kc[1, 0], one + cl * kc[0, 0]]])
             p_mat = np.array([[0.0, 1.0 / h], [1.0, 0.0]])
@@ -958,7 +960,6 @@ class _FewPlan:
             p_mat = np.asarray(bm.contact_terms(np.array([1.0]))[0]).reshape(-1, 2, 2)[0]
         self.p_mat, self.pr = p_mat, p_mat @ _JUMP  # P and P R (R of _JUMP)
         self.pr_c = self.pr + 0j
-        self._workspaces: dict = {}
         self._last: tuple = (None, None)  # (s_max, tables) of the previous call
         self.mass = None
         if bm.tip_mass_ratio:  # Kq += P diag(−m_T/m λ, −(H/4)² m_T/m λ) (Eqs. S6, S8)
@@ -980,15 +981,22 @@ class _FewPlan:
         return hit
 
     def workspace(self, n: int, keep: bool = True) -> "_FewWorkspace":
-        """The temporaries of :meth:`BeamModel._few_kernel` for blocks of ``n`` frequencies (reused per thread)."""
-        key = (threading.get_ident(), n)
-        ws = self._workspaces.get(key)
+        """The temporaries of :meth:`BeamModel._few_kernel` for blocks of ``n`` frequencies.
+
+        Reused per thread from a small process-wide pool keyed by the arrays' shapes (at most
+        :data:`_FEW_POOL` workspaces are kept, ≲ 7 MB each), so repeated calls allocate nothing large.
+        """
+        tab = self.table
+        key = (threading.get_ident(), n, tab.table_c.shape[0], tab.table_d.shape[0], self.n_out,
+               len(tab.orders), tab.n1, tab.n2, self.bm.n_max)
+        ws = _WORKSPACES.pop(key, None)
         if ws is None:
             ws = _FewWorkspace(self, n)
-            if keep:
-                if len(self._workspaces) > 4:
-                    self._workspaces.clear()
-                self._workspaces[key] = ws
+        if keep:
+            _WORKSPACES[key] = ws  # most recently used last
+            while len(_WORKSPACES) > _FEW_POOL:
+                _WORKSPACES.pop(next(iter(_WORKSPACES)))
+        ws.qmat[:, 2:4] = self.pr_c[:, :, None]
         return ws
 
     def contact(self, omega: np.ndarray, lam: np.ndarray, ws: "_FewWorkspace",
@@ -1028,14 +1036,19 @@ class _FewPlan:
                 kq = kk[:, None, :] * self.ck
                 drive = kk[:, None, :] * self.ad
                 drive += self.af
-            else:  # cone-full
+            else:  # cone-full: real matrices on the interleaved (re, im) view of β
                 beta = np.empty((4, n), complex)
                 beta[0] = 1.0
                 beta[1:3] = kk
                 np.multiply(kk[0], kk[1], out=beta[3])
-                inv = 1.0 / (self.den @ beta)
-                kq = (self.ck @ beta).reshape(2, 2, n) * inv
-                drive = (self.nd @ beta).reshape(2, self.n_out, n) * inv
+                beta_f = beta.view(float)
+                inv = (self.den @ beta_f).view(complex)
+                np.reciprocal(inv, out=inv)
+                kq, drive = ws.kq, ws.drive
+                np.matmul(self.ck, beta_f, out=kq.view(float).reshape(4, 2 * n))
+                np.matmul(self.nd, beta_f, out=drive.view(float).reshape(-1, 2 * n))
+                kq *= inv
+                drive *= inv
         if self.mass is not None:
             kq = kq + self.mass * lam
         return kq, drive
@@ -1059,7 +1072,6 @@ class _FewWorkspace:
         self.drive, self.hn, self.t2n, self.t2n_b, self.rhs, self.ab = (np.empty((2, no, n), c) for _ in range(6))
         self.pvec, self.state, self.t4n, self.coef = (np.empty((4, no, n), c) for _ in range(4))
         self.qmat = np.empty((2, 4, n), c)
-        self.qmat[:, 2:4] = plan.pr_c[:, :, None]
         self.v1, self.v2 = np.empty(n, c), np.empty(n, c)
         self.mag, self.scale = np.empty((2, 2, n)), np.empty((2, n))
         self.r1, self.r2 = np.empty(n), np.empty(n)

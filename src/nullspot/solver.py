@@ -645,7 +645,7 @@ class BeamModel:
 
         ``contacts`` = (k_re, k_im), each (2, n), for a batch of contacts (None: the model's one contact).
         """
-        mul, add, sub = np.multiply, np.add, np.subtract
+        mul, sub = np.multiply, np.subtract
         n = omega.size
         nt_c, nt_d = table_c.shape[1], table_d.shape[1]
         nt = max(nt_c, nt_d, 2)
@@ -690,16 +690,15 @@ class BeamModel:
             inv -= mul(g01, g10, out=ws.v2)
             np.reciprocal(inv, out=inv)
             hmat = ws.hmat  # G₂₂⁻¹ G₂₁: (z″, z‴)⁺ = −hmat q − hn
-            if small:
-                mul(gm[_ADJ_ROWS, _ADJ_COLS], _ADJ_SIGN * inv, out=gi)  # G₂₂⁻¹ = adj G₂₂ / det
-                _contract(gi, gm[:, 0:2], hmat, t22, small)
+            if small:  # G₂₂⁻¹ = adj G₂₂ / det
+                mul(gm[_ADJ_ROWS, _ADJ_COLS], _ADJ_SIGN * inv, out=gi)
             else:
                 mul(g11, inv, out=gi[0, 0])
                 mul(g00, inv, out=gi[1, 1])
                 np.negative(inv, out=inv)
                 mul(g01, inv, out=gi[0, 1])
                 mul(g10, inv, out=gi[1, 0])
-                _contract(gi, gm[:, 0:2], hmat, t22, small)
+            _contract(gi, gm[:, 0:2], hmat, t22, small)
             if has_e:
                 hn = ws.hn
                 _contract(gi, get(yd, "ge", n)[:, None, :] * plan.e_col, hn, ws.t2n, small)

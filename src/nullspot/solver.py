@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -93,6 +94,32 @@ class Layout:
         if model == "m2":
             return cls(1.0 - d, 0.0, d)
         return cls(1.0 - d, d, 0.0)
+
+
+_MOMENTS: "OrderedDict[tuple, np.ndarray]" = OrderedDict()
+_MOMENTS_MAX = 32  # entries; one on a 601-point grid is ≲ 1 MB
+_MOMENTS_LOCK = threading.Lock()
+
+
+def _load_moments(bm: "BeamModel", segment: int, xs: np.ndarray, m_max: int) -> np.ndarray:
+    """:func:`nullspot._series.moment_table` of the electrostatic load (Eq. S4) on segment 1 (clamped)
+    or 2 (overhang) at ``xs``, memoised: it depends on the probe, the model and the overhang's
+    width only, never on the contact, and every stiffness or operating-point search builds a new
+    :class:`BeamModel` per contact (the tables were ~⅓ of one ``operating_points`` call)."""
+    xs = np.ascontiguousarray(xs, float)
+    key = (bm.probe, bm.model, bm.overhang_width_ratio, segment, xs.shape, xs.tobytes(), m_max)
+    with _MOMENTS_LOCK:
+        tab = _MOMENTS.get(key)
+        if tab is not None:
+            _MOMENTS.move_to_end(key)
+            return tab
+    tab = ser.moment_table(bm._load1 if segment == 1 else bm._load2, 0.0, xs.ravel(), m_max)
+    tab.setflags(write=False)
+    with _MOMENTS_LOCK:
+        _MOMENTS[key] = tab
+        while len(_MOMENTS) > _MOMENTS_MAX:
+            _MOMENTS.popitem(last=False)
+    return tab
 
 
 class BeamModel:
@@ -162,8 +189,8 @@ class BeamModel:
         self._load_matrix = None
         if self.min_gap >= MIN_GAP:
             m_max = 4 * self.n_max + 3
-            mom_c = ser.pad_table(ser.moment_table(load1, 0.0, np.array([self.layout.contact]), m_max))
-            mom_d = ser.pad_table(ser.moment_table(load2, 0.0, np.array([self.layout.overhang]), m_max))
+            mom_c = ser.pad_table(_load_moments(self, 1, np.array([self.layout.contact]), m_max))
+            mom_d = ser.pad_table(_load_moments(self, 2, np.array([self.layout.overhang]), m_max))
             cols = [(mom_c, j) for j in range(4)] + [(mom_d, j) for j in (2, 3)]
             self._load_matrix = np.stack([ser.series_rows(tab, 3, j, self.n_max)[:, 0] for tab, j in cols], axis=1)
 
@@ -854,7 +881,7 @@ class _FewTable:
         def moment(load, xs, j):
             if not has_load:
                 return np.zeros((nmax, xs.size))
-            return ser.series_rows(ser.pad_table(ser.moment_table(load, 0.0, xs, m_max)), 3, j, nmax)
+            return ser.series_rows(ser.pad_table(_load_moments(bm, 1 if load is bm._load1 else 2, xs, m_max)), 3, j, nmax)
 
         xc, xd = np.array([lay.contact]), np.array([lay.overhang])
         c_blocks = {"w": np.stack([np.stack([power(xc, 2, j)[:, 0], power(xc, 3, j)[:, 0]]) for j in range(4)]),
@@ -1231,7 +1258,7 @@ class BeamSolution:
             m = 4 * n + 3
             tab = {"power": ser.power_table(xs.ravel(), m).reshape((m + 1,) + xs.shape)} if not closed else {}
             if has_e:
-                tab["moment"] = ser.moment_table(load, 0.0, xs.ravel(), m).reshape((m + 1,) + xs.shape)
+                tab["moment"] = _load_moments(bm, 1 if load is bm._load1 else 2, xs.ravel(), m).reshape((m + 1,) + xs.shape)
             terms = [(np.broadcast_to(cf, sh_out), tab[kind], r) for cf, kind, r in terms if kind in tab]
             vals = ser.series_sum(ser.lambda_powers(lam, n), terms, orders, shared_positions=shared, unit=L)
             if out is None:

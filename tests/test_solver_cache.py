@@ -1,0 +1,45 @@
+"""The electrostatic load's moment tables are memoised per geometry (issue #13): a cached table is
+the table, and no other probe, model or overhang width ever gets it."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import nullspot as ns
+from nullspot import solver
+from nullspot.contact import Contact
+from nullspot.drive import unit_amplitudes
+
+
+def _fields(probe, ratio=1.0):
+    bm = solver.BeamModel(probe, Contact(normal_stiffness=2e3, lateral_ratio=1.0), "m3", ratio)
+    omega = 2 * np.pi * np.linspace(300e3, 400e3, 7)
+    x = np.linspace(0.0, 1.0, 40)  # > 16 positions: the general (map) path
+    return bm.fields(omega, x, unit_amplitudes("electrostatic")[None, :])
+
+
+def test_cached_tables_equal_fresh_ones_and_are_not_shared_across_geometries():
+    a = ns.preset("multi75e-g")
+    b = a.replace(tip_setback=a.tip_setback * 1.5)
+    solver._MOMENTS.clear()
+    fresh_a = _fields(a)
+    assert len(solver._MOMENTS) > 0
+    again_a = _fields(a)  # from the cache
+    np.testing.assert_array_equal(np.asarray(again_a[0]), np.asarray(fresh_a[0]))
+    fb = _fields(b)
+    solver._MOMENTS.clear()
+    np.testing.assert_array_equal(np.asarray(_fields(b)[0]), np.asarray(fb[0]))  # b never got a's tables
+    assert not np.allclose(np.asarray(fb[0]), np.asarray(fresh_a[0]), rtol=1e-6, atol=0)
+    solver._MOMENTS.clear()
+    w = _fields(a, 0.5)
+    solver._MOMENTS.clear()
+    np.testing.assert_array_equal(np.asarray(_fields(a, 0.5)[0]), np.asarray(w[0]))
+    assert all(not t.flags.writeable for t in solver._MOMENTS.values())
+
+
+def test_cache_is_bounded():
+    p = ns.preset("multi75e-g")
+    solver._MOMENTS.clear()
+    for i in range(solver._MOMENTS_MAX + 10):
+        _fields(p.replace(length=p.length * (1 + 0.001 * i)))
+    assert len(solver._MOMENTS) <= solver._MOMENTS_MAX

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import cache
+
 import numpy as np
 import xarray as xr
 
@@ -19,6 +21,17 @@ MODEL_STYLE = {"m1": dict(color="0.35"), "m2": dict(color="tab:blue", ls="--"), 
 MODEL_MARKER = {"m1": "s", "m2": "o", "m3": "x", "m4": "+"}
 BENCH_K1 = np.geomspace(1e2, 1e9, 57)
 S15_K = (1e3, 1e4, 1e5, 1e6)
+
+
+@cache
+def _benchmark() -> xr.Dataset:
+    """The four-model benchmark behind Figs. S14b and S16, computed once per process (callers copy it)."""
+    return four_model_benchmark(multi75(), BENCH_K1, ratios=(0.85,))
+
+
+def benchmark() -> xr.Dataset:
+    """A copy of :func:`_benchmark` (the figures add attributes to theirs)."""
+    return _benchmark().copy(deep=True)
 
 
 def _profile(probe, contact, model, frequency, x):
@@ -108,7 +121,7 @@ def data_figS14() -> xr.Dataset:
     for m in ("m2", "m3"):
         z = _profile(probe, c, m, operating_points(probe, c, m).resonance.frequency, grid)
         prof[m] = np.interp(x, grid, z) / z.max()
-    bench = four_model_benchmark(probe, BENCH_K1, ratios=(0.85,)).sel(model=["m2", "m3"], ratio=0.85)
+    bench = benchmark().sel(model=["m2", "m3"], ratio=0.85)
     ds = xr.Dataset({"profile_m2": ("x", prof["m2"], {"units": "1"}), "profile_m3": ("x", prof["m3"], {"units": "1"}),
                      "d_ns_from_end_um": bench.d_ns_from_end_um.drop_vars("ratio"),
                      "d_ns_kind": bench.d_ns_kind.drop_vars("ratio")},
@@ -189,9 +202,7 @@ def draw_figS15(ds: xr.Dataset):
 
 
 def data_figS16() -> xr.Dataset:
-    probe = multi75()
-    ds = four_model_benchmark(probe, BENCH_K1, ratios=(0.85,))
-    return finish(ds, "figS16", {"a": "what each model captures and misses", "b": "f_CR vs k1, k2/k1 = 0.85",
+    return finish(benchmark(), "figS16", {"a": "what each model captures and misses", "b": "f_CR vs k1, k2/k1 = 0.85",
                                  "c": "D-NS branches (× boundary minima)", "d": "near-tip mode shape at k1 = 1e6 N/m"})
 
 

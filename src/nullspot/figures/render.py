@@ -19,6 +19,29 @@ COST = {"fig5": 100, "figS15": 90, "figS14": 80, "figS10": 9, "figS11": 8, "figS
 SKIP_MESSAGE = {"fem3d": "skipped: the fem3d extra is not installed (pip install 'nullspot[fem3d]')"}
 
 
+def lay_out(fig, dpi: float | None = None) -> None:
+    """Run ``fig``'s layout engine once at the saving resolution and freeze the result.
+
+    ``savefig`` with a layout engine draws the whole figure twice: a dry run (layout, then every
+    artist drawn without output) and the real one. Executing the engine here and switching it
+    off draws once; the layout is the one ``savefig`` computes (same engine, same dpi), so the
+    pixels are the same.
+    """
+    import matplotlib
+
+    engine = fig.get_layout_engine()
+    if engine is None:
+        return
+    saved_dpi = fig.dpi
+    fig.set_dpi(matplotlib.rcParams["savefig.dpi"] if dpi is None else dpi)
+    try:
+        engine.execute(fig)
+    finally:
+        fig.set_dpi(saved_dpi)
+    with matplotlib.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
+        fig.set_layout_engine(None)  # no engine at all: savefig then draws once
+
+
 def save_png(fig, path: Path) -> Path:
     """Save and close ``fig`` as ``path`` atomically."""
     import matplotlib.pyplot as plt
@@ -26,6 +49,7 @@ def save_png(fig, path: Path) -> Path:
     from ..atomic import write_with
 
     try:
+        lay_out(fig)
         # zlib level 1: the same pixels (PNG is lossless), ~10 % less save time, ~25 % larger files
         return write_with(path, lambda tmp: fig.savefig(tmp, format="png", pil_kwargs={"compress_level": 1}),
                           option="--out")

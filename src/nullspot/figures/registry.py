@@ -28,6 +28,9 @@ FIGURES: dict[str, str] = {
 }
 #: Figures that need an extra, and what to tell the user when it is missing.
 NEEDS_EXTRA = {"fig5": "fem3d"}
+#: Figures that share a computation (cached inside the process, e.g. the four-model benchmark of
+#: S14b and S16): ``nullspot figures`` renders each group in one task, one after the other.
+TOGETHER = (("figS14", "figS16"),)
 
 
 def names() -> list[str]:
@@ -43,6 +46,23 @@ def _check(name: str) -> None:
 def _module(name: str):
     _check(name)
     return importlib.import_module(f".{FIGURES[name]}", __package__)
+
+
+def import_all() -> None:
+    """Import every figure module (before a pool forks, so that its workers inherit them)."""
+    for module in dict.fromkeys(FIGURES.values()):
+        importlib.import_module(f".{module}", __package__)
+
+
+def groups(chosen: list[str]) -> list[tuple[str, ...]]:
+    """``chosen`` as tasks: each :data:`TOGETHER` group (its members in ``chosen``) once, the others alone."""
+    out, seen = [], set()
+    for name in chosen:
+        if name not in seen:
+            group = next((tuple(n for n in g if n in chosen) for g in TOGETHER if name in g), (name,))
+            seen.update(group)
+            out.append(group)
+    return out
 
 
 def missing_extra(name: str) -> str | None:

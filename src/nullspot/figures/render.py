@@ -1,7 +1,8 @@
 """Write figures to disk: DIR/NAME.png and DIR/NAME.nc, each atomically; or redraw PNGs from .nc files.
 
 Figures are independent tasks on the local pool (fork: workers inherit the imported modules), the
-slow ones first so that two workers finish together.
+slow ones first so that two workers finish together; figures that share a computation
+(:data:`~nullspot.figures.registry.TOGETHER`) are one task.
 """
 
 from __future__ import annotations
@@ -11,9 +12,10 @@ from pathlib import Path
 from ..errors import ParameterError
 from ..parallel import run_tasks
 from ..store import StoreError, write_netcdf
-from .registry import build, draw, missing_extra, names
+from .registry import build, draw, groups, import_all, missing_extra, names
 
-#: Rough relative cost of computing each figure (longest first on the pool); unlisted ones are cheap.
+#: Rough relative cost of each figure (longest first on the pool); unlisted ones are cheap. The 3-D
+#: figures (fig5, S14, S15) cost minutes when the fem3d cache is cold.
 COST = {"fig5": 100, "figS15": 90, "figS14": 80, "figS10": 9, "figS11": 8, "figS17": 7, "figS16": 6, "fig2a": 6,
         "figS13": 5, "figS9": 5, "figS3": 4, "fig2c": 3, "fig1": 2}
 SKIP_MESSAGE = {"fem3d": "skipped: the fem3d extra is not installed (pip install 'nullspot[fem3d]')"}
@@ -57,17 +59,20 @@ def save_png(fig, path: Path) -> Path:
         plt.close(fig)
 
 
-def _render(args: tuple[str, str]) -> tuple[str, str, str]:
-    name, out = args
-    fig, ds = build(name)
+def _render(args: tuple[tuple[str, ...], str]) -> list[tuple[str, str, str]]:
+    names_, out = args
     outdir = Path(out)
-    png = save_png(fig, outdir / f"{name}.png")
-    nc = write_netcdf(ds, outdir / f"{name}.nc")
-    return name, str(png), str(nc)
+    done = []
+    for name in names_:
+        fig, ds = build(name)
+        png = save_png(fig, outdir / f"{name}.png")
+        nc = write_netcdf(ds, outdir / f"{name}.nc")
+        done.append((name, str(png), str(nc)))
+    return done
 
 
-def _redraw(args: tuple[str, str, str]) -> tuple[str, str, str]:
-    name, nc, out = args
+def _redraw(args: tuple[tuple[str], str, str]) -> list[tuple[str, str, str]]:
+    (name,), nc, out = args
     import xarray as xr
 
     try:
@@ -76,7 +81,7 @@ def _redraw(args: tuple[str, str, str]) -> tuple[str, str, str]:
     except (OSError, ValueError) as exc:
         raise StoreError(f"cannot read {nc}: {exc}") from None
     png = save_png(draw(name, ds), Path(out) / f"{name}.png")
-    return name, str(png), nc
+    return [(name, str(png), nc)]
 
 
 def _chosen(only: list[str] | None) -> list[str]:
@@ -97,18 +102,17 @@ def _outdir(out: str | Path) -> Path:
 
 
 def _run(func, tasks: list[tuple], workers, scheduler, progress) -> list[tuple[str, str, str]]:
-    """Run figure tasks, the costly ones first; results in the order of ``tasks``."""
-    order = sorted(range(len(tasks)), key=lambda i: -COST.get(tasks[i][0], 1))
+    """Run figure tasks (each starts with its tuple of figure names), the costly ones first; the
+    (name, png, nc) results in the order of ``tasks``."""
+    order = sorted(range(len(tasks)), key=lambda i: -sum(COST.get(n, 1) for n in tasks[i][0]))
     if len(tasks) > 1 and workers != 1 and scheduler is None:
-        import matplotlib.pyplot  # noqa: F401  (imported once here, inherited by forked workers)
-
-        from . import common, concept, design, overhang, stiffness  # noqa: F401
+        import_all()  # imported once here, inherited by forked workers
     res = run_tasks(func, [tasks[i] for i in order], workers=workers, scheduler=scheduler, progress=progress,
                     desc="figures")
     back = [None] * len(tasks)
     for i, r in zip(order, res):
         back[i] = r
-    return back
+    return [row for r in back for row in r]
 
 
 def render(out: str | Path, only: list[str] | None = None, *, workers: int | None = None,
@@ -120,7 +124,7 @@ def render(out: str | Path, only: list[str] | None = None, *, workers: int | Non
     chosen = _chosen(only)
     outdir = _outdir(out)
     skipped = {n: SKIP_MESSAGE[e] for n in chosen if (e := missing_extra(n))}
-    todo = [(n, str(outdir)) for n in chosen if n not in skipped]
+    todo = [(g, str(outdir)) for g in groups([n for n in chosen if n not in skipped])]
     done = {r[0]: r for r in _run(_render, todo, workers, scheduler, progress)}
     return [done[n] if n in done else (n, "", skipped[n]) for n in chosen]
 
@@ -143,4 +147,4 @@ def redraw(folder: str | Path, only: list[str] | None = None, out: str | Path | 
     if not found:
         raise ParameterError(f"--from-nc {folder}: no figure .nc files ({', '.join(names())})")
     outdir = _outdir(out if out is not None else folder)
-    return _run(_redraw, [(n, str(folder / f"{n}.nc"), str(outdir)) for n in found], workers, None, progress)
+    return _run(_redraw, [((n,), str(folder / f"{n}.nc"), str(outdir)) for n in found], workers, None, progress)

@@ -185,3 +185,25 @@ def test_bad_input(args, words, capsys):
     assert main(args) != 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and words in err[0], err
+
+
+def test_fem3d_cache_is_keyed_by_everything_the_result_depends_on(tmp_path):
+    # one computation per distinct key (the probe's every field, not its name); the cached copy equals it
+    import nullspot as ns
+    from nullspot.fem3d.cache import cached
+
+    calls = []
+
+    def compute(v):
+        calls.append(v)
+        return xr.Dataset({"f": ("k", [v, 2 * v], {"units": "Hz"})})
+
+    probe = ns.preset("multi75e-g")
+    other = probe.replace(tip_height=probe.tip_height * 1.1)  # same name, another probe
+    assert other.name == probe.name
+    first = cached({"what": "t", "probe": probe.to_lab_units()}, lambda: compute(1.0), folder=tmp_path)
+    again = cached({"what": "t", "probe": probe.to_lab_units()}, lambda: compute(9.0), folder=tmp_path)
+    moved = cached({"what": "t", "probe": other.to_lab_units()}, lambda: compute(3.0), folder=tmp_path)
+    assert calls == [1.0, 3.0]
+    assert again.f.values.tolist() == first.f.values.tolist() == [1.0, 2.0] and moved.f.values.tolist() == [3.0, 6.0]
+    assert again.f.attrs["units"] == "Hz" and len(list(tmp_path.glob("t-*.nc"))) == 2

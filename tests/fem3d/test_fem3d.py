@@ -292,7 +292,7 @@ def test_parameter_sweep_caches(tmp_path, probe):
     from nullspot.fem3d.sensitivity import parameter_sweep, sensitivities
 
     a = parameter_sweep("tip_young_gpa", [150.0, 170.0, 190.0], (1e5,), mesh="coarse", cache_dir=tmp_path)
-    assert len(list(tmp_path.glob("*.json"))) == 3
+    assert len(list(tmp_path.glob("*.nc"))) == 3
     b = parameter_sweep("tip_young_gpa", [150.0, 170.0, 190.0], (1e5,), mesh="coarse", cache_dir=tmp_path)
     assert np.array_equal(a.f_cr_hz.values, b.f_cr_hz.values)
     sl = sensitivities(a)

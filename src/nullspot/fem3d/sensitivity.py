@@ -14,7 +14,6 @@ one of :meth:`~nullspot.fem3d.geometry.ProbeGeometry.from_probe`.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -108,10 +107,25 @@ def evaluate(probe: Probe, k_stars, mesh: str | float = "default", geometry_kwar
     return out
 
 
+def _value_dataset(doc: dict, ks: np.ndarray):
+    """One value's :func:`evaluate` result as a Dataset on ``k_star`` (what the cache stores)."""
+    import xarray as xr
+
+    return xr.Dataset({q: ("k_star", np.asarray(doc[q], float), {"units": UNITS[q]}) for q in QUANTITIES},
+                      coords={"k_star": ("k_star", ks, {"units": "N/m"})}, attrs={"n_elements": int(doc["n_elements"])})
+
+
 def parameter_sweep(name: str, values, k_stars=(1e3, 1e4, 1e5, 1e6, 1e7), *, probe: Probe | None = None,
                     mesh: str | float = "default", cache_dir: str | Path | None = None):
-    """The 3-D observables versus one choice (``name`` in :data:`CHOICES`) and k* (cached per value)."""
+    """The 3-D observables versus one choice (``name`` in :data:`CHOICES`) and k*.
+
+    With ``cache_dir`` each value's result is cached there (:func:`nullspot.fem3d.cache.cached`),
+    keyed by the probe (every field), the choice and its value, the mesh, the k* and the 3-D
+    model's source.
+    """
     import xarray as xr
+
+    from .cache import cached
 
     if name not in CHOICES:
         raise ParameterError(f"choice must be one of {', '.join(CHOICES)}, got {name!r}")
@@ -120,22 +134,19 @@ def parameter_sweep(name: str, values, k_stars=(1e3, 1e4, 1e5, 1e6, 1e7), *, pro
     vals = np.asarray(values, float)
     ks = np.asarray(k_stars, float)
     data = {q: np.full((vals.size, ks.size), np.nan) for q in QUANTITIES}
-    cache = Path(cache_dir) if cache_dir is not None else None
     for i, v in enumerate(vals):
-        key = f"{probe.name}_{name}_{v:g}_{mesh}_{'-'.join(f'{k:g}' for k in ks)}.json"
-        doc = None
-        if cache is not None and (cache / key).is_file():
-            doc = json.loads((cache / key).read_text())
-        if doc is None:
-            pr, gk, mk = choice.apply(probe, float(v))
-            doc = evaluate(pr, ks, mesh, gk, mk)
-            if cache is not None:
-                cache.mkdir(parents=True, exist_ok=True)
-                from ..atomic import write_atomic
+        def compute(v=float(v)):
+            pr, gk, mk = choice.apply(probe, v)
+            return _value_dataset(evaluate(pr, ks, mesh, gk, mk), ks)
 
-                write_atomic(cache / key, json.dumps(doc))
+        if cache_dir is None:
+            one = compute()
+        else:
+            key = {"what": f"sensitivity-{name}", "probe": probe.to_lab_units(), "choice": name, "value": float(v),
+                   "mesh": mesh, "k_stars": ks.tolist()}
+            one = cached(key, compute, folder=cache_dir)
         for q in QUANTITIES:
-            data[q][i] = doc[q]
+            data[q][i] = one[q].values
     dims = (name, "k_star")
     return xr.Dataset(
         {q: (dims, data[q], {"units": UNITS[q]}) for q in QUANTITIES},

@@ -2,20 +2,15 @@
 
 The paper compares the beam model with COMSOL; here the comparison is with nullspot's own 3-D
 model (:mod:`nullspot.fem3d`, NGSolve), on its coarse mesh and a few k* so that the figures stay
-quick. A 3-D run takes tens of seconds, so its results are cached on disk (``$NULLSPOT_CACHE`` or
-``~/.cache/nullspot``), keyed by everything they depend on — the probe, the contacts, the mesh
-level, the package version and the source of ``nullspot.fem3d`` — so an edit of the 3-D model or
-of the probe recomputes them. Concurrent figure workers wait for each other on a lock file instead
-of computing the same 3-D model twice. Without the ``fem3d`` extra, Fig. 5 is skipped and S14a/S15
+quick. A 3-D run takes tens of seconds, so its results are cached on disk by
+:func:`nullspot.fem3d.cache.cached`, keyed by everything they depend on — the probe, the contacts,
+the mesh level, the package version, the source of ``nullspot.fem3d`` and of the functions here
+that run it — so an edit of the 3-D model or of the probe recomputes them. Concurrent figure
+workers wait for each other on a lock file instead of computing the same 3-D model twice. Without the ``fem3d`` extra, Fig. 5 is skipped and S14a/S15
 say in the figure that the 3-D overlay is not drawn.
 """
 
 from __future__ import annotations
-
-import hashlib
-import json
-import os
-from pathlib import Path
 
 import numpy as np
 import xarray as xr
@@ -39,47 +34,11 @@ def fem_available() -> bool:
     return find_spec("ngsolve") is not None and find_spec("netgen") is not None
 
 
-def _cache_dir() -> Path:
-    root = os.environ.get("NULLSPOT_CACHE") or os.path.join(os.environ.get("XDG_CACHE_HOME") or
-                                                             os.path.expanduser("~/.cache"), "nullspot")
-    return Path(root) / "fem3d"
+def _cached(key: dict, compute) -> xr.Dataset:
+    """:func:`nullspot.fem3d.cache.cached`, keyed also by the source of the functions here that run the 3-D model."""
+    from ..fem3d.cache import cached
 
-
-def _source_digest() -> str:
-    """Hash of the package version, the 3-D model's source and the functions here that run it."""
-    import inspect
-
-    from .. import __version__, fem3d
-
-    h = hashlib.sha256(__version__.encode())
-    for path in sorted(Path(fem3d.__file__).parent.glob("*.py")):
-        h.update(path.read_bytes())
-    for func in (fem_profiles, _on_resonance_profile, _fig5_compute, _probe_edges):
-        h.update(inspect.getsource(func).encode())
-    return h.hexdigest()
-
-
-def cached(key: dict, compute) -> xr.Dataset:
-    """``compute()`` (an xarray Dataset), or its cached copy for the same ``key`` and 3-D model source."""
-    import fcntl
-
-    from ..store import write_netcdf
-
-    digest = hashlib.sha256(json.dumps({**key, "source": _source_digest()}, sort_keys=True, default=str).encode())
-    folder = _cache_dir()
-    path = folder / f"{key['what']}-{digest.hexdigest()[:16]}.nc"
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        lock = os.fdopen(os.open(folder / f"{path.stem}.lock", os.O_WRONLY | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0),
-                                 0o666), "w")
-    except OSError:  # no writable cache: compute every time
-        return compute()
-    with lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if not path.exists():
-            write_netcdf(compute(), path)
-        with xr.open_dataset(path) as ds:
-            return ds.load()
+    return cached(key, compute, functions=(fem_profiles, _on_resonance_profile, _fig5_compute, _probe_edges))
 
 
 def _on_resonance_profile(solution) -> tuple[np.ndarray, np.ndarray, object]:
@@ -110,7 +69,7 @@ def fem_profiles(probe, springs: list[tuple[float, float]], what: str) -> xr.Dat
             coords={"x_fem": ("x_fem", xl, {"units": "1", "long_name": "x/L of the 3-D top centre line"})},
             attrs={"mesh": FEM_MESH, **{f"mesh_{k}": v for k, v in model.m3d.summary().items() if k != "sizes_um"}})
 
-    return cached({"what": what, "probe": probe.to_lab_units(), "springs": springs, "mesh": FEM_MESH}, compute)
+    return _cached({"what": what, "probe": probe.to_lab_units(), "springs": springs, "mesh": FEM_MESH}, compute)
 
 
 def fem_overlay(ds: xr.Dataset, probe, springs: list[tuple[float, float]], what: str) -> xr.Dataset:
@@ -191,7 +150,7 @@ def _fig5_compute(probe, k_stars) -> xr.Dataset:
 def data_fig5() -> xr.Dataset:
     probe = multi75()
     ks = FIG5_K_STARS
-    ds = cached({"what": "fig5", "probe": probe.to_lab_units(), "k_stars": list(ks), "mesh": FEM_MESH},
+    ds = _cached({"what": "fig5", "probe": probe.to_lab_units(), "k_stars": list(ks), "mesh": FEM_MESH},
                 lambda: _fig5_compute(probe, ks))
     bm = BeamModel(probe, Contact(normal_stiffness=1.0, tip_model="cone-full"), "m4",
                    normal_stiffness=np.asarray(ks), lateral_stiffness=np.asarray(ks))

@@ -24,7 +24,7 @@ def sweep(probe, tip, k_range=(1e2, 1e6), n=50, ratio=1.0, kcone=2e3):
     """The elastic-tip (k2 = ``ratio``·k1) stiffness sweep the figures use (m4; m3 for a rigid tip)."""
     spec = SweepSpec(probe, Contact(normal_stiffness=1.0, tip_model=tip, cone_lateral_stiffness=kcone),
                      "m4" if tip != "rigid" else "m3", k2_ratio=ratio)
-    return stiffness_sweep(spec, np.geomspace(*k_range, n), workers=1)
+    return stiffness_sweep(spec, np.geomspace(*k_range, n), workers=1, chunk_size=n)  # one batch
 
 
 def prefixed(ds: xr.Dataset, prefix: str) -> xr.Dataset:

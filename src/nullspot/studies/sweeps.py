@@ -111,30 +111,31 @@ def _event(kind_a: str, kind_b: str) -> str:
     return "kind-change"
 
 
-def _bisect(spec: SweepSpec, brackets: list[list], still_open, update, extra: list[dict]) -> None:
-    """Halve (geometrically, vectorised over brackets) every bracket [point, k_low, k_high, …] wider
-    than 1 % in k1 for which ``still_open(b)``; ``update(b, result, j, k_mid)`` narrows it."""
+def _bisect(spec: SweepSpec, searches: list[tuple], extra: list[dict]) -> None:
+    """Halve (geometrically) every bracket [point, k_low, k_high, …] wider than 1 % in k1 for which
+    its search's ``still_open(b)``; ``update(b, result, j, k_mid)`` narrows it. ``searches`` are
+    (brackets, still_open, update); each step evaluates the midpoints of every open bracket of every
+    search in one batch (the brackets are independent, so each evolves as if bisected alone)."""
     for _ in range(40):
-        open_ = [b for b in brackets if b[2] / b[1] > 1.01 and still_open(b)]
+        open_ = [(b, update) for brackets, still_open, update in searches for b in brackets
+                 if b[2] / b[1] > 1.01 and still_open(b)]
         if not open_:
             return
-        mids = np.array([math.sqrt(b[1] * b[2]) for b in open_])
+        mids = np.array([math.sqrt(b[1] * b[2]) for b, _ in open_])
         res = evaluate(spec, mids)
         extra.append(res)
-        for j, b in enumerate(open_):
+        for j, (b, update) in enumerate(open_):
             update(b, res, j, mids[j])
 
 
-def _locate_transitions(spec: SweepSpec, data: dict[str, np.ndarray], extra: list[dict]) -> list[dict]:
-    """Bisect (vectorised over all transitions) until each is bracketed within 1 % in k1."""
+def _transition_search(data: dict[str, np.ndarray]) -> tuple:
+    """Brackets of every kind change between neighbours, how to narrow them, and their report."""
     k = data["k1"].astype(float)
     brackets = []
     for p in POINTS:
         kinds = data[f"{p}_kind"]
         for i in np.nonzero(kinds[1:] != kinds[:-1])[0]:
             brackets.append([p, k[i], k[i + 1], kinds[i], kinds[i + 1]])
-    if not brackets:
-        return []
 
     def update(b, res, j, mid):
         kind = res[f"{b[0]}_kind"][j]
@@ -144,15 +145,17 @@ def _locate_transitions(spec: SweepSpec, data: dict[str, np.ndarray], extra: lis
             b[2] = mid
             b[4] = kind
 
-    _bisect(spec, brackets, lambda b: True, update, extra)
-    return [{"point": b[0], "event": _event(b[3], b[4]), "k1": math.sqrt(b[1] * b[2]),
-             "from": b[3], "to": b[4], "k1_low": b[1], "k1_high": b[2]} for b in brackets]
+    def report():
+        return [{"point": b[0], "event": _event(b[3], b[4]), "k1": math.sqrt(b[1] * b[2]),
+                 "from": b[3], "to": b[4], "k1_low": b[1], "k1_high": b[2]} for b in brackets]
+
+    return brackets, lambda b: True, update, report
 
 
-def _locate_jumps(spec: SweepSpec, data: dict[str, np.ndarray], extra: list[dict]) -> list[dict]:
-    """Interior points that still move by more than ``jump_um`` between neighbours: bisect each
-    (keeping the half with the larger move) until bracketed within 1 % in k1, and report those that
-    still jump as ``jump`` transitions with the positions on either side (µm from the free end)."""
+def _jump_search(spec: SweepSpec, data: dict[str, np.ndarray]) -> tuple:
+    """Interior points that still move by more than ``jump_um`` between neighbours: each bracket
+    keeps the half with the larger move; reported are those that still jump once bracketed within
+    1 % in k1, as ``jump`` transitions with the positions on either side (µm from the free end)."""
     k = data["k1"].astype(float)
     brackets = []
     for p in POINTS:
@@ -171,10 +174,20 @@ def _locate_jumps(spec: SweepSpec, data: dict[str, np.ndarray], extra: list[dict
         else:
             b[1], b[3] = mid, pm
 
-    _bisect(spec, brackets, lambda b: abs(b[4] - b[3]) > spec.jump_um, update, extra)
-    return [{"point": b[0], "event": "jump", "k1": math.sqrt(b[1] * b[2]), "from": "interior", "to": "interior",
-             "k1_low": b[1], "k1_high": b[2], "from_end_um_low": b[3], "from_end_um_high": b[4]}
-            for b in brackets if abs(b[4] - b[3]) > spec.jump_um]
+    def report():
+        return [{"point": b[0], "event": "jump", "k1": math.sqrt(b[1] * b[2]), "from": "interior", "to": "interior",
+                 "k1_low": b[1], "k1_high": b[2], "from_end_um_low": b[3], "from_end_um_high": b[4]}
+                for b in brackets if abs(b[4] - b[3]) > spec.jump_um]
+
+    return brackets, lambda b: abs(b[4] - b[3]) > spec.jump_um, update, report
+
+
+def _locate_transitions(spec: SweepSpec, data: dict[str, np.ndarray], extra: list[dict]) -> list[dict]:
+    """Kind changes bisected until bracketed within 1 % in k1, then the jumps (:func:`_jump_search`);
+    both searches share their evaluations."""
+    searches = [_transition_search(data), _jump_search(spec, data)]
+    _bisect(spec, [s[:3] for s in searches], extra)
+    return [t for s in searches for t in s[3]()]
 
 
 def _jump_refine(spec: SweepSpec, data: dict[str, np.ndarray], extra: list[dict], levels: int = 3) -> None:
@@ -240,7 +253,7 @@ def stiffness_sweep(
     transitions: list[dict] = []
     if spec.refine:
         _jump_refine(spec, data, extra)
-        transitions = _locate_transitions(spec, data, extra) + _locate_jumps(spec, data, extra)
+        transitions = _locate_transitions(spec, data, extra)
         if extra:
             data = _merge([_as_lists(data), *extra])
     return _to_dataset(spec, data, transitions, base)

@@ -9,9 +9,10 @@ import xarray as xr
 
 from ..contact import Contact
 from ..drive import Drive
-from ..nulls import operating_points
 from ..response import solve
+from ..solver import BeamModel
 from ..studies.benchmark import fold_study, four_model_benchmark
+from ..studies.maps import resonant_profiles
 from .common import GREEN, attr, branch, finish, mark_contact, multi75, new, suptitle
 from .fem import draw_fem_profile, fem_overlay
 
@@ -34,20 +35,15 @@ def benchmark() -> xr.Dataset:
     return _benchmark().copy(deep=True)
 
 
-def _profile(probe, contact, model, frequency, x):
-    """|z(x)| at one frequency, piezo drive."""
-    return np.abs(solve(probe, contact, Drive.piezo(), [frequency], x, model, orders=(0,)).z.values[0])
-
-
 def data_figS2() -> xr.Dataset:
     probe = multi75()
     c = Contact(normal_stiffness=1e4)
     x = np.linspace(0, probe.length, 1201)
     shapes, fcr = {}, {}
     for m in ("m2", "m3"):
-        fcr[m] = operating_points(probe, c, m).resonance.frequency
-        z = _profile(probe, c, m, fcr[m], x)
-        shapes[m] = z / z.max()
+        f, z = resonant_profiles(BeamModel(probe, c, m), x / probe.length)
+        fcr[m] = float(f[0])
+        shapes[m] = z[0] / z[0].max()
     f = np.linspace(0.994, 1.008, 1401) * fcr["m3"]
     spec = {m: np.abs(solve(probe, c, Drive.piezo(), f, [0.53 * probe.length], m, orders=(0,)).z.values[:, 0])
             for m in ("m2", "m3")}
@@ -119,7 +115,7 @@ def data_figS14() -> xr.Dataset:
     grid = np.unique(np.concatenate([np.linspace(0.0, probe.length, 601), x]))
     prof = {}
     for m in ("m2", "m3"):
-        z = _profile(probe, c, m, operating_points(probe, c, m).resonance.frequency, grid)
+        z = resonant_profiles(BeamModel(probe, c, m), grid / probe.length)[1][0]
         prof[m] = np.interp(x, grid, z) / z.max()
     bench = benchmark().sel(model=["m2", "m3"], ratio=0.85)
     ds = xr.Dataset({"profile_m2": ("x", prof["m2"], {"units": "1"}), "profile_m3": ("x", prof["m3"], {"units": "1"}),
@@ -164,13 +160,12 @@ def data_figS15() -> xr.Dataset:
     probe = multi75().replace(length=240e-6, tip_setback=0.045 * 240e-6, name="multi75e-g FE geometry")
     x = np.linspace(0, probe.length, 801)
     out = {}
-    for m in ("m4", "m2"):
-        rows = []
-        for k in S15_K:
-            c = Contact.isotropic(k, tip_model="cone-full")
-            z = _profile(probe, c, m, operating_points(probe, c, m).resonance.frequency, x)
-            rows.append(z / z.max())
-        out[f"shape_{m}"] = (("k_star", "x"), np.array(rows), {"units": "1", "long_name": f"|z|/max at f_CR, {m}"})
+    ks = np.array(S15_K)
+    for m in ("m4", "m2"):  # one batch over k* per model
+        bm = BeamModel(probe, Contact.isotropic(1.0, tip_model="cone-full"), m, normal_stiffness=ks, lateral_stiffness=ks)
+        z = resonant_profiles(bm, x / probe.length)[1]
+        out[f"shape_{m}"] = (("k_star", "x"), z / z.max(axis=1, keepdims=True),
+                             {"units": "1", "long_name": f"|z|/max at f_CR, {m}"})
     ds = xr.Dataset(out, coords={"k_star": ("k_star", list(S15_K), {"units": "N/m"}), "x": ("x", x, {"units": "m"}),
                                  "x_over_l": ("x", x / probe.length, {"units": "1"})})
     ds = fem_overlay(ds, probe, [(k, k) for k in S15_K], "figS15")

@@ -8,7 +8,8 @@ import xarray as xr
 from ..contact import Contact
 from ..studies.calibration import calibrate_cone, rebound_curve
 from ..studies.maps import frequency_position_map, normalized_profiles
-from ..nulls import separation_um
+from ..nulls import operating_points_batch, separation_um
+from ..solver import BeamModel
 from ..studies.sweeps import SweepSpec, stiffness_sweep
 from .common import (ELASTIC_LABEL, GREEN, PAPER_K_CONE, PAPER_REBOUND, PAPER_SEPARATION_UM, attr, branch, caption,
                      elastic, finish, mark_contact, multi75, new, paper_band, suptitle)
@@ -51,8 +52,10 @@ def merged_sweeps(sweeps: dict[str, xr.Dataset]) -> xr.Dataset:
 def data_fig2a() -> xr.Dataset:
     probe = multi75()
     parts = []
-    for k in K_FIG2:
-        ds = frequency_position_map(probe, elastic(k), "m4", n_frequencies=241, n_positions=300)
+    ks = np.array(K_FIG2)
+    ops = operating_points_batch(BeamModel(probe, elastic(1.0), "m4", normal_stiffness=ks, lateral_stiffness=ks))
+    for k, o in zip(K_FIG2, ops):
+        ds = frequency_position_map(probe, elastic(k), "m4", n_frequencies=241, n_positions=300, ops=o)
         keep = ds[[m[0] for m in MAPS]].drop_vars("frequency").rename({"frequency": "frequency_index"})
         keep["frequency"] = ("frequency_index", ds.frequency.values, {"units": "Hz", "long_name": "drive frequency"})
         for key in ("f_cr_hz", "s_ns_x_over_l", "d_ns_x_over_l"):

@@ -8,9 +8,11 @@ import xarray as xr
 from ..contact import Contact
 from ..drive import Drive
 from ..errors import ParameterError
-from ..nulls import QUASISTATIC_HZ, operating_points
+from ..nulls import ES_UNIT, QUASISTATIC_HZ, OperatingPoints, operating_points, operating_points_batch
 from ..probe import Probe
+from ..resonance import PIEZO_UNIT, resonances
 from ..response import solve
+from ..solver import BeamModel
 from .provenance import labelled
 
 
@@ -23,18 +25,20 @@ def frequency_position_map(
     n_frequencies: int = 400,
     n_positions: int = 600,
     zoom: tuple[float, float] = (0.8, 1.0),
+    ops: OperatingPoints | None = None,
 ) -> xr.Dataset:
     """Amplitude and phase of slope (full lever) and displacement (full lever and near-tip zoom).
 
     Default drive: piezo (d1 = 3 pm); default band: 0.5–1.5 f_CR. Markers in attrs: f_cr_hz,
-    contact_x_over_l, s_ns_x_over_l, d_ns_x_over_l (NaN unless interior).
+    contact_x_over_l, s_ns_x_over_l, d_ns_x_over_l (NaN unless interior). ``ops``: this probe's,
+    contact's and model's operating points when already known (e.g. from a batch over contacts).
     """
     if n_frequencies < 2 or n_positions < 2:
         raise ParameterError("a map needs at least 2 frequencies and 2 positions")
     if not (0.0 <= zoom[0] < zoom[1] <= 1.0):
         raise ParameterError(f"zoom must satisfy 0 ≤ start < end ≤ 1 in x/L, got {zoom}")
     drive = drive or Drive.piezo()
-    ops = operating_points(probe, contact, model)
+    ops = operating_points(probe, contact, model) if ops is None else ops
     f_cr = ops.resonance.frequency
     lo, hi = f_range if f_range is not None else (0.5 * f_cr, 1.5 * f_cr)
     if not (0 < lo < hi):
@@ -66,6 +70,22 @@ def frequency_position_map(
         "d_ns_x_over_l": marker(ops.d_ns), "d_esbs_x_over_l": marker(ops.d_esbs), "s_esbs_x_over_l": marker(ops.s_esbs)})
 
 
+def field_at(bm: BeamModel, frequency: np.ndarray, x_over_l: np.ndarray, amplitudes: np.ndarray = PIEZO_UNIT,
+             order: int = 0) -> np.ndarray:
+    """d^order z/dx^order (SI, complex) at x/L for every batch entry of ``bm`` at its own frequency (Hz),
+    shape (batch, x): one batched solve."""
+    nb = bm.batch_size
+    omega = 2 * np.pi * np.broadcast_to(np.asarray(frequency, float), (nb,))
+    out = bm.fields(omega[:, None] if nb > 1 else omega, np.asarray(x_over_l, float), amplitudes[None], orders=(order,))
+    return out[order].reshape(nb, -1)
+
+
+def resonant_profiles(bm: BeamModel, x_over_l: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """f_CR (Hz) and |z(x/L)| at f_CR under the piezo drive (m per m of d1), per batch entry of ``bm``."""
+    f = np.array([r.frequency for r in resonances(bm)])
+    return f, np.abs(field_at(bm, f, x_over_l))
+
+
 def normalized_profiles(
     probe: Probe,
     stiffnesses: list[float],
@@ -77,28 +97,31 @@ def normalized_profiles(
     """|z|/max on resonance (piezo) and at the quasistatic frequency (body electrostatics) per k*.
 
     ``contact`` is a template (isotropic elastic-tip contact by default); k1 = k2·(k2/k1) per k*.
+    One batch over the stiffnesses (operating points and both profiles).
     """
     template = contact or Contact.isotropic(1.0)
     x = np.linspace(0.0, probe.length, n_positions)
-    on, off, dns, desbs, fcr = [], [], [], [], []
+    contacts = []
     for k in stiffnesses:
         c = template.replace(normal_stiffness=k)
         if template.lateral_ratio is None and template.lateral_stiffness is not None:
             c = c.replace(lateral_stiffness=template.lateral_stiffness)
-        ops = operating_points(probe, c, model, quasistatic_hz=quasistatic_hz)
-        zr = np.abs(solve(probe, c, Drive.piezo(), [ops.resonance.frequency], x, model, orders=(0,)).z.values[0])
-        zq = np.abs(solve(probe, c, Drive.body_electrostatic(), [quasistatic_hz], x, model, orders=(0,)).z.values[0])
-        on.append(zr / zr.max())
-        off.append(zq / zq.max())
-        dns.append(ops.d_ns.x_over_l if ops.d_ns.kind == "interior" else np.nan)
-        desbs.append(ops.d_esbs.x_over_l if ops.d_esbs.kind == "interior" else np.nan)
-        fcr.append(ops.resonance.frequency)
+        contacts.append(c)
+    bm = BeamModel(probe, template, model, normal_stiffness=np.array([c.normal_stiffness for c in contacts]),
+                   lateral_stiffness=np.array([c.k2 for c in contacts]))
+    ops = operating_points_batch(bm, quasistatic_hz=quasistatic_hz)
+    fcr = np.array([o.resonance.frequency for o in ops])
+    zr = np.abs(field_at(bm, fcr, x / probe.length))
+    zq = np.abs(field_at(bm, quasistatic_hz, x / probe.length, ES_UNIT))
+    dns = [o.d_ns.x_over_l if o.d_ns.kind == "interior" else np.nan for o in ops]
+    desbs = [o.d_esbs.x_over_l if o.d_esbs.kind == "interior" else np.nan for o in ops]
     ds = xr.Dataset(
-        {"on_resonance": (("k_star", "x"), np.array(on), {"units": "1", "long_name": "|z|/max at f_CR, piezo drive"}),
-         "off_resonance": (("k_star", "x"), np.array(off),
+        {"on_resonance": (("k_star", "x"), zr / zr.max(axis=1, keepdims=True),
+                          {"units": "1", "long_name": "|z|/max at f_CR, piezo drive"}),
+         "off_resonance": (("k_star", "x"), zq / zq.max(axis=1, keepdims=True),
                            {"units": "1", "long_name": f"|z|/max at {quasistatic_hz:g} Hz, body electrostatic drive"}),
          "d_ns_x_over_l": ("k_star", np.array(dns)), "d_esbs_x_over_l": ("k_star", np.array(desbs)),
-         "f_cr_hz": ("k_star", np.array(fcr), {"units": "Hz"})},
+         "f_cr_hz": ("k_star", fcr, {"units": "Hz"})},
         coords={"k_star": ("k_star", np.asarray(stiffnesses, float), {"units": "N/m"}),
                 "x": ("x", x, {"units": "m"}), "x_over_l": ("x", x / probe.length)},
     )

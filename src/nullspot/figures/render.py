@@ -14,10 +14,11 @@ from ..parallel import run_tasks
 from ..store import StoreError, write_netcdf
 from .registry import build, draw, groups, import_all, missing_extra, names
 
-#: Rough relative cost of each figure (longest first on the pool); unlisted ones are cheap. The 3-D
-#: figures (fig5, S14, S15) cost minutes when the fem3d cache is cold.
-COST = {"fig5": 100, "figS15": 90, "figS14": 80, "figS10": 9, "figS11": 8, "figS17": 7, "figS16": 6, "fig2a": 6,
-        "figS13": 5, "figS9": 5, "figS3": 4, "fig2c": 3, "fig1": 2}
+#: Rough relative cost of each figure, ~CPU s × 10 to compute, draw and save it (longest first on
+#: the pool); the 3-D figures (fig5, S14, S15) come first because they take minutes when the fem3d
+#: cache is cold.
+COST = {"fig5": 100, "figS15": 90, "figS14": 80, "fig2a": 25, "figS9": 21, "figS10": 18, "figS11": 17,
+        "figS16": 16, "fig1": 15, "figS17": 13, "figS3": 12, "figS13": 12, "fig2c": 10, "figS2": 5, "fig2b": 4}
 SKIP_MESSAGE = {"fem3d": "skipped: the fem3d extra is not installed (pip install 'nullspot[fem3d]')"}
 
 
@@ -101,12 +102,35 @@ def _outdir(out: str | Path) -> Path:
     return outdir
 
 
+def warm_up() -> None:
+    """Pay, once in this process, the first-use costs every forked worker would pay on its own:
+    the figure modules, xarray's first Dataset (it imports dask to recognise duck arrays), the
+    first netCDF write (the netCDF4 backend) and matplotlib's first saved figure (fonts, mathtext)."""
+    import io
+    import tempfile
+
+    import matplotlib.pyplot as plt
+    import numpy as np
+    import xarray as xr
+
+    import_all()
+    with tempfile.TemporaryDirectory(prefix="nullspot-warm-up-") as tmp:
+        write_netcdf(xr.Dataset({"v": ("x", np.zeros(2), {"units": "1"})}), Path(tmp) / "warm-up.nc")
+    fig, ax = plt.subplots(figsize=(2, 2), constrained_layout=True)
+    ax.semilogx([1e-3, 1e9], [0.0, 1.0], label="µ−")
+    ax.legend()
+    ax.set_title("k* (N/m)")
+    lay_out(fig)
+    fig.savefig(io.BytesIO(), format="png")
+    plt.close(fig)
+
+
 def _run(func, tasks: list[tuple], workers, scheduler, progress) -> list[tuple[str, str, str]]:
     """Run figure tasks (each starts with its tuple of figure names), the costly ones first; the
     (name, png, nc) results in the order of ``tasks``."""
     order = sorted(range(len(tasks)), key=lambda i: -sum(COST.get(n, 1) for n in tasks[i][0]))
     if len(tasks) > 1 and workers != 1 and scheduler is None:
-        import_all()  # imported once here, inherited by forked workers
+        warm_up()  # once here, inherited by the forked workers
     res = run_tasks(func, [tasks[i] for i in order], workers=workers, scheduler=scheduler, progress=progress,
                     desc="figures")
     back = [None] * len(tasks)

@@ -104,6 +104,8 @@ def draw_fig2a(ds: xr.Dataset):
                 ax.set_xlabel("x/L")
             if col == 0:
                 ax.set_ylabel(f"k* = {k:g} N/m\ndrive frequency (kHz)")
+            # a row shares its frequencies, a column its positions: tick labels on the outer panels only
+            ax.label_outer(remove_inner_ticks=False)
     suptitle(fig, "Fig. 2A frequency–position maps (piezo drive d1 = 3 pm; dotted: f_CR and tip; ● S-NS, ◆ D-NS)",
              str(ds.attrs["contact"]))
     return fig

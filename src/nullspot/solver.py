@@ -27,6 +27,7 @@ with a compliant cone (full 2×2 balance by default).
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,9 +54,17 @@ N_CHANNELS = len(CHANNELS)
 FREQUENCY_CHUNK = 2048
 #: Up to this many shared positions fields are evaluated with the closed-form Krylov functions.
 CLOSED_FORM_POSITIONS = 16
+#: Up to this many shared positions (one contact, real frequencies) :meth:`BeamModel.fields` runs
+#: the fused few-position kernel (:meth:`BeamModel._few_fields`).
+FEW_POSITIONS = 16
+#: Frequencies per block of the few-position kernel: its reused workspace is ~0.4 kB per frequency
+#: and position, so a block stays in cache and no call allocates (and page-faults) fresh temporaries.
+_FEW_CHUNK = 4096
 _ES = CHANNELS.index("electrostatic")
 _U0 = CHANNELS.index("u0")
 _FT = CHANNELS.index("f0_lateral")
+#: Length of :meth:`BeamSolution.state`: (a, b, z″, z‴ at x_c⁺), (z, z′, z″, z‴ at x_c⁻), load, base motion.
+N_STATE = 10
 
 
 def effective_tip_model(model: str, contact: Contact) -> str:
@@ -144,6 +153,9 @@ class BeamModel:
             return load_scale * electrostatic_line_load(probe, xc_load + xi * L, xc_load, width_ratio)
 
         self._load1, self._load2 = load1, load2
+        self._one_contact = all(np.ndim(a) == 0 for a in (self.k1, self.k2, self.c1, self.c2))
+        self._flat_batch = all(np.ndim(a) <= 1 for a in (self.k1, self.k2, self.c1, self.c2))
+        self._few_cache: dict = {}
         self.n_max = ser.n_terms(ser.MAX_ALPHA_L)
         # the load's particular solutions at x_c (j = 0..3) and at the free end (j = 2, 3) are
         # Σ_k λ^k B[k, col]: one small matrix product per call (None without a load)
@@ -536,7 +548,11 @@ class BeamModel:
         written into the result, so temporaries stay the size of one chunk.
         """
         omega = np.asarray(omega)
-        one_contact = all(np.ndim(a) == 0 for a in (self.k1, self.k2, self.c1, self.c2))
+        if (omega.dtype.kind in "fiu" and omega.size and np.ndim(amplitudes) == 2
+                and 0 < np.size(x_over_l) <= FEW_POSITIONS
+                and (omega.ndim == 1 if self._one_contact else self._flat_batch)):
+            return self._few_fields(omega, x_over_l, amplitudes, orders)
+        one_contact = self._one_contact
         if omega.ndim != 1 or omega.size <= FREQUENCY_CHUNK or not one_contact:
             return self.solution(omega, amplitudes).fields(x_over_l, orders)
         out: dict[int, np.ndarray] = {}
@@ -547,6 +563,541 @@ class BeamModel:
                     out[j] = np.empty((omega.size,) + v.shape[1:], complex)
                 out[j][i:i + v.shape[0]] = v
         return out
+
+    def state_basis(self, omega: np.ndarray, x_over_l: np.ndarray, orders: tuple[int, ...] = (0,)) -> dict[int, np.ndarray]:
+        """Fields per unit entry of a solution's :meth:`BeamSolution.state`: {j: sh + (N_STATE, n_x)}.
+
+        The fields are linear in the state (a, b, z″(x_c⁺), z‴(x_c⁺); z…z‴ at x_c⁻; the load and
+        base-motion amplitudes), with a basis that depends on the probe, λ(ω) and x only — not on
+        the contact. So ``fields(ω, x, amps)[j] == Σ_s solution(ω, amps).state()[…, s] ·
+        state_basis(ω, x)[j][…, s, :]``: a fit that changes only the contact re-solves the small
+        system and reuses the basis. Evaluated by the one evaluator, :class:`BeamSolution`.
+        """
+        omega = np.asarray(omega)
+        lam = self.lam(omega)
+        eye = np.eye(N_STATE)
+        c = np.broadcast_to(eye[0:4], lam.shape + (4, N_STATE))
+        left = np.broadcast_to(eye[4:8], lam.shape + (4, N_STATE))
+        amps = np.zeros((N_STATE, N_CHANNELS))
+        if self._load_matrix is not None:  # no load basis where the load is not evaluated (gap too small)
+            amps[8, _ES] = 1.0
+        amps[9, _U0] = 1.0
+        return BeamSolution(self, lam, c, left, amps).fields(x_over_l, orders)
+
+    # -- fused few-position kernel -------------------------------------------------------------
+    def _few_plan(self, x_over_l, orders, amplitudes) -> "_FewPlan":
+        """Everything of :meth:`_few_fields` that does not depend on the frequencies (cached per model)."""
+        x = np.asarray(x_over_l, float).ravel()
+        amps = np.asarray(amplitudes, float)
+        key = (x.tobytes(), tuple(orders), amps.tobytes(), amps.shape)
+        plan = self._few_cache.get(key)
+        if plan is None:
+            self._require_load(amps)
+            tkey = (x.tobytes(), tuple(orders))
+            table = self._few_cache.get(tkey)
+            if table is None:
+                table = self._few_cache[tkey] = _FewTable(self, x, tuple(orders))
+            plan = _FewPlan(self, table, x, amps)
+            if len(self._few_cache) > 64:
+                self._few_cache.clear()
+            self._few_cache[key] = plan
+        return plan
+
+    def _few_fields(self, omega: np.ndarray, x_over_l, amplitudes, orders) -> dict[int, np.ndarray]:
+        """:meth:`fields` for one contact at a few shared positions: one fused pass over the frequencies.
+
+        The same equations as :meth:`_solve_drives` and :meth:`BeamSolution.fields`: every basis
+        value the solve and the evaluation need (S₁..S₄ and their derivatives at x_c, at the
+        overhang's end and at the positions, and the particular solutions of the drives used) is
+        a λ-series Σ_k λ^k T[c, k] with a frequency-independent table T (:class:`_FewTable`), so
+        all of them come from two real matrix products with the powers λ^k (one for the clamped
+        segment, one with fewer terms for the short overhang); the overhang block G and the two
+        contact rows (:class:`_FewPlan`) are then eliminated on whole (2, 2, n) stacks and the
+        2×2 system in (a, b) is solved by row equilibration and partial pivoting, all
+        frequency-last. Where the overhang's block may be singular (|α|·overhang ≥ 1) and is,
+        the general path is used.
+        """
+        plan = self._few_plan(x_over_l, orders, amplitudes)
+        omega = np.asarray(omega, float)
+        w_max = float(omega.max())
+        if not (math.isfinite(w_max) and float(omega.min()) > 0.0):  # NaN, inf, ω ≤ 0: the general path
+            return self.solution(omega, plan.amps).fields(plan.x, orders)
+        ls, g = self.lam_scale, self.g
+        s_max = (ls * w_max * math.sqrt(w_max * w_max + g * g)) ** 0.25  # |α|L at the highest frequency
+        if s_max * self.layout.overhang >= 1.0 and self._overhang_singular(omega):
+            return self.solution(omega, plan.amps).fields(plan.x, orders)
+        tab = plan.table
+        if not tab.contiguous or (not self._one_contact and plan.kind == "general"):
+            return self.solution(omega, plan.amps).fields(plan.x, orders)
+        sh = omega.shape
+        k_re = k_im = None
+        if not self._one_contact:  # a batch of contacts: one entry per (contact, frequency), flattened
+            ks = [self._batch(np.asarray(a, float), omega) for a in (self.k1, self.k2, self.c1, self.c2)]
+            sh = np.broadcast_shapes(sh, *(k.shape for k in ks))
+            flat = [np.broadcast_to(k, sh).ravel() for k in ks]
+            k_re = np.stack(flat[0:2]) / self.stiffness_unit  # k1c, k2c = k_re + iω k_im (Eq. S3)
+            k_im = np.stack(flat[2:4]) / self.stiffness_unit
+            omega = np.broadcast_to(omega, sh).ravel()
+        n = omega.size
+        table_c, table_d = plan.tables(s_max)
+        res = np.empty((len(tab.orders), n, plan.n_out, tab.n1 + tab.n2), complex)
+        out = res.transpose(0, 2, 3, 1)  # (nj, n_out, nx, n) view the kernel writes into
+        chunk = _FEW_CHUNK
+        ws = plan.workspace(min(n, chunk))
+        for i in range(0, n, chunk):
+            m = min(chunk, n - i)
+            if m != ws.n:
+                ws = plan.workspace(m, keep=False)
+            ki = None if k_re is None else (k_re[:, i:i + m], k_im[:, i:i + m])
+            self._few_kernel(omega[i:i + m], plan, ws, table_c, table_d, out[..., i:i + m], ki)
+        res = res.reshape((len(tab.orders),) + sh + res.shape[2:])
+        return {j: res[jj] for jj, j in enumerate(tab.orders)}
+
+    def _overhang_singular(self, omega: np.ndarray) -> bool:
+        """True where the overhang's free-end block G₂₂ is near-singular at some of ``omega`` (see :meth:`_solve_drives`)."""
+        lam = self.lam(omega)
+        _, d, _, _ = self._ends(lam, with_load=False)
+        d1, d2, d4 = d[0], d[1], lam * d[3]
+        det = d1 * d1 - d2 * d4
+        return not bool(np.all(np.abs(det) >= 1e-6 * (np.abs(d1) ** 2 + np.abs(d2 * d4))))
+
+    def _few_kernel(self, omega, plan: "_FewPlan", ws: "_FewWorkspace", table_c, table_d, out,
+                    contacts=None) -> None:
+        """One block of :meth:`_few_fields`: all temporaries live in the reused workspace ``ws``.
+
+        ``contacts`` = (k_re, k_im), each (2, n), for a batch of contacts (None: the model's one contact).
+        """
+        mul, sub = np.multiply, np.subtract
+        n = omega.size
+        nt_c, nt_d = table_c.shape[1], table_d.shape[1]
+        nt = max(nt_c, nt_d, 2)
+        pw = ws.pw[:nt]  # λ^k
+        lam = pw[1]
+        ls = self.lam_scale
+        mul(omega, omega, out=lam.real)
+        lam.real *= ls
+        mul(omega, -ls * self.g, out=lam.imag)
+        small = n <= _FEW_SMALL
+        have = 2  # λ^k for k < have; doubling: λ^(have+i) = λ^(1+i) λ^(have−1)
+        while have < nt:
+            m = min(have - 1, nt - have)
+            mul(pw[1:1 + m], pw[have - 1], out=pw[have:have + m])
+            have += m
+        wf = ws.pw_f[:nt]
+        np.matmul(table_c, wf[:nt_c], out=ws.y_f)  # every basis value of the clamped segment
+        tab, get, y = plan.table, plan.table.get, ws.y
+        w = get(y, "w", n)  # (z..z‴ at x_c, [S₃, S₄], n)
+        has_u, has_e = plan.has_u, plan.has_e
+        pvec = None  # particular state at x_c⁻ (base motion, load), (4, n_out, n)
+        if has_u or has_e:
+            pvec = ws.pvec
+            if has_u:
+                mul(get(y, "wu", n)[:, None, :], plan.u_col, out=pvec)
+            if has_e:
+                if has_u:
+                    pvec += get(y, "we", n)[:, None, :] * plan.e_col
+                else:
+                    mul(get(y, "we", n)[:, None, :], plan.e_col, out=pvec)
+        kq, drive = plan.contact(omega, lam, ws, contacts)
+        pr = plan.pr_c
+        qmat, t22 = ws.qmat, ws.t22
+        hn = hmat = yd = None
+        if nt_d:
+            np.matmul(table_d, wf[:nt_d], out=ws.yd_f)
+            yd = ws.yd
+            gm = get(yd, "g", n)  # z″, z‴ of S₁..S₄ at the overhang's end, (2, 4, n)
+            g00, g01, g10, g11 = gm[0, 2], gm[0, 3], gm[1, 2], gm[1, 3]
+            inv, gi = ws.v1, ws.gi
+            mul(g00, g11, out=inv)
+            inv -= mul(g01, g10, out=ws.v2)
+            np.reciprocal(inv, out=inv)
+            hmat = ws.hmat  # G₂₂⁻¹ G₂₁: (z″, z‴)⁺ = −hmat q − hn
+            if small:  # G₂₂⁻¹ = adj G₂₂ / det
+                mul(gm[_ADJ_ROWS, _ADJ_COLS], _ADJ_SIGN * inv, out=gi)
+            else:
+                mul(g11, inv, out=gi[0, 0])
+                mul(g00, inv, out=gi[1, 1])
+                np.negative(inv, out=inv)
+                mul(g01, inv, out=gi[0, 1])
+                mul(g10, inv, out=gi[1, 0])
+            _contract(gi, gm[:, 0:2], hmat, t22, small)
+            if has_e:
+                hn = ws.hn
+                _contract(gi, get(yd, "ge", n)[:, None, :] * plan.e_col, hn, ws.t2n, small)
+            q2 = qmat[:, 0:2]
+            _contract(pr[:, :, None], hmat, q2, t22, small)
+            q2 += kq
+        else:
+            qmat[:, 0:2] = kq
+        # contact rows P R (y⁻ − y⁺) + Kq q = D: [Kq + P R hmat, P R] (z, z′, z″, z‴)⁻ = D − P R hn
+        mat = ws.mat
+        _contract(qmat, w, mat, t22, small)
+        rhs, tn = ws.rhs, ws.t2n
+        if hn is None and pvec is None:
+            rhs = drive
+        else:
+            rhs[...] = drive
+            if hn is not None:
+                rhs -= _contract(pr[:, :, None], hn, tn, ws.t2n_b, small)
+            if pvec is not None:
+                rhs -= _contract(qmat, pvec, tn, ws.t2n_b, small)
+        with np.errstate(divide="ignore", invalid="ignore"):  # scaled partial pivoting
+            mag, scale = ws.mag, ws.scale
+            np.abs(mat, out=mag)
+            np.maximum(mag[:, 0], mag[:, 1], out=scale)  # row scales: the pivot is the larger |m_r0|/s_r
+            swap = mul(mag[1, 0], scale[0], out=ws.r1) > mul(mag[0, 0], scale[1], out=ws.r2)
+            if swap.any():
+                mat[...] = np.where(swap, mat[::-1], mat)
+                rhs[...] = np.where(swap, rhs[::-1], rhs)
+            f = np.divide(mat[1, 0], mat[0, 0], out=ws.v1)
+            ab = ws.ab  # (a, b), (2, n_out, n)
+            den = sub(mat[1, 1], mul(f, mat[0, 1], out=ws.v2), out=ws.v2)
+            sub(rhs[1], mul(f, rhs[0], out=ab[1]), out=ab[1])
+            ab[1] /= den
+            sub(rhs[0], mul(mat[0, 1], ab[1], out=ab[0]), out=ab[0])
+            ab[0] /= mat[0, 0]
+        # exactly at an undamped eigenfrequency the system is singular and the state infinite
+        if tab.n1:
+            e1 = get(y, "e1", n)  # (nj, 2, n1, n)
+            o1 = out[:, :, tab.s1]
+            t1 = ws.t_e1
+            mul(e1[:, 0, None], ab[0, None, :, None], out=o1)
+            o1 += mul(e1[:, 1, None], ab[1, None, :, None], out=t1)
+            if has_u:
+                o1 += mul(get(y, "e1u", n)[:, None], plan.u_eval, out=t1)
+            if has_e:
+                o1 += mul(get(y, "e1e", n)[:, None], plan.e_eval, out=t1)
+        if tab.n2:
+            state = _contract(w, ab, ws.state, ws.t4n, small)  # z..z‴ at x_c⁻, (4, n_out, n)
+            if pvec is not None:
+                state += pvec
+            o2 = out[:, :, tab.s2]
+            if tab.cubic is not None:  # m2: Eq. S11 from the state at x_c⁻
+                o2[...] = (tab.cubic[:, :, None, :, None] * state[None, :, :, None, :]).sum(1)
+            else:  # overhang: initial-value basis from (z, z′, z″⁺, z‴⁺) + the load's particular part
+                coef = ws.coef
+                coef[0:2] = state[0:2]
+                _contract(hmat, state[0:2], coef[2:4], tn, small)
+                if hn is not None:
+                    coef[2:4] += hn
+                np.negative(coef[2:4], out=coef[2:4])
+                e2 = get(yd, "e2", n)
+                t2 = ws.t_e2
+                mul(e2[:, 0, None], coef[0, None, :, None], out=o2)
+                for k in range(1, 4):
+                    o2 += mul(e2[:, k, None], coef[k, None, :, None], out=t2)
+                if has_e:
+                    o2 += mul(get(yd, "e2e", n)[:, None], plan.e_eval, out=t2)
+
+
+#: Signs of the adjugate of a stack of 2×2 matrices laid out (2, 2, n), and where its entries sit
+#: in the overhang's (2, 4, n) block G (G₂₂ = columns 2, 3).
+_ADJ_SIGN = np.array([[1.0, -1.0], [-1.0, 1.0]])[:, :, None]
+_ADJ_ROWS, _ADJ_COLS = np.array([[1, 0], [1, 0]]), np.array([[3, 3], [2, 2]])
+#: Up to this many frequencies per block the kernel prefers fewer, larger numpy operations.
+_FEW_SMALL = 256
+#: Workspaces of the few-position kernel kept for reuse (process-wide, least recently used dropped).
+_FEW_POOL = 4
+_WORKSPACES: dict = {}
+
+
+def _contract(a: np.ndarray, b: np.ndarray, out: np.ndarray, tmp: np.ndarray, small: bool) -> np.ndarray:
+    """out[r, c] = Σ_k a[r, k] b[k, c] over stacks laid out frequency-last (a (R, K, n|1), b (K, C, n)).
+
+    Few frequencies: one product and one sum; many: K products accumulated in place (no temporary
+    larger than ``out``; ``tmp`` has its shape).
+    """
+    if small:
+        return np.sum(a[:, :, None] * b[None], axis=1, out=out)
+    np.multiply(a[:, 0, None], b[0], out=out)
+    for k in range(1, a.shape[1]):
+        out += np.multiply(a[:, k, None], b[k], out=tmp)
+    return out
+#: R in J = (−Δz‴, Δz″) = R Δ(z″, z‴) (the contact's moment and shear jumps, Eq. S10).
+_JUMP = np.array([[0.0, -1.0], [1.0, 0.0]])
+
+
+class _FewTable:
+    """Series coefficients of every basis value :meth:`BeamModel._few_fields` needs (per model and positions).
+
+    Named blocks of rows, each row the coefficients T[k] of one value Σ_k λ^k T[k] (built by
+    :func:`nullspot._series.series_rows` from power and moment tables, the basis's one index):
+
+    - clamped segment (``table_c``): ``w`` z..z‴ of S₃, S₄ at x_c (4, 2); ``wu``/``we`` z..z‴ of
+      S₁ (base motion) and of the load's particular solution P₁ at x_c (4,); ``e1`` d^j/dx^j (SI)
+      of S₃, S₄ at the segment-1 positions (nj, 2, n1), ``e1u``/``e1e`` of S₁ and P₁ (nj, n1);
+    - overhang (``table_d``, ξ ≤ overhang, fewer terms): ``g`` z″, z‴ of S₁..S₄ at its end (2, 4),
+      ``ge`` of its particular solution P₂ (2,); ``e2`` d^j/dx^j (SI) of S₁..S₄ at the overhang
+      positions (nj, 4, n2), ``e2e`` of P₂ (nj, n2).
+
+    :meth:`select` keeps the blocks of the drives in use (base motion, load).
+    """
+
+    def __init__(self, bm: BeamModel, x: np.ndarray, orders: tuple[int, ...]) -> None:
+        lay, L = bm.layout, bm.probe.length
+        nmax = bm.n_max
+        m_max = 4 * nmax + 3
+        has_load = bm._load_matrix is not None
+        in1 = x <= lay.contact * (1 + 1e-15)
+        self.i1, self.i2 = np.nonzero(in1)[0], np.nonzero(~in1)[0]
+        x1, x2 = x[self.i1], x[self.i2] - lay.contact
+        self.n1, self.n2, self.orders = x1.size, x2.size, orders
+        contiguous = [idx.size == 0 or idx[-1] - idx[0] + 1 == idx.size for idx in (self.i1, self.i2)]
+        self.contiguous = all(contiguous)  # each segment's positions one run (else: the general path)
+        self.s1, self.s2 = (slice(int(idx[0]), int(idx[-1]) + 1) if idx.size else slice(0, 0)
+                            for idx in (self.i1, self.i2))
+        self.x_max, self.x_d = lay.contact, lay.overhang
+
+        def power(xs, r, j):  # (nmax, nx)
+            return ser.series_rows(ser.pad_table(ser.power_table(xs, m_max)), r, j, nmax)
+
+        def moment(load, xs, j):
+            if not has_load:
+                return np.zeros((nmax, xs.size))
+            return ser.series_rows(ser.pad_table(ser.moment_table(load, 0.0, xs, m_max)), 3, j, nmax)
+
+        xc, xd = np.array([lay.contact]), np.array([lay.overhang])
+        c_blocks = {"w": np.stack([np.stack([power(xc, 2, j)[:, 0], power(xc, 3, j)[:, 0]]) for j in range(4)]),
+                    "wu": np.stack([power(xc, 0, j)[:, 0] for j in range(4)]),
+                    "we": np.stack([moment(bm._load1, xc, j)[:, 0] for j in range(4)])}
+        d_blocks = {}
+        if lay.overhang > 0:
+            d_blocks["g"] = np.stack([np.stack([power(xd, i, j)[:, 0] for i in range(4)]) for j in (2, 3)])
+            d_blocks["ge"] = np.stack([moment(bm._load2, xd, j)[:, 0] for j in (2, 3)])
+        if x1.size:  # (…, n1, nmax) blocks, derivatives in SI
+            c_blocks["e1"] = np.stack([np.stack([power(x1, 2, j).T, power(x1, 3, j).T]) / L**j for j in orders])
+            c_blocks["e1u"] = np.stack([power(x1, 0, j).T / L**j for j in orders])
+            c_blocks["e1e"] = np.stack([moment(bm._load1, x1, j).T / L**j for j in orders])
+        self.cubic = None
+        if x2.size and lay.cubic:  # m2: d^j/dξ^j of Σ_k state_k ξ^k/k!, per order (nj, 4, n2)
+            self.cubic = np.zeros((len(orders), 4, x2.size))
+            for jj, j in enumerate(orders):
+                for k in range(j, 4):
+                    self.cubic[jj, k] = x2 ** (k - j) / math.factorial(k - j) / L**j
+        elif x2.size:
+            d_blocks["e2"] = np.stack([np.stack([power(x2, i, j).T for i in range(4)]) / L**j for j in orders])
+            d_blocks["e2e"] = np.stack([moment(bm._load2, x2, j).T / L**j for j in orders])
+        self._all = (c_blocks, d_blocks)
+        self._selected: dict = {}
+        self.nmax = nmax
+
+    def select(self, has_u: bool, has_e: bool) -> "_FewTable":
+        """The table restricted to the blocks used with (and without) base motion and load (cached)."""
+        key = (has_u, has_e)
+        hit = self._selected.get(key)
+        if hit is not None:
+            return hit
+        skip = {"wu", "e1u"} if not has_u else set()
+        if not has_e:
+            skip |= {"we", "e1e", "ge", "e2e"}
+        out = object.__new__(_FewTable)
+        out.__dict__.update({k: v for k, v in self.__dict__.items() if k not in ("_all", "_selected")})
+        out.blocks = {}
+        tables = []
+        for src in self._all:
+            rows, start = [], 0
+            for name, arr in src.items():
+                if name in skip:
+                    continue
+                flat = arr.reshape(-1, self.nmax)
+                out.blocks[name] = (start, start + flat.shape[0], arr.shape[:-1])
+                rows.append(flat)
+                start += flat.shape[0]
+            tables.append(np.ascontiguousarray(np.concatenate(rows)) if rows else np.zeros((0, self.nmax)))
+        out.table_c, out.table_d = tables
+        self._selected[key] = out
+        return out
+
+    def get(self, y: np.ndarray, name: str, n: int) -> np.ndarray:
+        """Block ``name`` of the values ``y`` (rows of one table), shaped (block shape…, n)."""
+        start, stop, shape = self.blocks[name]
+        return y[start:stop].reshape(shape + (n,))
+
+
+
+class _FewPlan:
+    """The frequency-independent part of one :meth:`BeamModel._few_fields` call (positions, orders, drives).
+
+    Holds the table blocks of the drives in use, the drive amplitudes shaped for the kernel,
+    and the contact rows of :meth:`BeamModel.contact_terms` reduced to constants: for one contact
+    the impedances are k + iωc (Eq. S3), so a rigid tip's rows are constant + iω·constant, a
+    cone-scalar tip's are linear in (k1c, k2c_eff) (Eq. S18) and a cone-full tip's (Eq. S16) are
+    N(β)/den(β) with numerators and denominator linear in β = (1, k1c, k2c, k1c k2c). The frames
+    are those of :meth:`BeamModel.contact_terms` (spring frame for rigid and cone-scalar tips,
+    lever frame for cone-full); a tip height ≈ 0 uses :meth:`BeamModel.contact_terms` itself.
+    """
+
+    def __init__(self, bm: BeamModel, table: _FewTable, x: np.ndarray, amps: np.ndarray) -> None:
+        self.bm, self.x, self.amps = bm, x, amps
+        self.n_out = amps.shape[0]
+        u, e = amps[:, _U0], amps[:, _ES]
+        self.has_u, self.has_e = bool(u.any()), bm._load_matrix is not None and bool(e.any())
+        self.table = table.select(self.has_u, self.has_e)
+        self.u_col, self.e_col = u[:, None] + 0j, e[:, None] + 0j
+        self.u_eval, self.e_eval = u[None, :, None, None] + 0j, e[None, :, None, None] + 0j
+        self._tables: dict = {}
+        c, h, su, fu = bm.contact, bm.h, bm.stiffness_unit, bm.force_unit
+        tip = bm.tip_model
+        if tip == "cone-full" and math.isinf(c.cone_lateral_stiffness) and math.isinf(c.cone_axial_stiffness):
+            tip = "rigid"
+        n, t = apex_frame(bm.theta)
+        one = bm._one_contact  # else k_re, k_im come per entry with each call
+        self.k_re = np.array([float(bm.k1), float(bm.k2)]) / su if one else None  # k1c, k2c = k_re + iω k_im
+        self.k_im = np.array([float(bm.c1), float(bm.c2)]) / su if one else None
+        ad, af = amps[:, (0, 1)].T, amps[:, (2, _FT)].T * fu  # (2, n_out): sample and tip-force drives
+        p_mat = None
+        if h < 1e-6:
+            self.kind = "general"
+        elif tip != "cone-full":  # spring frame: rows k1c (Aᵀn)ᵀ, k2c (Aᵀt)ᵀ
+            p_mat = np.stack([n, t]) @ np.array([[0.0, 1.0 / h], [1.0, 0.0]])
+            ck = np.array([[n[1], h * n[0]], [t[1], h * t[0]]])
+            if tip == "rigid":
+                self.kind = "rigid"
+                self.ck_rigid, self.ad_rigid, self.af_rigid = ck, ad, af
+                if one:
+                    self.kq_re = (self.k_re[:, None] * ck)[:, :, None]
+                    self.kq_im = (self.k_im[:, None] * ck)[:, :, None]
+                    self.dr_re = (self.k_re[:, None] * ad + af)[:, :, None]
+                    self.dr_im = (self.k_im[:, None] * ad)[:, :, None]
+            else:
+                self.kind = "cone-scalar"
+                self.cone = c.cone_lateral_stiffness / su
+                self.ck, self.ad, self.af = ck[:, :, None], ad[:, :, None], af[:, :, None]
+        else:  # cone-full, lever frame: K_eff = (K_c + det K_c adj C)/den, S likewise (Eq. S16)
+            self.kind = "cone-full"
+            cl, ca = su / c.cone_lateral_stiffness, su / c.cone_axial_stiffness
+            one, k1, k2, dk = np.eye(4)
+            nn, tt = np.outer(n, n), np.outer(t, t)
+            kc = nn[:, :, None] * k1 + tt[:, :, None] * k2  # K_c on β, (2, 2, 4)
+            self.den = (one + cl * kc[0, 0] + ca * kc[1, 1] + cl * ca * dk)[None, :]
+            keff = kc + np.array([[ca, 0.0], [0.0, cl]])[:, :, None] * dk
+            s_op = np.array([[one + ca * kc[1, 1], -ca * kc[0, 1]], [-cl * kc[1, 0], one + cl * kc[0, 0]]])
+            p_mat = np.array([[0.0, 1.0 / h], [1.0, 0.0]])
+            self.ck = np.stack([keff[:, 1], h * keff[:, 0]], axis=1).reshape(4, 4)  # Kq·den on β
+            dq = (np.einsum("rib,i,o->rob", keff, n, ad[0]) + np.einsum("rib,i,o->rob", keff, t, ad[1])
+                  + np.einsum("rib,i,o->rob", s_op, n, af[0]) + np.einsum("rib,i,o->rob", s_op, t, af[1]))
+            self.nd = dq.reshape(-1, 4)  # Dq·amplitudes·den on β, (2·n_out, 4)
+        if p_mat is None:
+            p_mat = np.asarray(bm.contact_terms(np.array([1.0]))[0]).reshape(-1, 2, 2)[0]
+        self.p_mat, self.pr = p_mat, p_mat @ _JUMP  # P and P R (R of _JUMP)
+        self.pr_c = self.pr + 0j
+        self._last: tuple = (None, None)  # (s_max, tables) of the previous call
+        self.mass = None
+        if bm.tip_mass_ratio:  # Kq += P diag(−m_T/m λ, −(H/4)² m_T/m λ) (Eqs. S6, S8)
+            mvec = np.array([-bm.tip_mass_ratio, -(h / 4.0) ** 2 * bm.tip_mass_ratio])
+            self.mass = (p_mat * mvec)[:, :, None] + 0j
+
+    def tables(self, s_max: float) -> tuple[np.ndarray, np.ndarray]:
+        """Contiguous tables of the clamped segment and the overhang, truncated for |α|L ≤ ``s_max``."""
+        if s_max == self._last[0]:
+            return self._last[1]
+        bm, tab = self.bm, self.table
+        nt = min(ser.n_terms(s_max * tab.x_max), bm.n_max)
+        nt_d = min(ser.n_terms(s_max * tab.x_d), nt) if tab.table_d.shape[0] else 0
+        hit = self._tables.get((nt, nt_d))
+        if hit is None:
+            hit = self._tables[(nt, nt_d)] = (np.ascontiguousarray(tab.table_c[:, :nt]),
+                                              np.ascontiguousarray(tab.table_d[:, :nt_d]))
+        self._last = (s_max, hit)
+        return hit
+
+    def workspace(self, n: int, keep: bool = True) -> "_FewWorkspace":
+        """The temporaries of :meth:`BeamModel._few_kernel` for blocks of ``n`` frequencies.
+
+        Reused per thread from a small process-wide pool keyed by the arrays' shapes (at most
+        :data:`_FEW_POOL` workspaces are kept, ≲ 7 MB each), so repeated calls allocate nothing large.
+        """
+        tab = self.table
+        key = (threading.get_ident(), n, tab.table_c.shape[0], tab.table_d.shape[0], self.n_out,
+               len(tab.orders), tab.n1, tab.n2, self.bm.n_max)
+        ws = _WORKSPACES.pop(key, None)
+        if ws is None:
+            ws = _FewWorkspace(self, n)
+        if keep:
+            _WORKSPACES[key] = ws  # most recently used last
+            while len(_WORKSPACES) > _FEW_POOL:
+                _WORKSPACES.pop(next(iter(_WORKSPACES)))
+        ws.qmat[:, 2:4] = self.pr_c[:, :, None]
+        return ws
+
+    def contact(self, omega: np.ndarray, lam: np.ndarray, ws: "_FewWorkspace",
+                contacts=None) -> tuple[np.ndarray, np.ndarray]:
+        """Kq (2, 2, n) and Dq·amplitudes (2, n_out, n) at the frequencies ``omega`` (λ = ``lam``).
+
+        ``contacts`` = (k_re, k_im), each (2, n): one contact per entry (k1c, k2c = k_re + iω k_im).
+        """
+        n = omega.size
+        kind = self.kind
+        k_re, k_im = (self.k_re[:, None], self.k_im[:, None]) if contacts is None else contacts
+        if kind == "rigid" and contacts is not None:
+            kq, drive, ck, ad = ws.kq, ws.drive, self.ck_rigid, self.ad_rigid
+            np.multiply(ck[:, :, None], k_re[:, None, :], out=kq.real)
+            np.multiply(ck[:, :, None], k_im[:, None, :], out=kq.imag)
+            kq.imag *= omega
+            np.multiply(ad[:, :, None], k_re[:, None, :], out=drive.real)
+            drive.real += self.af_rigid[:, :, None]
+            np.multiply(ad[:, :, None], k_im[:, None, :], out=drive.imag)
+            drive.imag *= omega
+        elif kind == "rigid":
+            kq = ws.kq
+            kq.real[...] = self.kq_re
+            np.multiply(self.kq_im, omega, out=kq.imag)
+            drive = ws.drive
+            drive.real[...] = self.dr_re
+            np.multiply(self.dr_im, omega, out=drive.imag)
+        elif kind == "general":
+            _, kq, dq = self.bm.contact_terms(omega)
+            kq, drive = kq.transpose(1, 2, 0), (dq @ self.amps.T).transpose(1, 2, 0)
+        else:
+            kk = np.empty((2, n), complex)
+            kk.real[...] = k_re
+            np.multiply(k_im, omega, out=kk.imag)
+            if kind == "cone-scalar":  # k2 in series with the cone (Eq. S18)
+                kk[1] = series_stiffness(kk[1], self.cone)
+                kq = kk[:, None, :] * self.ck
+                drive = kk[:, None, :] * self.ad
+                drive += self.af
+            else:  # cone-full: real matrices on the interleaved (re, im) view of β
+                beta = np.empty((4, n), complex)
+                beta[0] = 1.0
+                beta[1:3] = kk
+                np.multiply(kk[0], kk[1], out=beta[3])
+                beta_f = beta.view(float)
+                inv = (self.den @ beta_f).view(complex)
+                np.reciprocal(inv, out=inv)
+                kq, drive = ws.kq, ws.drive
+                np.matmul(self.ck, beta_f, out=kq.view(float).reshape(4, 2 * n))
+                np.matmul(self.nd, beta_f, out=drive.view(float).reshape(-1, 2 * n))
+                kq *= inv
+                drive *= inv
+        if self.mass is not None:
+            kq = kq + self.mass * lam
+        return kq, drive
+
+
+class _FewWorkspace:
+    """Preallocated temporaries of one :class:`_FewPlan` for blocks of ``n`` frequencies (complex unless noted)."""
+
+    def __init__(self, plan: _FewPlan, n: int) -> None:
+        tab, no = plan.table, plan.n_out
+        nj = len(tab.orders)
+        self.n = n
+        self.pw = np.empty((plan.bm.n_max, n), complex)
+        self.pw[0] = 1.0
+        self.pw_f = self.pw.view(float)
+        self.y_f = np.empty((tab.table_c.shape[0], 2 * n))
+        self.yd_f = np.empty((tab.table_d.shape[0], 2 * n))
+        self.y, self.yd = self.y_f.view(complex), self.yd_f.view(complex)
+        c = complex
+        self.kq, self.gi, self.hmat, self.t22, self.mat = (np.empty((2, 2, n), c) for _ in range(5))
+        self.drive, self.hn, self.t2n, self.t2n_b, self.rhs, self.ab = (np.empty((2, no, n), c) for _ in range(6))
+        self.pvec, self.state, self.t4n, self.coef = (np.empty((4, no, n), c) for _ in range(4))
+        self.qmat = np.empty((2, 4, n), c)
+        self.v1, self.v2 = np.empty(n, c), np.empty(n, c)
+        self.mag, self.scale = np.empty((2, 2, n)), np.empty((2, n))
+        self.r1, self.r2 = np.empty(n), np.empty(n)
+        self.t_e1 = np.empty((nj, no, tab.n1, n), c)
+        self.t_e2 = np.empty((nj, no, tab.n2, n), c)
 
 
 def cubic_extrapolation(state: np.ndarray, xi: np.ndarray, order: int = 0) -> np.ndarray:
@@ -604,6 +1155,14 @@ class BeamSolution:
         self.c, self.left = c, left
         self.alpha = ser.fourth_root(lam) if alpha is None else alpha  # αL
         self.e_amp, self.u0_amp = amps[..., _ES], amps[..., _U0]
+
+    def state(self) -> np.ndarray:
+        """sh + (n_out, N_STATE): per drive (a, b, z″(x_c⁺), z‴(x_c⁺), z, z′, z″, z‴ at x_c⁻, load, base
+        motion) — the coefficients of :meth:`BeamModel.state_basis`."""
+        lead = self.c.shape[:-2] + self.c.shape[-1:]
+        return np.concatenate([np.swapaxes(self.c, -1, -2), np.swapaxes(self.left, -1, -2),
+                               np.broadcast_to(self.e_amp, lead)[..., None],
+                               np.broadcast_to(self.u0_amp, lead)[..., None]], axis=-1)
 
     def fields(self, x_over_l: np.ndarray, orders: tuple[int, ...] = (0, 1, 2, 3)) -> dict[int, np.ndarray]:
         """{j: d^j z/dx^j (SI)} at the positions x/L shared by every entry, each sh + (n_out, n_x)."""

@@ -1,7 +1,8 @@
 """Write figures to disk: DIR/NAME.png and DIR/NAME.nc, each atomically; or redraw PNGs from .nc files.
 
 Figures are independent tasks on the local pool (fork: workers inherit the imported modules), the
-slow ones first so that two workers finish together.
+slow ones first so that two workers finish together; figures that share a computation
+(:data:`~nullspot.figures.registry.TOGETHER`) are one task.
 """
 
 from __future__ import annotations
@@ -11,12 +12,37 @@ from pathlib import Path
 from ..errors import ParameterError
 from ..parallel import run_tasks
 from ..store import StoreError, write_netcdf
-from .registry import build, draw, missing_extra, names
+from .registry import build, draw, groups, import_all, missing_extra, names
 
-#: Rough relative cost of computing each figure (longest first on the pool); unlisted ones are cheap.
-COST = {"fig5": 100, "figS15": 90, "figS14": 80, "figS10": 9, "figS11": 8, "figS17": 7, "figS16": 6, "fig2a": 6,
-        "figS13": 5, "figS9": 5, "figS3": 4, "fig2c": 3, "fig1": 2}
+#: Rough relative cost of each figure, ~CPU s × 10 to compute, draw and save it (longest first on
+#: the pool); the 3-D figures (fig5, S14, S15) come first because they take minutes when the fem3d
+#: cache is cold.
+COST = {"fig5": 100, "figS15": 90, "figS14": 80, "fig2a": 25, "figS9": 21, "figS10": 18, "figS11": 17,
+        "figS16": 16, "fig1": 15, "figS17": 13, "figS3": 12, "figS13": 12, "fig2c": 10, "figS2": 5, "fig2b": 4}
 SKIP_MESSAGE = {"fem3d": "skipped: the fem3d extra is not installed (pip install 'nullspot[fem3d]')"}
+
+
+def lay_out(fig, dpi: float | None = None) -> None:
+    """Run ``fig``'s layout engine once at the saving resolution and freeze the result.
+
+    ``savefig`` with a layout engine draws the whole figure twice: a dry run (layout, then every
+    artist drawn without output) and the real one. Executing the engine here and switching it
+    off draws once; the layout is the one ``savefig`` computes (same engine, same dpi), so the
+    pixels are the same.
+    """
+    import matplotlib
+
+    engine = fig.get_layout_engine()
+    if engine is None:
+        return
+    saved_dpi = fig.dpi
+    fig.set_dpi(matplotlib.rcParams["savefig.dpi"] if dpi is None else dpi)
+    try:
+        engine.execute(fig)
+    finally:
+        fig.set_dpi(saved_dpi)
+    with matplotlib.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
+        fig.set_layout_engine(None)  # no engine at all: savefig then draws once
 
 
 def save_png(fig, path: Path) -> Path:
@@ -26,6 +52,7 @@ def save_png(fig, path: Path) -> Path:
     from ..atomic import write_with
 
     try:
+        lay_out(fig)
         # zlib level 1: the same pixels (PNG is lossless), ~10 % less save time, ~25 % larger files
         return write_with(path, lambda tmp: fig.savefig(tmp, format="png", pil_kwargs={"compress_level": 1}),
                           option="--out")
@@ -33,17 +60,20 @@ def save_png(fig, path: Path) -> Path:
         plt.close(fig)
 
 
-def _render(args: tuple[str, str]) -> tuple[str, str, str]:
-    name, out = args
-    fig, ds = build(name)
+def _render(args: tuple[tuple[str, ...], str]) -> list[tuple[str, str, str]]:
+    names_, out = args
     outdir = Path(out)
-    png = save_png(fig, outdir / f"{name}.png")
-    nc = write_netcdf(ds, outdir / f"{name}.nc")
-    return name, str(png), str(nc)
+    done = []
+    for name in names_:
+        fig, ds = build(name)
+        png = save_png(fig, outdir / f"{name}.png")
+        nc = write_netcdf(ds, outdir / f"{name}.nc")
+        done.append((name, str(png), str(nc)))
+    return done
 
 
-def _redraw(args: tuple[str, str, str]) -> tuple[str, str, str]:
-    name, nc, out = args
+def _redraw(args: tuple[tuple[str], str, str]) -> list[tuple[str, str, str]]:
+    (name,), nc, out = args
     import xarray as xr
 
     try:
@@ -52,7 +82,7 @@ def _redraw(args: tuple[str, str, str]) -> tuple[str, str, str]:
     except (OSError, ValueError) as exc:
         raise StoreError(f"cannot read {nc}: {exc}") from None
     png = save_png(draw(name, ds), Path(out) / f"{name}.png")
-    return name, str(png), nc
+    return [(name, str(png), nc)]
 
 
 def _chosen(only: list[str] | None) -> list[str]:
@@ -72,19 +102,41 @@ def _outdir(out: str | Path) -> Path:
     return outdir
 
 
-def _run(func, tasks: list[tuple], workers, scheduler, progress) -> list[tuple[str, str, str]]:
-    """Run figure tasks, the costly ones first; results in the order of ``tasks``."""
-    order = sorted(range(len(tasks)), key=lambda i: -COST.get(tasks[i][0], 1))
-    if len(tasks) > 1 and workers != 1 and scheduler is None:
-        import matplotlib.pyplot  # noqa: F401  (imported once here, inherited by forked workers)
+def warm_up() -> None:
+    """Pay, once in this process, the first-use costs every forked worker would pay on its own:
+    the figure modules, xarray's first Dataset (it imports dask to recognise duck arrays), the
+    first netCDF write (the netCDF4 backend) and matplotlib's first saved figure (fonts, mathtext)."""
+    import io
+    import tempfile
 
-        from . import common, concept, design, overhang, stiffness  # noqa: F401
+    import matplotlib.pyplot as plt
+    import numpy as np
+    import xarray as xr
+
+    import_all()
+    with tempfile.TemporaryDirectory(prefix="nullspot-warm-up-") as tmp:
+        write_netcdf(xr.Dataset({"v": ("x", np.zeros(2), {"units": "1"})}), Path(tmp) / "warm-up.nc")
+    fig, ax = plt.subplots(figsize=(2, 2), constrained_layout=True)
+    ax.semilogx([1e-3, 1e9], [0.0, 1.0], label="µ−")
+    ax.legend()
+    ax.set_title("k* (N/m)")
+    lay_out(fig)
+    fig.savefig(io.BytesIO(), format="png")
+    plt.close(fig)
+
+
+def _run(func, tasks: list[tuple], workers, scheduler, progress) -> list[tuple[str, str, str]]:
+    """Run figure tasks (each starts with its tuple of figure names), the costly ones first; the
+    (name, png, nc) results in the order of ``tasks``."""
+    order = sorted(range(len(tasks)), key=lambda i: -sum(COST.get(n, 1) for n in tasks[i][0]))
+    if len(tasks) > 1 and workers != 1 and scheduler is None:
+        warm_up()  # once here, inherited by the forked workers
     res = run_tasks(func, [tasks[i] for i in order], workers=workers, scheduler=scheduler, progress=progress,
                     desc="figures")
     back = [None] * len(tasks)
     for i, r in zip(order, res):
         back[i] = r
-    return back
+    return [row for r in back for row in r]
 
 
 def render(out: str | Path, only: list[str] | None = None, *, workers: int | None = None,
@@ -96,7 +148,7 @@ def render(out: str | Path, only: list[str] | None = None, *, workers: int | Non
     chosen = _chosen(only)
     outdir = _outdir(out)
     skipped = {n: SKIP_MESSAGE[e] for n in chosen if (e := missing_extra(n))}
-    todo = [(n, str(outdir)) for n in chosen if n not in skipped]
+    todo = [(g, str(outdir)) for g in groups([n for n in chosen if n not in skipped])]
     done = {r[0]: r for r in _run(_render, todo, workers, scheduler, progress)}
     return [done[n] if n in done else (n, "", skipped[n]) for n in chosen]
 
@@ -119,4 +171,4 @@ def redraw(folder: str | Path, only: list[str] | None = None, out: str | Path | 
     if not found:
         raise ParameterError(f"--from-nc {folder}: no figure .nc files ({', '.join(names())})")
     outdir = _outdir(out if out is not None else folder)
-    return _run(_redraw, [(n, str(folder / f"{n}.nc"), str(outdir)) for n in found], workers, None, progress)
+    return _run(_redraw, [((n,), str(folder / f"{n}.nc"), str(outdir)) for n in found], workers, None, progress)

@@ -8,7 +8,8 @@ import xarray as xr
 from ..contact import Contact
 from ..studies.calibration import calibrate_cone, rebound_curve
 from ..studies.maps import frequency_position_map, normalized_profiles
-from ..nulls import separation_um
+from ..nulls import operating_points_batch, separation_um
+from ..solver import BeamModel
 from ..studies.sweeps import SweepSpec, stiffness_sweep
 from .common import (ELASTIC_LABEL, GREEN, PAPER_K_CONE, PAPER_REBOUND, PAPER_SEPARATION_UM, attr, branch, caption,
                      elastic, finish, mark_contact, multi75, new, paper_band, suptitle)
@@ -24,7 +25,7 @@ def sweep(probe, tip, k_range=(1e2, 1e6), n=50, ratio=1.0, kcone=2e3):
     """The elastic-tip (k2 = ``ratio``·k1) stiffness sweep the figures use (m4; m3 for a rigid tip)."""
     spec = SweepSpec(probe, Contact(normal_stiffness=1.0, tip_model=tip, cone_lateral_stiffness=kcone),
                      "m4" if tip != "rigid" else "m3", k2_ratio=ratio)
-    return stiffness_sweep(spec, np.geomspace(*k_range, n), workers=1)
+    return stiffness_sweep(spec, np.geomspace(*k_range, n), workers=1, chunk_size=n)  # one batch
 
 
 def prefixed(ds: xr.Dataset, prefix: str) -> xr.Dataset:
@@ -51,8 +52,10 @@ def merged_sweeps(sweeps: dict[str, xr.Dataset]) -> xr.Dataset:
 def data_fig2a() -> xr.Dataset:
     probe = multi75()
     parts = []
-    for k in K_FIG2:
-        ds = frequency_position_map(probe, elastic(k), "m4", n_frequencies=241, n_positions=300)
+    ks = np.array(K_FIG2)
+    ops = operating_points_batch(BeamModel(probe, elastic(1.0), "m4", normal_stiffness=ks, lateral_stiffness=ks))
+    for k, o in zip(K_FIG2, ops):
+        ds = frequency_position_map(probe, elastic(k), "m4", n_frequencies=241, n_positions=300, ops=o)
         keep = ds[[m[0] for m in MAPS]].drop_vars("frequency").rename({"frequency": "frequency_index"})
         keep["frequency"] = ("frequency_index", ds.frequency.values, {"units": "Hz", "long_name": "drive frequency"})
         for key in ("f_cr_hz", "s_ns_x_over_l", "d_ns_x_over_l"):
@@ -101,6 +104,8 @@ def draw_fig2a(ds: xr.Dataset):
                 ax.set_xlabel("x/L")
             if col == 0:
                 ax.set_ylabel(f"k* = {k:g} N/m\ndrive frequency (kHz)")
+            # a row shares its frequencies, a column its positions: tick labels on the outer panels only
+            ax.label_outer(remove_inner_ticks=False)
     suptitle(fig, "Fig. 2A frequency–position maps (piezo drive d1 = 3 pm; dotted: f_CR and tip; ● S-NS, ◆ D-NS)",
              str(ds.attrs["contact"]))
     return fig

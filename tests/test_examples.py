@@ -122,9 +122,7 @@ def test_virtual_acquisition(tmp_path):
 
 def test_fit_sweep(tmp_path):
     value, out = run_example("fit_sweep", tmp_path)
-    if value is None:
-        pytest.xfail("fit_sweep did not produce a number (the fit is being reworked): "
-                     + out.strip().splitlines()[-1])
+    assert value is not None, "fit_sweep printed no number: " + out.strip().splitlines()[-1]
     # the model fitted is the data's own model, with the lever's free resonance fitted too (issue #10):
     # k* is recovered within its own standard error along the (k*, f_free) valley (3σ)
     truth = json.loads((tmp_path / "run" / "truth.json").read_text())["per_load"][0]

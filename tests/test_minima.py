@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -163,24 +165,13 @@ def test_separation_helper_is_elementwise():
     assert math.isnan(separation_um(10.0, "interior", math.nan, "none"))
 
 
-def test_core_null_search_is_a_drop_in_for_the_fem3d_one():
-    """Same answers as fem3d.observables.find_null on curves whose minimum is not at a window edge."""
-    try:
-        from nullspot.fem3d.observables import find_null as fem_find_null
-    except ImportError:
-        pytest.skip("fem3d has no search of its own any more")
-    if fem_find_null is find_null:
-        pytest.skip("fem3d uses the core null search")
+def test_fem3d_uses_the_core_null_search():
+    """One home for the null search (issue #14): fem3d's operating points come from nulls.find_null,
+    not a copy (the drop-in comparison this replaced always skipped once fem3d adopted it)."""
+    import nullspot.fem3d.observables as obs
 
-    rng = np.random.default_rng(3)
-    xl = np.linspace(0, 1, 301)
-    for _ in range(20):
-        x0, w = rng.uniform(0.82, 0.98), rng.uniform(1e-4, 1e-2)
-        f = (xl - x0) * (1 + 0.3j) + 1j * w + 0.5 * (xl - x0) ** 2
-        ev = lambda xx, x0=x0, w=w: (xx - x0) * (1 + 0.3j) + 1j * w + 0.5 * (xx - x0) ** 2  # noqa: E731
-        for evaluate in (None, ev):
-            a = fem_find_null(xl, f, (0.8, 1.0), 240e-6, evaluate)
-            b = find_null(xl, f, (0.8, 1.0), 240e-6, evaluate)
-            assert a.kind == b.kind == "interior"
-            assert b.x_over_l == pytest.approx(a.x_over_l, abs=1e-12)
-            assert b.depth == pytest.approx(a.depth, rel=1e-9)
+    assert getattr(obs, "find_null", find_null) is find_null
+    src = Path(obs.__file__).read_text()
+    assert "def find_null" not in src
+
+

@@ -10,11 +10,10 @@ model being judged. Two parts are measured per tune:
 * **relative** ε: noise proportional to the signal, σ(f) = √(σ0² + ε²|H(f)|²) per component.
   Real tunes carry it: about the most flexible single-mode description of a tune (a free damped
   oscillator + linear complex background, :func:`nullspot.dho.fit_damped_oscillator`) the
-  residual of the shared sample is 8–40 σ0 within a line width of the peak, a constant
-  1.2–7 % of |H| from 0 to 8 line widths out (radial and tangential alike: amplitude and phase
-  noise), i.e. multiplicative noise (drive, laser pointing, contact fluctuations during the
-  sweep), not a lineshape the oscillator misses (that would not scale with |H| at every
-  distance from the peak). ε is its maximum-likelihood value with σ0 held fixed
+  residual of the shared sample is 3.5–10 σ0 within a line width of the peak and 0.6–1 % of |H|
+  from 0 to 4 line widths out (amplitude and phase alike), i.e. multiplicative noise (drive,
+  laser pointing, contact fluctuations during the sweep), not a lineshape the oscillator misses
+  (that would not scale with |H| at every distance from the peak). ε is its maximum-likelihood value with σ0 held fixed
   (:func:`relative_noise`); white data give ε ≈ 0.
 
 :class:`TuneNoise` holds both and the per-point σ a weighted fit uses. The free oscillator is a

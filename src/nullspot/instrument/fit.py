@@ -27,7 +27,7 @@ contact drifting along the sweep (per-tune peaks differing by more than their er
 :data:`DRIFT_CHI2`) gets one k* per tune. Weights: the measured noise of every tune
 (:func:`nullspot.experiment.noise.tune_noise`), σ = √(σ0² + ε²|H|²) per point — a white floor σ0 from
 second differences outside that window and a signal-proportional part ε from a free oscillator's
-residual inside it (real tunes carry ε ≈ 0.65 %, 5–10 σ0 at the peak). Covariance (Jᵀ J)⁻¹ from the
+residual inside it (real tunes carry ε ≈ 0.65 %, 5–12 σ0 at the peak). Covariance (Jᵀ J)⁻¹ from the
 refinement's own Jacobian at its solution (Birge-scaled by χ²ᵣ when χ²ᵣ > 1); the operating points
 D-NS, S-NS, D-ESBS, S-ESBS of :func:`nullspot.nulls.operating_points_batch` of the fitted probe
 (mean k*), in the stage coordinate, carry delta-method 95 % intervals.

@@ -153,16 +153,12 @@ def adaptive_d_ns(inst: Instrument, load_nn: float, span_um: tuple[float, float]
     resonance located at the span's start."""
     import xarray as xr
 
-    from .workflow import locate_resonance
+    from .workflow import tune_window
 
     lo, hi = _check(span_um, tol_um, start_points, max_points)
     inst.set_load(load_nn)
-    fixed = getattr(inst, "tune_window_hz", None)
-    if fixed is None:
-        inst.move_laser(lo)
-        fc = locate_resonance(inst, *locate_window_hz)
-        fixed = (max(fc - tune_half_width_hz, 1.0), fc + tune_half_width_hz)
-    points = getattr(inst, "tune_points", None) or tune_points
+    fixed, points, _, _ = tune_window(inst, lo, locate_window_hz=locate_window_hz,
+                                      tune_half_width_hz=tune_half_width_hz, tune_points=tune_points)
 
     def measure(p: float):
         inst.move_laser(p)

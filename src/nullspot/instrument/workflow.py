@@ -54,6 +54,23 @@ def locate_resonance(inst: Instrument, f_lo: float, f_hi: float, points: int = 4
     return float(t.frequency_hz[i])
 
 
+def tune_window(inst: Instrument, first_position: float, *, locate_window_hz: tuple[float, float],
+                tune_half_width_hz: float, tune_points: int, f_center: float | None = None):
+    """(window (Hz), points, centre (Hz), located) of one load's tunes: the instrument's own fixed
+    window and points when it has them (an operator-set window, e.g. the realistic virtual preset),
+    else ±``tune_half_width_hz`` round the contact resonance — ``f_center`` when it is known (a
+    resumed run's window.json), else located with a wide tune at ``first_position`` (``located``)."""
+    points = getattr(inst, "tune_points", None) or tune_points
+    fixed = getattr(inst, "tune_window_hz", None)
+    if fixed is not None:
+        return fixed, points, 0.5 * (fixed[0] + fixed[1]), False
+    located = f_center is None
+    if located:
+        inst.move_laser(first_position)
+        f_center = locate_resonance(inst, *locate_window_hz)
+    return (max(f_center - tune_half_width_hz, 1.0), f_center + tune_half_width_hz), points, f_center, located
+
+
 def model_positions_um(inst: object, loads_nn: Sequence[float], *, step_um: float = 1.0, count: int = 30,
                        margin_um: float = 5.0) -> list[float] | None:
     """Default laser positions of a run on an instrument with a model (a ``truth`` method and a
@@ -209,19 +226,15 @@ class LoadFolder:
         self.rows = _rows(self.log_path)
         inst.set_load(self.load)
         state = self.folder / "window.json"
-        fixed = getattr(inst, "tune_window_hz", None)  # an operator-set window (realistic virtual preset)
-        f_center = None if fixed is None else 0.5 * (fixed[0] + fixed[1])
-        if f_center is None and state.exists():
+        known = None
+        if getattr(inst, "tune_window_hz", None) is None and state.exists():
             with contextlib.suppress(OSError, ValueError, KeyError, TypeError):
-                f_center = float(json.loads(state.read_text())["f_center_hz"])
-        if f_center is None:
-            inst.move_laser(first_position)
-            f_center = locate_resonance(inst, *locate_window_hz)
-            _atomic(state, lambda p: p.write_text(json.dumps({"f_center_hz": f_center})))
-        self.f_center = f_center
-        self.window_hz = (fixed if fixed is not None else
-                          (max(f_center - tune_half_width_hz, 1.0), f_center + tune_half_width_hz))
-        self.tune_points = getattr(inst, "tune_points", None) or tune_points
+                known = float(json.loads(state.read_text())["f_center_hz"])
+        self.window_hz, self.tune_points, self.f_center, located = tune_window(
+            inst, first_position, locate_window_hz=locate_window_hz, tune_half_width_hz=tune_half_width_hz,
+            tune_points=tune_points, f_center=known)
+        if located:
+            _atomic(state, lambda p: p.write_text(json.dumps({"f_center_hz": self.f_center})))
 
     @property
     def measured(self) -> int:

@@ -1,5 +1,7 @@
 """The damped harmonic oscillator of nullspot.dho: closed-form values of the transfer function,
-exact recovery by both fits on noise-free oscillators, and bad input named."""
+exact recovery by both fits on noise-free oscillators, the shared-pole fit of a sweep (exact on its
+own model class, unbiased with a covering interval on noisy tunes whose background it does not
+model, a drift followed), and bad input named."""
 
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ import numpy as np
 import pytest
 
 from nullspot.dho import (damped_oscillator_from_two_frequencies, damped_oscillator_transfer,
-                          fit_damped_oscillator)
+                          fit_damped_oscillator, fit_shared_oscillator)
 from nullspot.errors import ParameterError
 
 
@@ -52,3 +54,101 @@ def test_bad_input_is_a_parameter_error():
         fit_damped_oscillator(f, np.ones(7, complex))
     with pytest.raises(ParameterError, match="needs f0 and q"):
         fit_damped_oscillator(np.linspace(1e5, 2e5, 20), np.ones(20, complex), fixed=True)
+
+
+# --------------------------------------------------------------------------------------------
+# one oscillator shared by every tune of a sweep
+
+
+def _sweep(f0=384e3, q=250.0, drift=0.0, n=30):
+    """Thirty tunes of one pole f0 + drift·x: residues crossing zero at x = 20 (a null), a
+    complex background per tune with the curvature of a mirror pole −conj(R)/(f + conj f*) and of
+    a mode 250 kHz above — outside the fit's model class, so the band must keep it negligible."""
+    f = np.linspace(f0 - 60e3, f0 + 60e3, 1000)
+    x = np.arange(n, dtype=float)
+    rng = np.random.default_rng(7)
+    A = (1 - x / 20) * 1e-3 * np.exp(0.3j)
+    fk = f0 + drift * (x - 10.0)
+    clean = A[:, None] * damped_oscillator_transfer(f[None], fk[:, None], q)
+    fs = f0 * (math.sqrt(1 - 1 / (4 * q * q)) + 0.5j / q)  # the pole of the oscillator
+    R = -1j * q * A * f0 / 2  # its residue (≈ A f0² / (2 f*) · (−i) Q/… to leading order)
+    clean += (-np.conj(R))[:, None] / (f[None] + np.conj(fs))  # the mirror pole of a real response
+    B = 2e-3 * np.exp(1j * rng.uniform(0, 2 * np.pi, n))
+    clean += B[:, None] * (f0 + 250e3) ** 2 / ((f0 + 250e3) ** 2 - f[None] ** 2)
+    return f, x, clean
+
+
+def test_shared_fit_recovers_a_noise_free_pole():
+    """A noise-free sweep of the fit's own model class (oscillator + quadratic background): f0, Q
+    and a drift of 2 Hz/µm to round-off, from starts 30 Hz and 10 % off."""
+    f = np.linspace(354e3, 414e3, 1000)
+    x = np.arange(30.0)
+    t = (f - f.mean()) / 30e3
+    A = (1 - x / 20) * 1e-3 * np.exp(0.3j)
+    h = (A[:, None] * damped_oscillator_transfer(f[None], 384e3 + 2.0 * (x[:, None] - 7.0), 250.0)
+         + 1e-3 + (2e-4 + 1e-4j) * t + 3e-5j * t**2)
+    fit = fit_shared_oscillator(f, h, f0=384.03e3, q=275.0, positions=x)
+    assert fit.q == pytest.approx(250.0, rel=1e-9)
+    assert fit.drift_hz_per_position == pytest.approx(2.0, rel=1e-7)
+    assert fit.frequency == pytest.approx(384e3 + 2.0 * (fit.position - 7.0), abs=1e-6)
+    np.testing.assert_allclose(fit.model(f), h[fit.kept], rtol=0, atol=1e-12)
+
+
+def test_shared_fit_is_unbiased_and_its_interval_covers():
+    """200 noisy copies of :func:`_sweep` (σ = 2e-5 per component, peak SNR ≈ 10–600): the mean
+    bias of f0 is within 3 standard errors of the mean (3 × se/√200), the 95 % interval covers
+    0.92–0.98 of the runs (binomial ±0.015 each side of 0.95, 2 σ), and the scatter of the
+    estimates matches the reported error to ±15 % (the standard deviation of 200 Gaussian
+    draws is known to ±5 %; ±15 % is 3 of those)."""
+    f0, q = 384e3, 250.0
+    f, x, clean = _sweep(f0, q)
+    est, se, qz = [], [], []
+    for seed in range(200):
+        r = np.random.default_rng(seed)
+        h = clean + 2e-5 * (r.standard_normal(clean.shape) + 1j * r.standard_normal(clean.shape))
+        fit = fit_shared_oscillator(f, h, f0=f0 + 20.0, q=q * 1.05, positions=x)
+        est.append(fit.frequency)
+        se.append(fit.frequency_se)
+        qz.append((fit.q - q) / fit.q_se)
+    est, se = np.array(est), np.array(se)
+    z = (est - f0) / se
+    assert abs(np.mean(est - f0)) < 3 * np.mean(se) / math.sqrt(200)
+    assert 0.92 <= np.mean(np.abs(z) < 1.96) <= 0.98
+    assert np.std(est, ddof=1) == pytest.approx(np.mean(se), rel=0.15)
+    assert 0.92 <= np.mean(np.abs(np.array(qz)) < 1.96) <= 0.98
+
+
+def test_shared_fit_band_removes_the_background_bias():
+    """Noise-free :func:`_sweep`: the shared fit's f0 is within 0.01 Hz of the pole (the
+    noisy test's standard error is ≈ 0.01 Hz: a bias below 1/10 of it), while each tune's own fit over the
+    whole window with a linear background is off by more (the bias the band removes)."""
+    f0, q = 384e3, 250.0
+    f, x, clean = _sweep(f0, q)
+    fit = fit_shared_oscillator(f, clean, f0=f0 + 20.0, q=q * 1.05, positions=x)
+    assert abs(fit.frequency - f0) < 1e-3
+    per_tune = [fit_damped_oscillator(f, h, conjugate=False).frequency - f0 for h in clean[:18]]
+    assert max(abs(v) for v in per_tune) > 0.05
+
+
+def test_shared_fit_follows_a_drift():
+    """f0 drifting 1 Hz per position (a contact stiffening along the sweep): the drift is measured
+    and f0 at the reported position is the pole there; a shared fit without positions cannot
+    describe it and says so through χ²ᵣ ≫ 1."""
+    f0, q = 384e3, 250.0
+    f, x, clean = _sweep(f0, q, drift=1.0)
+    r = np.random.default_rng(3)
+    h = clean + 2e-5 * (r.standard_normal(clean.shape) + 1j * r.standard_normal(clean.shape))
+    fit = fit_shared_oscillator(f, h, f0=f0, q=q, positions=x, sigma=2e-5)
+    assert abs(fit.drift_hz_per_position - 1.0) < 3 * fit.drift_se
+    assert abs(fit.frequency - (f0 + (fit.position - 10.0))) < 3 * fit.frequency_se
+    assert fit.chi2_reduced == pytest.approx(1.0, abs=0.1)
+    still = fit_shared_oscillator(f, h, f0=f0, q=q, sigma=2e-5)
+    assert still.chi2_reduced > 3
+
+
+def test_shared_fit_bad_input():
+    f = np.linspace(1e5, 2e5, 50)
+    with pytest.raises(ParameterError, match="positive start values"):
+        fit_shared_oscillator(f, np.ones((2, 50), complex), f0=-1.0, q=100.0)
+    with pytest.raises(ParameterError, match="8 usable points"):
+        fit_shared_oscillator(f, np.ones((2, 50), complex), f0=1.5e5, q=1e5)

@@ -31,8 +31,9 @@ import numpy as np
 
 from .errors import ParameterError
 
-__all__ = ["DampedOscillatorFit", "damped_oscillator_from_two_frequencies",
-           "damped_oscillator_transfer", "fit_damped_oscillator"]
+__all__ = ["SHARED_BACKGROUND_ORDER", "SHARED_BAND_LINE_WIDTHS", "DampedOscillatorFit", "SharedOscillatorFit",
+           "damped_oscillator_from_two_frequencies", "damped_oscillator_transfer", "fit_damped_oscillator",
+           "fit_shared_oscillator"]
 
 
 def damped_oscillator_transfer(frequency, resonance_frequency: float, quality_factor: float):
@@ -318,3 +319,225 @@ def fit_damped_oscillator(
         f0_fit, q_fit = fc, qq
     coef, _ = _project(_design(f, f0_fit, q_fit, f_mid, f_span), h)
     return _result(f, h, f0_fit, q_fit, coef, f_mid, f_span, False, cj)
+
+
+# --------------------------------------------------------------------------------------------
+# one resonance shared by every position of a sweep
+
+#: Half-width of the band fitted around the resonance, in line widths f0/Q, with a quadratic
+#: complex background (:data:`SHARED_BACKGROUND_ORDER`). Over a whole tune window (±60 kHz, 15–40
+#: line widths) the background of the other modes and drives is curved; a linear background then
+#: leaves an error near the peak that moves each tune's f0 by ~ (error / |R|) × line width, R the
+#: resonant peak — up to 5 Hz next to the null on the virtual instrument's noiseless sweeps, 0.3–2.8
+#: standard errors at every position with one sign on each side of the null, so no average over
+#: positions removes it. The leftover of a quadratic background over ±10 line widths is of order
+#: (10 f0/Q / D)³ with D ≳ f0 the distance to the mirror pole and the other modes. Measured on the
+#: same noiseless sweeps (joint fit started at the truth): bias/standard error 0.27 (linear, ±6),
+#: 0.11 (linear, ±4), ≤ 0.01 (quadratic, ±10) at 250 nN (Q ≈ 93, the widest line); the error of
+#: the quadratic ±10 band is within 4 % of the ±15 band's and 3–8 % below the linear ±6 band's.
+SHARED_BAND_LINE_WIDTHS = 10.0
+#: Polynomial order of each tune's complex background in the shared fit (see above).
+SHARED_BACKGROUND_ORDER = 2
+
+
+@dataclass(frozen=True)
+class SharedOscillatorFit:
+    """One resonance fitted jointly to every tune of a sweep (:func:`fit_shared_oscillator`).
+
+    ``frequency`` is the pole modulus f0 = |f*| of the damped mode (the DHO's f0, the paper's contact
+    resonance f_CR read as the complex eigenfrequency's modulus, *not* the amplitude-peak frequency,
+    which lies ≈ f0/(4Q²) lower and moves with the detection position and the background), at
+    ``position`` (the sweep's information-weighted centre, where it is uncorrelated with the drift);
+    ``drift_hz_per_position`` its linear change along the sweep (0 with no positions given).
+    Standard errors are scaled by χ²ᵣ (the data's own scatter about the model: a fit that leaves
+    more scatter than ``sigma`` says reports wider errors, and says so through ``chi2_reduced``).
+    """
+
+    frequency: float
+    frequency_se: float
+    q: float
+    q_se: float
+    drift_hz_per_position: float
+    drift_se: float
+    position: float
+    chi2_reduced: float
+    dof: int
+    n_positions: int
+    band_hz: tuple[float, float]
+    coef: np.ndarray  # (kept tune, 1 + background order + 1) complex: A, B0, B1, …
+    conjugate: bool
+    kept: np.ndarray  # bool per input tune: fitted (≥ 8 usable points in the band)
+    tune_f0: np.ndarray  # f0 at each kept tune, f0 + g·(x_k − position)
+    f_mid: float
+    f_span: float
+
+    def model(self, f) -> np.ndarray:
+        """Fitted response of every kept tune at f (kept tune × f, in the data's phase convention)."""
+        f = np.asarray(f, float)
+        t = (f - self.f_mid) / self.f_span
+        L = damped_oscillator_transfer(f[None, :], self.tune_f0[:, None], self.q)
+        m = self.coef[:, :1] * L + sum(self.coef[:, 1 + j:2 + j] * t[None, :] ** j
+                                       for j in range(self.coef.shape[1] - 1))
+        return np.conj(m) if self.conjugate else m
+
+
+def _shared_state(f, hw, wt, f0k, q, t, order):
+    """Per position: weighted design, QR, coefficients, weighted residual (NaN points dropped)."""
+    out = []
+    for k in range(hw.shape[0]):
+        m = wt[k] > 0
+        L = damped_oscillator_transfer(f[m], f0k[k], q)
+        M = np.stack([L] + [t[m] ** j + 0j for j in range(order + 1)], axis=1) * wt[k, m][:, None]
+        Qm, Rm = np.linalg.qr(M)
+        c = np.linalg.solve(Rm, Qm.conj().T @ hw[k, m])
+        out.append((m, Qm, c, hw[k, m] - M @ c))
+    return out
+
+
+def fit_shared_oscillator(
+    frequency: np.ndarray,
+    responses: np.ndarray,
+    *,
+    f0: float,
+    q: float,
+    positions: np.ndarray | None = None,
+    sigma: np.ndarray | None = None,
+    conjugate: bool = False,
+    band_line_widths: float = SHARED_BAND_LINE_WIDTHS,
+    band_hz: tuple[float, float] | None = None,
+    background_order: int = SHARED_BACKGROUND_ORDER,
+    q_range: tuple[float, float] = (5.0, 1e5),
+    iters: int = 40,
+) -> SharedOscillatorFit:
+    """One damped oscillator shared by every tune of a sweep, each tune with its own complex
+    amplitude and smooth complex background (``responses``: position × frequency, complex).
+
+    The pole (f0, Q) belongs to the beam and the contact, not to the laser position: every tune
+    of a sweep rings at the same complex eigenfrequency, with a position-dependent residue. Model
+    of tune k, with t = (f − f_mid)/f_span::
+
+        H_k(f) = A_k · f0_k² / (f0_k² − f² + i f f0_k/Q) + Σ_j B_kj t^j,   f0_k = f0 + g (x_k − x_c)
+
+    fitted on the band |f − f0| ≤ ``band_line_widths``·f0/Q (see :data:`SHARED_BAND_LINE_WIDTHS`),
+    or on ``band_hz`` when given (e.g. widened by the spread of per-position starts that drift).
+    With ``positions`` a linear drift g of f0 along the sweep is fitted too (real contacts stiffen along a sweep; the reported
+    f0 is at the information-weighted centre, where its error equals the error of a shared f0
+    with no drift), without it g = 0. ``sigma`` (per real component: a number, one per tune, or
+    one per point) weights each point, e.g. the tune noise √(σ0² + ε²|H|²) of
+    :class:`nullspot.experiment.noise.TuneNoise`; None: equal weights. ``f0``, ``q``: start values
+    (e.g. the median of per-position fits). ``conjugate``: the data's phase rises through the
+    resonance (fit the conjugate).
+
+    Variable projection: for given (f0, ln Q, g) every tune's linear coefficients follow from its
+    own least-squares solve, so the nonlinear search is over 2–3 parameters; Levenberg–Marquardt
+    with the projected (Kaufman) Jacobian. The covariance of (f0, ln Q, g) is the Gauss–Newton
+    (JᵀJ)⁻¹ of the projected Jacobian — the nonlinear parameters' block with every linear
+    coefficient marginalised — times χ²ᵣ. Fewer than 8 usable points in the band of any tune
+    drop that tune; no tune left → :class:`ParameterError`.
+    """
+    f = np.asarray(frequency, float)
+    h = np.atleast_2d(np.asarray(responses, complex))
+    if h.shape[1] != f.size:
+        raise ParameterError(f"responses have {h.shape[1]} frequencies, the frequency axis {f.size}")
+    if not (f0 > 0 and q > 0 and math.isfinite(f0) and math.isfinite(q)):
+        raise ParameterError(f"a shared oscillator fit needs positive start values, got f0={f0!r}, q={q!r}")
+    if conjugate:
+        h = np.conj(h)
+    s = np.ones(h.shape) if sigma is None else np.asarray(sigma, float)
+    if s.ndim == 1 and s.size == h.shape[0] != f.size:
+        s = s[:, None]  # one σ per tune
+    try:
+        s = np.broadcast_to(s, h.shape)
+    except ValueError:
+        raise ParameterError(f"sigma of shape {np.shape(sigma)} does not match the responses {h.shape}") from None
+    x = np.zeros(h.shape[0]) if positions is None else np.asarray(positions, float)
+    drift = positions is not None and np.ptp(x) > 0
+    half = band_line_widths * f0 / q
+    band = (f0 - half, f0 + half) if band_hz is None else (float(band_hz[0]), float(band_hz[1]))
+    sel = (f >= band[0]) & (f <= band[1])
+    f = f[sel]
+    h, s = h[:, sel], s[:, sel]
+    good = np.isfinite(h) & np.isfinite(s) & (s > 0)
+    keep = good.sum(axis=1) >= 8
+    if not keep.any():
+        raise ParameterError(f"no tune has 8 usable points within {band[0]:.6g}–{band[1]:.6g} Hz")
+    h, s, good, x = h[keep], s[keep], good[keep], x[keep]
+    wt = np.where(good, 1.0 / np.where(good, s, 1.0), 0.0)
+    hw = np.where(good, h, 0.0) * wt
+    f_mid = 0.5 * (f[0] + f[-1])
+    f_span = max(0.5 * (f[-1] - f[0]), 1.0)
+    t = (f - f_mid) / f_span
+    w_pos = np.sum(np.abs(hw) ** 2, axis=1)  # reference position: signal-weighted centre
+    x_c = float(np.sum(w_pos * x) / np.sum(w_pos)) if drift else 0.0
+    dx = x - x_c
+    lq_lo, lq_hi = math.log(q_range[0]), math.log(q_range[1])
+    df = max(f0 / q, 1.0)  # scale of f0 and g·Δx steps: one line width
+    order = int(background_order)
+
+    def evaluate(p):
+        f0_, lq_, g_ = p
+        st = _shared_state(f, hw, wt, f0_ + g_ * dx, math.exp(lq_), t, order)
+        return st, float(sum(np.vdot(r, r).real for *_, r in st))
+
+    def jacobian(p, st):
+        f0_, lq_, g_ = p
+        q_ = math.exp(lq_)
+        blocks = []
+        for k, (m, Qm, c, _) in enumerate(st):
+            dL_df0, dL_dq = _transfer_derivatives(f[m], f0_ + g_ * dx[k], q_)
+            cols = [dL_df0 * c[0] * df, q_ * dL_dq * c[0]]
+            if drift:
+                cols.append(dL_df0 * c[0] * df * dx[k])
+            cols = np.stack(cols, axis=1) * wt[k, m][:, None]
+            cols = cols - Qm @ (Qm.conj().T @ cols)
+            blocks.append(-np.concatenate([cols.real, cols.imag]))
+        return blocks
+
+    p = np.array([float(f0), math.log(q), 0.0])
+    st, cost = evaluate(p)
+    lam = 1e-3
+    for _ in range(iters):
+        blocks = jacobian(p, st)
+        A = sum(b.T @ b for b in blocks)
+        gvec = sum(b.T @ np.concatenate([r.real, r.imag]) for b, (*_, r) in zip(blocks, st))
+        improved, rel = False, 0.0
+        for _ in range(10):
+            step = np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-300), -gvec)
+            pn = p.copy()
+            pn[0] += step[0] * df
+            pn[1] = min(max(p[1] + step[1], lq_lo), lq_hi)
+            if drift:
+                pn[2] += step[2] * df
+            stn, costn = evaluate(pn)
+            if costn < cost:
+                rel = (cost - costn) / max(cost, 1e-300)
+                p, st, cost, improved = pn, stn, costn, True
+                lam = max(lam / 10, 1e-9)
+                break
+            lam *= 10
+        if not improved or rel < 1e-13:
+            break
+    blocks = jacobian(p, st)
+    A = sum(b.T @ b for b in blocks)
+    n_lin = 2 * (order + 2) * h.shape[0]
+    n_nl = 3 if drift else 2
+    dof = max(int(2 * good.sum()) - n_lin - n_nl, 1)
+    chi2r = cost / dof  # per real component: weighted residual |r|² counts re and im
+    try:
+        cov = np.linalg.inv(A) * chi2r
+    except np.linalg.LinAlgError:
+        cov = np.full(A.shape, np.inf)
+    scale = np.array([df, 1.0, df][:n_nl])
+    cov = cov * np.outer(scale, scale)  # (f0 Hz, ln Q, g Hz per position unit)
+    f0_fit, q_fit, g = float(p[0]), float(math.exp(p[1])), float(p[2])
+    if drift and cov[2, 2] > 0:
+        d = -cov[0, 2] / cov[2, 2]  # position of the smallest error on f0 + g·d
+        f_at, var_at = f0_fit + g * d, cov[0, 0] - cov[0, 2] ** 2 / cov[2, 2]
+        pos_at, g_se = x_c + d, math.sqrt(cov[2, 2])
+    else:
+        f_at, var_at, pos_at, g_se = f0_fit, cov[0, 0], x_c, 0.0
+    coef = np.array([c for (_, _, c, _) in st])
+    return SharedOscillatorFit(f_at, float(math.sqrt(max(var_at, 0.0))), q_fit,
+                               q_fit * float(math.sqrt(max(cov[1, 1], 0.0))), g, float(g_se), float(pos_at),
+                               float(chi2r), dof, int(h.shape[0]), (float(f[0]), float(f[-1])), coef,
+                               bool(conjugate), keep, f0_fit + g * dx, f_mid, f_span)

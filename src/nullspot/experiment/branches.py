@@ -30,11 +30,16 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ..dho import DampedOscillatorFit, fit_damped_oscillator
+from ..dho import SHARED_BAND_LINE_WIDTHS, DampedOscillatorFit, fit_damped_oscillator, fit_shared_oscillator
 from ..errors import ParameterError
 from .errors import AnalysisError, DataWarning
 
-__all__ = ["find_spikes", "fit_branches"]
+__all__ = ["CONTACT_RESONANCE_ATTRS", "contact_resonance", "find_spikes", "fit_branches"]
+
+#: ``fit_branches``' attrs holding the sweep's contact resonance (:func:`contact_resonance`)
+CONTACT_RESONANCE_ATTRS = ("f_cr_hz", "f_cr_se_hz", "f_cr_q", "f_cr_q_se", "f_cr_position_um",
+                           "f_cr_drift_hz_per_um", "f_cr_drift_se_hz_per_um", "f_cr_chi2_reduced",
+                           "f_cr_band_hz", "f_cr_note")
 
 _SPIKE_NEIGHBOURS = np.array([-3, -2, -1, 1, 2, 3])
 _VOTERS = 5  # positions (the tallest peaks) that vote on the sweep's phase convention
@@ -194,6 +199,7 @@ def fit_branches(
             fits[k] = _fit(f, H[k], pos[k], f0=f0, q=q0, fixed=True, conjugate=conj)
             fixed[k] = True
     ar = [_antiresonance(ft, f, amp[k], depth_max, edge_bins) for k, ft in enumerate(fits)]
+    shared = contact_resonance(f, H, pos, fits, valid, conj)
 
     def col(attr, only_valid=False):
         v = np.array([getattr(ft, attr) for ft in fits], float)
@@ -233,4 +239,68 @@ def fit_branches(
     ds.attrs["phase_votes_rising"] = n_rise
     ds.attrs["phase_votes_falling"] = n_fall
     ds.attrs["phase_convention"] = "phase rises through resonance" if conj else "phase falls through resonance"
+    ds.attrs.update(shared)
     return ds
+
+
+def contact_resonance(frequency: np.ndarray, response: np.ndarray, positions: np.ndarray,
+                      fits: list[DampedOscillatorFit], valid: np.ndarray, conjugate: bool) -> dict:
+    """The sweep's contact resonance f_CR: one pole fitted jointly to every tune
+    (:func:`nullspot.dho.fit_shared_oscillator`), weighted by each tune's noise.
+
+    f_CR is the modulus |f*| of the damped mode's complex eigenfrequency (the oscillator's f0, the
+    same at every laser position), not the frequency of the largest |z|, which lies ≈ f0/(4Q²)
+    lower and moves with the position. Start values and band: the median f0 and Q of the
+    positions whose resonance is measured (``valid``), the band ±:data:`SHARED_BAND_LINE_WIDTHS`
+    line widths beyond the 10th and 90th percentiles of their f0 (room for a drift, not for the
+    outliers of tunes next to the null). Noise: σ = √(σ0² + ε²|H|²) per point
+    (:class:`nullspot.experiment.noise.TuneNoise`), σ0 of each tune from its second differences
+    outside the band, ε from the joint fit's residual (maximum likelihood); a tune with ε > 0 is
+    refitted with those weights. Returns the :data:`CONTACT_RESONANCE_ATTRS` (NaN and a note when no
+    position has a measured resonance or the fit fails); ``f_cr_position_um`` is where along the
+    sweep f_CR holds (its information-weighted centre) and ``f_cr_drift_hz_per_um`` its linear
+    drift along the sweep; ``f_cr_chi2_reduced`` ≫ 1 says one drifting pole does not describe the
+    sweep (the errors are scaled by it).
+    """
+    from .noise import TuneNoise, relative_noise, white_sigma
+
+    out = {k: math.nan for k in CONTACT_RESONANCE_ATTRS}
+    out["f_cr_band_hz"] = [math.nan, math.nan]
+    out["f_cr_note"] = ""
+    if not np.any(valid):
+        out["f_cr_note"] = "no position with a measured resonance"
+        return out
+    f0v = np.array([ft.frequency for ft in fits])[valid]
+    qv = np.array([ft.q for ft in fits])[valid]
+    f0, q = float(np.median(f0v)), float(np.median(qv))
+    half = SHARED_BAND_LINE_WIDTHS * f0 / q
+    lo, hi = np.quantile(f0v, [0.1, 0.9])
+    band = (max(float(lo) - half, float(frequency[0])), min(float(hi) + half, float(frequency[-1])))
+    sel = (frequency >= band[0]) & (frequency <= band[1])
+    try:
+        h = np.where(np.isfinite(response), response, 0.0)
+        floor = white_sigma(frequency, h, band)
+        fit = fit_shared_oscillator(frequency, response, f0=f0, q=q, positions=positions,
+                                    sigma=np.maximum(floor, 1e-300)[:, None], conjugate=conjugate, band_hz=band)
+        model = fit.model(frequency[sel])
+        resid = response[fit.kept][:, sel] - model
+        ok = np.isfinite(resid)
+        eps = np.array([relative_noise(r[m], np.abs(mm[m]), float(s0), 6)
+                        for r, mm, m, s0 in zip(resid, model, ok, floor[fit.kept])])
+        if np.any(eps > 0):
+            noise = TuneNoise(floor=floor[fit.kept], relative=eps, magnitude=np.abs(model))
+            sig = np.ones((response.shape[0], sel.sum()))
+            sig[fit.kept] = noise.sigma()
+            full = np.ones(response.shape)
+            full[:, sel] = sig
+            fit = fit_shared_oscillator(frequency, response, f0=fit.frequency, q=fit.q, positions=positions,
+                                        sigma=full, conjugate=conjugate, band_hz=band)
+    except (ParameterError, np.linalg.LinAlgError, ValueError) as exc:
+        out["f_cr_note"] = f"shared-pole fit failed: {exc}"
+        return out
+    out.update({"f_cr_hz": fit.frequency, "f_cr_se_hz": fit.frequency_se, "f_cr_q": fit.q, "f_cr_q_se": fit.q_se,
+                "f_cr_position_um": fit.position, "f_cr_drift_hz_per_um": fit.drift_hz_per_position,
+                "f_cr_drift_se_hz_per_um": fit.drift_se, "f_cr_chi2_reduced": fit.chi2_reduced,
+                "f_cr_band_hz": [fit.band_hz[0], fit.band_hz[1]],
+                "f_cr_note": f"{fit.n_positions} tunes, one pole drifting linearly along the sweep"})
+    return out

@@ -2,9 +2,9 @@
 frequency saturation (the paper's criterion for the hard-indentation regime, Fig. S4), and the
 domain-averaged amplitude versus position per load (Figs. 3e, 4e).
 
-The contact resonance f_CR of a load is the oscillator fit's f0 (:mod:`nullspot.dho`) averaged over
-positions: the modulus |f*| of the damped mode's complex eigenfrequency, a property of the contact
-alone. It is not the frequency of the largest |z|, which lies f0/(4Q²) lower and moves with the
+The contact resonance f_CR of a load is the f0 of one oscillator fitted jointly to every tune of the
+sweep (:func:`nullspot.dho.fit_shared_oscillator`, :func:`sweep_mean`): the modulus |f*| of the damped
+mode's complex eigenfrequency, a property of the contact alone. It is not the frequency of the largest |z|, which lies f0/(4Q²) lower and moves with the
 detection position and the background (≈ 5 Hz at Q ≈ 90): compare it with |f*| of a model
 (``Resonance.complex_frequency``), not with ``Resonance.frequency``.
 
@@ -63,12 +63,26 @@ def saturation_onset(loads, freqs, *, slope_fraction: float = 0.2) -> dict:
             "note": f"slope below {slope_fraction:.0%} of the steepest ({smax:.3g} Hz/nN)"}
 
 
+#: per-position branch quantities that belong to the sweep's one resonance (its pole): their sweep
+#: value is the shared-pole fit's (:func:`nullspot.experiment.branches.contact_resonance`)
+_POLE = {"resonance_hz": ("f_cr_hz", "f_cr_se_hz"), "q_factor": ("f_cr_q", "f_cr_q_se")}
+
+
 def sweep_mean(branches, name: str = "resonance_hz") -> tuple[float, float]:
-    """One value of a per-position branch quantity (``name`` with its ``name_se``, e.g. the
-    contact resonance ``resonance_hz`` or ``q_factor``) for a whole sweep: the inverse-variance
-    weighted mean over the positions where it was measured, and its standard error — the larger of
-    the weighted fit error and the spread over positions (drift) divided by √n. (NaN, NaN) when
-    no position has it."""
+    """One value and its standard error of a per-position branch quantity for a whole sweep.
+
+    The contact resonance ``resonance_hz`` and ``q_factor`` are properties of the pole, the same at
+    every laser position: their value is the joint fit of one oscillator to every tune of the sweep
+    that :func:`~nullspot.experiment.branches.fit_branches` stores (``f_cr_hz`` ± ``f_cr_se_hz``,
+    ``f_cr_q`` ± ``f_cr_q_se``): f_CR is the pole modulus |f*|, not the amplitude-peak frequency.
+    (A mean of the per-position f0 is not: next to the null each tune's own fit is biased by the
+    background and its error is 10–100× the others'.) Other quantities (and branches without the
+    joint fit): the inverse-variance weighted mean over the positions where it was measured, its
+    error scaled by the Birge ratio √χ²ᵣ of the positions about it when above 1. (NaN, NaN) when no
+    position has it."""
+    keys = _POLE.get(name)
+    if keys is not None and keys[0] in branches.attrs:
+        return float(branches.attrs[keys[0]]), float(branches.attrs[keys[1]])
     v = branches[name].values
     se = branches[f"{name}_se"].values
     ok = np.isfinite(v) & np.isfinite(se) & (se > 0)
@@ -76,8 +90,11 @@ def sweep_mean(branches, name: str = "resonance_hz") -> tuple[float, float]:
         return math.nan, math.nan
     w = 1 / se[ok] ** 2
     mean = float(np.sum(w * v[ok]) / np.sum(w))
-    spread = np.std(v[ok], ddof=1) / math.sqrt(ok.sum()) if ok.sum() > 1 else 0.0
-    return mean, float(max(math.sqrt(1 / np.sum(w)), spread))
+    err = math.sqrt(1 / np.sum(w))
+    if ok.sum() > 1:
+        birge = math.sqrt(float(np.sum(w * (v[ok] - mean) ** 2)) / (ok.sum() - 1))
+        err *= max(birge, 1.0)
+    return mean, float(err)
 
 
 @dataclass
@@ -101,6 +118,9 @@ class LoadSeries:
             row = {"load_nN": n(L), "folder": self.folders[k], "f_cr_hz": n(self.f_cr_hz[k]),
                    "f_cr_se_hz": n(self.f_cr_se_hz[k])}
             if sw is not None:
+                a = sw.branches.attrs
+                row.update({key: n(a.get(key, math.nan)) for key in
+                            ("f_cr_chi2_reduced", "f_cr_drift_hz_per_um", "f_cr_position_um")})
                 d = sw.dns.to_dict()
                 row.update({k: d[k] for k in ("d_ns_um", "d_ns_ci_um", "d_ns_inside_span", "beyond_free_end",
                                               "beyond_free_end_um", "beyond_free_end_ci_um")})

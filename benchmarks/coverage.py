@@ -9,8 +9,10 @@ default noise floor and 4× it):
 * ``d_ns``        — analyze-sweep's D-NS (S-NS with slope detection), truth the modal zero
   (:func:`modal_null_um`); ``d_ns_vs_truth_json`` scores the same intervals against
   ``truth.json``'s ``ns_um`` (minimum of |z| at f_CR, background included);
-* ``f_cr``        — analyze-load's contact resonance, ``sweep_mean`` ± 1.96 se, truth the model's
-  natural frequency |f*| (what the oscillator fit's f0 measures);
+* ``f_cr``        — analyze-load's contact resonance, ``sweep_mean`` ± 1.96 se (one oscillator fitted
+  jointly to every tune, :func:`nullspot.dho.fit_shared_oscillator`), truth the modulus |f*| of the
+  model's complex eigenfrequency (the pole, what the oscillator's f0 measures; ``truth.json``'s
+  ``f_cr_hz`` is the amplitude peak of |z(L/2)|, 0.7–5.4 Hz lower at 1750–250 nN);
 * ``d_esbs_trace``, ``d_esbs_retrace``, ``d_esbs_average`` — analyze-contrast's D-ESBS with the free
   end given (``--free-end-um``), truth ``esbs_um`` (cases whose truth lies beyond the free end are
   listed as such, not scored); ``--step-um 2`` runs the sweeps and images at 2 µm steps over the
@@ -339,6 +341,8 @@ def run(n: int = 200, *, jobs: int = 2, select: list[str] | None = None, adaptiv
                         continue
                     names = ([f"d_ns/{det}/{load:g}nN/{noise}"] if kind != "contrast" else
                              [f"d_esbs_{k}/{det}/{load:g}nN/{noise}" for k in ("trace", "retrace", "average")])
+                    if kind == "sweep":  # a sweep run scores the f_CR too (--cases f_cr selects it)
+                        names.append(f"f_cr/{det}/{load:g}nN/{noise}")
                     if select and not any(s in nm for s in select for nm in names + [kind]):
                         continue
                     # one task per configuration: its noiseless response is computed once per process

@@ -70,9 +70,9 @@ def _sweep(f0=384e3, q=250.0, drift=0.0, n=30):
     A = (1 - x / 20) * 1e-3 * np.exp(0.3j)
     fk = f0 + drift * (x - 10.0)
     clean = A[:, None] * damped_oscillator_transfer(f[None], fk[:, None], q)
-    fs = f0 * (math.sqrt(1 - 1 / (4 * q * q)) + 0.5j / q)  # the pole of the oscillator
-    R = -1j * q * A * f0 / 2  # its residue (≈ A f0² / (2 f*) · (−i) Q/… to leading order)
-    clean += (-np.conj(R))[:, None] / (f[None] + np.conj(fs))  # the mirror pole of a real response
+    fs = f0 * (math.sqrt(1 - 1 / (4 * q * q)) + 0.5j / q)  # the oscillator's pole
+    R = -A * f0**2 / (fs + np.conj(fs))  # its residue there
+    clean += (-np.conj(R))[:, None] / (f[None] + np.conj(fs))  # a mirror pole at −conj(f*)
     B = 2e-3 * np.exp(1j * rng.uniform(0, 2 * np.pi, n))
     clean += B[:, None] * (f0 + 250e3) ** 2 / ((f0 + 250e3) ** 2 - f[None] ** 2)
     return f, x, clean
@@ -151,4 +151,6 @@ def test_shared_fit_bad_input():
     with pytest.raises(ParameterError, match="positive start values"):
         fit_shared_oscillator(f, np.ones((2, 50), complex), f0=-1.0, q=100.0)
     with pytest.raises(ParameterError, match="8 usable points"):
-        fit_shared_oscillator(f, np.ones((2, 50), complex), f0=1.5e5, q=1e5)
+        fit_shared_oscillator(f, np.full((2, 50), np.nan, complex), f0=1.5e5, q=100.0)
+    with pytest.raises(ParameterError, match="sigma of shape"):
+        fit_shared_oscillator(f, np.ones((2, 50), complex), f0=1.5e5, q=100.0, sigma=np.ones(3))

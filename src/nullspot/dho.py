@@ -31,9 +31,9 @@ import numpy as np
 
 from .errors import ParameterError
 
-__all__ = ["SHARED_BACKGROUND_ORDER", "SHARED_BAND_LINE_WIDTHS", "DampedOscillatorFit", "SharedOscillatorFit",
-           "damped_oscillator_from_two_frequencies", "damped_oscillator_transfer", "fit_damped_oscillator",
-           "fit_shared_oscillator"]
+__all__ = ["SHARED_BACKGROUND_ORDER", "SHARED_BAND_LINE_WIDTHS", "SHARED_BAND_MIN_STEPS", "DampedOscillatorFit",
+           "SharedOscillatorFit", "damped_oscillator_from_two_frequencies", "damped_oscillator_transfer",
+           "fit_damped_oscillator", "fit_shared_oscillator", "shared_fit_band"]
 
 
 def damped_oscillator_transfer(frequency, resonance_frequency: float, quality_factor: float):
@@ -338,6 +338,19 @@ def fit_damped_oscillator(
 SHARED_BAND_LINE_WIDTHS = 10.0
 #: Polynomial order of each tune's complex background in the shared fit (see above).
 SHARED_BACKGROUND_ORDER = 2
+#: The band keeps at least this many frequency steps on each side of the resonance: a line
+#: narrower than a few steps (an under-sampled tune) is fitted on its neighbourhood, not on 5 points.
+SHARED_BAND_MIN_STEPS = 20
+
+
+def shared_fit_band(frequency, f0_low: float, f0_high: float, q: float) -> tuple[float, float]:
+    """The band (Hz) of :func:`fit_shared_oscillator`: ±:data:`SHARED_BAND_LINE_WIDTHS` line widths
+    f0/Q (at least :data:`SHARED_BAND_MIN_STEPS` frequency steps) beyond the lowest and highest f0
+    of the tunes, clipped to the window."""
+    f = np.asarray(frequency, float)
+    df = float(np.median(np.diff(f))) if f.size > 1 else 0.0
+    half = max(SHARED_BAND_LINE_WIDTHS * 0.5 * (f0_low + f0_high) / q, SHARED_BAND_MIN_STEPS * df)
+    return max(f0_low - half, float(f[0])), min(f0_high + half, float(f[-1]))
 
 
 @dataclass(frozen=True)
@@ -403,7 +416,6 @@ def fit_shared_oscillator(
     positions: np.ndarray | None = None,
     sigma: np.ndarray | None = None,
     conjugate: bool = False,
-    band_line_widths: float = SHARED_BAND_LINE_WIDTHS,
     band_hz: tuple[float, float] | None = None,
     background_order: int = SHARED_BACKGROUND_ORDER,
     q_range: tuple[float, float] = (5.0, 1e5),
@@ -418,8 +430,8 @@ def fit_shared_oscillator(
 
         H_k(f) = A_k · f0_k² / (f0_k² − f² + i f f0_k/Q) + Σ_j B_kj t^j,   f0_k = f0 + g (x_k − x_c)
 
-    fitted on the band |f − f0| ≤ ``band_line_widths``·f0/Q (see :data:`SHARED_BAND_LINE_WIDTHS`),
-    or on ``band_hz`` when given (e.g. widened by the spread of per-position starts that drift).
+    fitted on ``band_hz``, by default :func:`shared_fit_band` round the start f0 (a drifting sweep:
+    give the band round the lowest and highest per-position f0).
     With ``positions`` a linear drift g of f0 along the sweep is fitted too (real contacts stiffen along a sweep; the reported
     f0 is at the information-weighted centre, where its error equals the error of a shared f0
     with no drift), without it g = 0. ``sigma`` (per real component: a number, one per tune, or
@@ -452,8 +464,7 @@ def fit_shared_oscillator(
         raise ParameterError(f"sigma of shape {np.shape(sigma)} does not match the responses {h.shape}") from None
     x = np.zeros(h.shape[0]) if positions is None else np.asarray(positions, float)
     drift = positions is not None and np.ptp(x) > 0
-    half = band_line_widths * f0 / q
-    band = (f0 - half, f0 + half) if band_hz is None else (float(band_hz[0]), float(band_hz[1]))
+    band = shared_fit_band(f, f0, f0, q) if band_hz is None else (float(band_hz[0]), float(band_hz[1]))
     sel = (f >= band[0]) & (f <= band[1])
     f = f[sel]
     h, s = h[:, sel], s[:, sel]

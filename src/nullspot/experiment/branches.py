@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ..dho import SHARED_BAND_LINE_WIDTHS, DampedOscillatorFit, fit_damped_oscillator, fit_shared_oscillator
+from ..dho import DampedOscillatorFit, fit_damped_oscillator, fit_shared_oscillator, shared_fit_band
 from ..errors import ParameterError
 from .errors import AnalysisError, DataWarning
 
@@ -251,9 +251,9 @@ def contact_resonance(frequency: np.ndarray, response: np.ndarray, positions: np
     f_CR is the modulus |f*| of the damped mode's complex eigenfrequency (the oscillator's f0, the
     same at every laser position), not the frequency of the largest |z|, which lies ≈ f0/(4Q²)
     lower and moves with the position. Start values and band: the median f0 and Q of the
-    positions whose resonance is measured (``valid``), the band ±:data:`SHARED_BAND_LINE_WIDTHS`
-    line widths beyond the 10th and 90th percentiles of their f0 (room for a drift, not for the
-    outliers of tunes next to the null). Noise: σ = √(σ0² + ε²|H|²) per point
+    positions whose resonance is measured (``valid``), the band :func:`nullspot.dho.shared_fit_band`
+    round the 10th and 90th percentiles of their f0 (room for a drift, not for the outliers of
+    tunes next to the null). Noise: σ = √(σ0² + ε²|H|²) per point
     (:class:`nullspot.experiment.noise.TuneNoise`), σ0 of each tune from its second differences
     outside the band, ε from the joint fit's residual (maximum likelihood); a tune with ε > 0 is
     refitted with those weights. Returns the :data:`CONTACT_RESONANCE_ATTRS` (NaN and a note when no
@@ -273,9 +273,8 @@ def contact_resonance(frequency: np.ndarray, response: np.ndarray, positions: np
     f0v = np.array([ft.frequency for ft in fits])[valid]
     qv = np.array([ft.q for ft in fits])[valid]
     f0, q = float(np.median(f0v)), float(np.median(qv))
-    half = SHARED_BAND_LINE_WIDTHS * f0 / q
     lo, hi = np.quantile(f0v, [0.1, 0.9])
-    band = (max(float(lo) - half, float(frequency[0])), min(float(hi) + half, float(frequency[-1])))
+    band = shared_fit_band(frequency, float(lo), float(hi), q)
     sel = (frequency >= band[0]) & (frequency <= band[1])
     try:
         h = np.where(np.isfinite(response), response, 0.0)

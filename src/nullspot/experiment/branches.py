@@ -34,12 +34,16 @@ from ..dho import DampedOscillatorFit, fit_damped_oscillator, fit_shared_oscilla
 from ..errors import ParameterError
 from .errors import AnalysisError, DataWarning
 
-__all__ = ["CONTACT_RESONANCE_ATTRS", "contact_resonance", "find_spikes", "fit_branches"]
+__all__ = ["CHI2_REDUCED_MAX", "CONTACT_RESONANCE_ATTRS", "contact_resonance", "find_spikes", "fit_branches"]
 
 #: ``fit_branches``' attrs holding the sweep's contact resonance (:func:`contact_resonance`)
 CONTACT_RESONANCE_ATTRS = ("f_cr_hz", "f_cr_se_hz", "f_cr_q", "f_cr_q_se", "f_cr_position_um",
                            "f_cr_drift_hz_per_um", "f_cr_drift_se_hz_per_um", "f_cr_chi2_reduced",
                            "f_cr_band_hz", "f_cr_note")
+#: χ²ᵣ of the shared-pole fit above which the note says the model does not describe the sweep (the
+#: error is scaled by √χ²ᵣ either way); with ≥ 1000 degrees of freedom a correct model stays
+#: within 1 ± 0.1 (χ²ᵣ's standard deviation is √(2/dof) ≤ 0.045)
+CHI2_REDUCED_MAX = 1.5
 
 _SPIKE_NEIGHBOURS = np.array([-3, -2, -1, 1, 2, 3])
 _VOTERS = 5  # positions (the tallest peaks) that vote on the sweep's phase convention
@@ -255,8 +259,8 @@ def contact_resonance(frequency: np.ndarray, response: np.ndarray, positions: np
     round the 10th and 90th percentiles of their f0 (room for a drift, not for the outliers of
     tunes next to the null). Noise: σ = √(σ0² + ε²|H|²) per point
     (:class:`nullspot.experiment.noise.TuneNoise`), σ0 of each tune from its second differences
-    outside the band, ε from the joint fit's residual (maximum likelihood); a tune with ε > 0 is
-    refitted with those weights. Returns the :data:`CONTACT_RESONANCE_ATTRS` (NaN and a note when no
+    outside the band, ε (maximum likelihood) from the residual of the tune's own free oscillator in
+    ``fits``. Returns the :data:`CONTACT_RESONANCE_ATTRS` (NaN and a note when no
     position has a measured resonance or the fit fails); ``f_cr_position_um`` is where along the
     sweep f_CR holds (its information-weighted centre) and ``f_cr_drift_hz_per_um`` its linear
     drift along the sweep; ``f_cr_chi2_reduced`` ≫ 1 says one drifting pole does not describe the
@@ -277,23 +281,19 @@ def contact_resonance(frequency: np.ndarray, response: np.ndarray, positions: np
     band = shared_fit_band(frequency, float(lo), float(hi), q)
     sel = (frequency >= band[0]) & (frequency <= band[1])
     try:
-        h = np.where(np.isfinite(response), response, 0.0)
-        floor = white_sigma(frequency, h, band)
-        fit = fit_shared_oscillator(frequency, response, f0=f0, q=q, positions=positions,
-                                    sigma=np.maximum(floor, 1e-300)[:, None], conjugate=conjugate, band_hz=band)
-        model = fit.model(frequency[sel])
-        resid = response[fit.kept][:, sel] - model
+        floor = white_sigma(frequency, np.where(np.isfinite(response), response, 0.0), band)
+        # ε of each tune about its own free oscillator (the reference TuneNoise documents), not about
+        # the shared pole: a sweep the shared pole does not describe must show it in χ²ᵣ, not in ε
+        fb = frequency[sel]
+        free = np.array([ft.model(fb) for ft in fits])
+        resid = response[:, sel] - free
         ok = np.isfinite(resid)
-        eps = np.array([relative_noise(r[m], np.abs(mm[m]), float(s0), 6)
-                        for r, mm, m, s0 in zip(resid, model, ok, floor[fit.kept])])
-        if np.any(eps > 0):
-            noise = TuneNoise(floor=floor[fit.kept], relative=eps, magnitude=np.abs(model))
-            sig = np.ones((response.shape[0], sel.sum()))
-            sig[fit.kept] = noise.sigma()
-            full = np.ones(response.shape)
-            full[:, sel] = sig
-            fit = fit_shared_oscillator(frequency, response, f0=fit.frequency, q=fit.q, positions=positions,
-                                        sigma=full, conjugate=conjugate, band_hz=band)
+        eps = np.array([relative_noise(r[m], np.abs(mm[m]), float(s0), 8)
+                        for r, mm, m, s0 in zip(resid, free, ok, floor)])
+        sigma = np.ones(response.shape)
+        sigma[:, sel] = TuneNoise(floor=np.maximum(floor, 1e-300), relative=eps, magnitude=np.abs(free)).sigma()
+        fit = fit_shared_oscillator(frequency, response, f0=f0, q=q, positions=positions, sigma=sigma,
+                                    conjugate=conjugate, band_hz=band)
     except (ParameterError, np.linalg.LinAlgError, ValueError) as exc:
         out["f_cr_note"] = f"shared-pole fit failed: {exc}"
         return out
@@ -302,4 +302,7 @@ def contact_resonance(frequency: np.ndarray, response: np.ndarray, positions: np
                 "f_cr_drift_se_hz_per_um": fit.drift_se, "f_cr_chi2_reduced": fit.chi2_reduced,
                 "f_cr_band_hz": [fit.band_hz[0], fit.band_hz[1]],
                 "f_cr_note": f"{fit.n_positions} tunes, one pole drifting linearly along the sweep"})
+    if fit.chi2_reduced > CHI2_REDUCED_MAX:
+        out["f_cr_note"] += (f"; it does not describe the tunes (chi2_reduced = {fit.chi2_reduced:.3g} "
+                             f"> {CHI2_REDUCED_MAX:g}): the f_CR error is scaled by its square root")
     return out

@@ -18,6 +18,9 @@ contact-resonance AFM and dual AC resonance tracking (DART; Gannepalli et al., N
   at two frequencies, solved exactly (what DART tracks).
 * :func:`fit_damped_oscillator` — a least-squares fit of oscillator + linear complex background
   to a whole tune, with standard errors (used per position of a measured spectrogram).
+* :func:`fit_shared_oscillator` — one oscillator (f0, Q, a linear drift of f0 along the sweep)
+  fitted jointly to every tune of a sweep, each with its own amplitude and quadratic background,
+  on a band round the resonance, noise-weighted: the sweep's contact resonance f_CR = |f*|.
 
 Only numpy here: this module is part of the core.
 """

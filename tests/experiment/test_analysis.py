@@ -146,6 +146,11 @@ def test_load_series(tmp_path):
         assert series.contrasts[k] is not None
     d = series.to_dict()
     assert len(d["loads"]) == 3 and "domain_amplitude_pm" in d["loads"][0]
+    # one pole shared by the tunes describes the solver's spectrograms (2 % white noise): χ²ᵣ within
+    # 1 ± 0.15 (≥ 1100 degrees of freedom: its standard deviation is ≤ 0.043) and no misfit note
+    for row in d["loads"]:
+        assert abs(row["f_cr_chi2_reduced"] - 1) < 0.15, row["f_cr_note"]
+        assert "does not describe" not in row["f_cr_note"]
 
 
 def test_real_sweep_dns(real_dir):

@@ -77,14 +77,25 @@ def test_d_esbs_holds_its_coverage_at_2um_steps(study_2um):
 
 def test_intervals_are_not_inflated(study, study_2um):
     """Coverage 1.0 everywhere could hide intervals many times too wide (the fixed per-point error of
-    the D-ESBS made them 10–20× the scatter of the estimates): the D-ESBS's mean half-width stays within
+    the D-ESBS made them 10–20× the scatter of the estimates, the f_CR's spread over positions
+    10–25×): the D-ESBS's and the f_CR's mean half-width stays within
     2.5 × what the runs show, 1.96 × spread + |bias| (20 runs: the spread is known to ±16 %, a
     Student-t interval on 5–7 degrees of freedom is ~1.2× the normal one, a Fieller interval
     is wider where the crossing is shallow)."""
     for k, v in {**study, **study_2um}.items():
-        if not k.startswith("d_esbs") or v["coverage"] is None or v["spread"] is None:
+        if not k.startswith(("d_esbs", "f_cr")) or v["coverage"] is None or v["spread"] is None:
             continue
         assert v["half_width"] <= 2.5 * (1.96 * v["spread"] + abs(v["bias"])), (k, v)
+
+
+def test_contact_resonance_is_not_biased(study):
+    """analyze-load's f_CR (one pole fitted to every tune) against the model's |f*|: the mean bias
+    well inside the half-width (20 runs know the mean to ≈ 0.11 half-widths). Averaging each tune's
+    own f0 left 0.14 Hz at 250 nN (displacement) against a spread of 0.09 Hz."""
+    cases = {k: v for k, v in study.items() if k.startswith("f_cr/")}
+    assert len(cases) == 4
+    for k, v in cases.items():
+        assert abs(v["bias"]) < 0.5 * v["half_width"], (k, v)
 
 
 def test_low_load_null_is_not_biased(study):

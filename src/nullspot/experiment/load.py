@@ -121,6 +121,7 @@ class LoadSeries:
                 a = sw.branches.attrs
                 row.update({key: n(a.get(key, math.nan)) for key in
                             ("f_cr_chi2_reduced", "f_cr_drift_hz_per_um", "f_cr_position_um")})
+                row["f_cr_note"] = str(a.get("f_cr_note", ""))
                 d = sw.dns.to_dict()
                 row.update({k: d[k] for k in ("d_ns_um", "d_ns_ci_um", "d_ns_inside_span", "beyond_free_end",
                                               "beyond_free_end_um", "beyond_free_end_ci_um")})

@@ -18,7 +18,7 @@ contact-resonance AFM and dual AC resonance tracking (DART; Gannepalli et al., N
   at two frequencies, solved exactly (what DART tracks).
 * :func:`fit_damped_oscillator` — a least-squares fit of oscillator + linear complex background
   to a whole tune, with standard errors (used per position of a measured spectrogram).
-* :func:`fit_shared_oscillator` — one oscillator (f0, Q, a linear drift of f0 along the sweep)
+* :func:`fit_shared_oscillator` — one oscillator (f0, Q, a smooth drift of f0 along the sweep)
   fitted jointly to every tune of a sweep, each with its own amplitude and quadratic background,
   on a band round the resonance, noise-weighted: the sweep's contact resonance f_CR = |f*|.
 
@@ -363,8 +363,8 @@ class SharedOscillatorFit:
     ``frequency`` is the pole modulus f0 = |f*| of the damped mode (the DHO's f0, the paper's contact
     resonance f_CR read as the complex eigenfrequency's modulus, *not* the amplitude-peak frequency,
     which lies ≈ f0/(4Q²) lower and moves with the detection position and the background), at
-    ``position`` (the sweep's information-weighted centre, where it is uncorrelated with the drift);
-    ``drift_hz_per_position`` its linear change along the sweep (0 with no positions given).
+    ``position`` (where along the sweep it is best known, see :func:`fit_shared_oscillator`);
+    ``drift_hz_per_position`` its local slope along the sweep there (0 with no positions given).
     Standard errors are scaled by χ²ᵣ (the data's own scatter about the model: a fit that leaves
     more scatter than ``sigma`` says reports wider errors, and says so through ``chi2_reduced``).
     """
@@ -421,6 +421,7 @@ def fit_shared_oscillator(
     conjugate: bool = False,
     band_hz: tuple[float, float] | None = None,
     background_order: int = SHARED_BACKGROUND_ORDER,
+    drift_order: int = 2,
     q_range: tuple[float, float] = (5.0, 1e5),
     iters: int = 40,
 ) -> SharedOscillatorFit:
@@ -431,21 +432,26 @@ def fit_shared_oscillator(
     of a sweep rings at the same complex eigenfrequency, with a position-dependent residue. Model
     of tune k, with t = (f − f_mid)/f_span::
 
-        H_k(f) = A_k · f0_k² / (f0_k² − f² + i f f0_k/Q) + Σ_j B_kj t^j,   f0_k = f0 + g (x_k − x_c)
+        H_k(f) = A_k · f0_k² / (f0_k² − f² + i f f0_k/Q) + Σ_j B_kj t^j,   f0_k = f0 + Σ_j g_j u_k^j
 
     fitted on ``band_hz``, by default :func:`shared_fit_band` round the start f0 (a drifting sweep:
     give the band round the lowest and highest per-position f0).
-    With ``positions`` a linear drift g of f0 along the sweep is fitted too (real contacts stiffen along a sweep; the reported
-    f0 is at the information-weighted centre, where its error equals the error of a shared f0
-    with no drift), without it g = 0. ``sigma`` (per real component: a number, one per tune, or
+    With ``positions`` x_k, a drift of f0 along the sweep, a polynomial of degree ``drift_order``
+    (at most the number of distinct positions − 1) in the scaled position u_k, is fitted too: real
+    contacts stiffen along a sweep (the real sample: 357.1, 358.3, 359.0 kHz at 0, 10, 25 µm; a
+    stiffness growing linearly with travel makes f0 concave in it, and a linear drift then leaves
+    a bias of f0 of ~20 standard errors on the realistic virtual sweep). The reported f0 is the
+    drifting f0 where along the sweep it is best known (smallest variance; for a linear drift,
+    where f0 and the drift are uncorrelated and its error is that of a shared f0 with no drift),
+    with the local slope there as the drift. Without positions the pole is the same for all tunes. ``sigma`` (per real component: a number, one per tune, or
     one per point) weights each point, e.g. the tune noise √(σ0² + ε²|H|²) of
     :class:`nullspot.experiment.noise.TuneNoise`; None: equal weights. ``f0``, ``q``: start values
     (e.g. the median of per-position fits). ``conjugate``: the data's phase rises through the
     resonance (fit the conjugate).
 
-    Variable projection: for given (f0, ln Q, g) every tune's linear coefficients follow from its
-    own least-squares solve, so the nonlinear search is over 2–3 parameters; Levenberg–Marquardt
-    with the projected (Kaufman) Jacobian. The covariance of (f0, ln Q, g) is the Gauss–Newton
+    Variable projection: for given (f0, ln Q, g_j) every tune's linear coefficients follow from its
+    own least-squares solve, so the nonlinear search is over 2–4 parameters; Levenberg–Marquardt
+    with the projected (Kaufman) Jacobian. The covariance of (f0, ln Q, g_j) is the Gauss–Newton
     (JᵀJ)⁻¹ of the projected Jacobian — the nonlinear parameters' block with every linear
     coefficient marginalised — times χ²ᵣ. Fewer than 8 usable points in the band of any tune
     drop that tune; no tune left → :class:`ParameterError`.
@@ -465,8 +471,6 @@ def fit_shared_oscillator(
         s = np.broadcast_to(s, h.shape)
     except ValueError:
         raise ParameterError(f"sigma of shape {np.shape(sigma)} does not match the responses {h.shape}") from None
-    x = np.zeros(h.shape[0]) if positions is None else np.asarray(positions, float)
-    drift = positions is not None and np.ptp(x) > 0
     band = shared_fit_band(f, f0, f0, q) if band_hz is None else (float(band_hz[0]), float(band_hz[1]))
     sel = (f >= band[0]) & (f <= band[1])
     f = f[sel]
@@ -475,39 +479,43 @@ def fit_shared_oscillator(
     keep = good.sum(axis=1) >= 8
     if not keep.any():
         raise ParameterError(f"no tune has 8 usable points within {band[0]:.6g}–{band[1]:.6g} Hz")
-    h, s, good, x = h[keep], s[keep], good[keep], x[keep]
+    h, s, good = h[keep], s[keep], good[keep]
     wt = np.where(good, 1.0 / np.where(good, s, 1.0), 0.0)
     hw = np.where(good, h, 0.0) * wt
     f_mid = 0.5 * (f[0] + f[-1])
     f_span = max(0.5 * (f[-1] - f[0]), 1.0)
     t = (f - f_mid) / f_span
+    x = np.zeros(h.shape[0]) if positions is None else np.asarray(positions, float)[keep]
+    nd = min(int(drift_order), np.unique(x).size - 1) if positions is not None else 0  # drift terms
     w_pos = np.sum(np.abs(hw) ** 2, axis=1)  # reference position: signal-weighted centre
-    x_c = float(np.sum(w_pos * x) / np.sum(w_pos)) if drift else 0.0
-    dx = x - x_c
+    x_c = float(np.sum(w_pos * x) / np.sum(w_pos)) if nd else 0.0
+    x_s = max(0.5 * float(np.ptp(x)), 1e-300) if nd else 1.0
+    u = (x - x_c) / x_s  # scaled position: drift coefficients g_j in Hz per x_s^j
+    U = np.stack([u**j for j in range(1, nd + 1)], axis=1) if nd else np.zeros((u.size, 0))
     lq_lo, lq_hi = math.log(q_range[0]), math.log(q_range[1])
-    df = max(f0 / q, 1.0)  # scale of f0 and g·Δx steps: one line width
+    df = max(f0 / q, 1.0)  # scale of f0 and drift steps: one line width
     order = int(background_order)
 
+    def tune_f0(p):
+        return p[0] + U @ p[2:]
+
     def evaluate(p):
-        f0_, lq_, g_ = p
-        st = _shared_state(f, hw, wt, f0_ + g_ * dx, math.exp(lq_), t, order)
+        st = _shared_state(f, hw, wt, tune_f0(p), math.exp(p[1]), t, order)
         return st, float(sum(np.vdot(r, r).real for *_, r in st))
 
     def jacobian(p, st):
-        f0_, lq_, g_ = p
-        q_ = math.exp(lq_)
+        q_, fk = math.exp(p[1]), tune_f0(p)
         blocks = []
         for k, (m, Qm, c, _) in enumerate(st):
-            dL_df0, dL_dq = _transfer_derivatives(f[m], f0_ + g_ * dx[k], q_)
-            cols = [dL_df0 * c[0] * df, q_ * dL_dq * c[0]]
-            if drift:
-                cols.append(dL_df0 * c[0] * df * dx[k])
-            cols = np.stack(cols, axis=1) * wt[k, m][:, None]
+            dL_df0, dL_dq = _transfer_derivatives(f[m], fk[k], q_)
+            d0 = dL_df0 * c[0] * df
+            cols = np.stack([d0, q_ * dL_dq * c[0]] + [d0 * U[k, j] for j in range(nd)], axis=1)
+            cols = cols * wt[k, m][:, None]
             cols = cols - Qm @ (Qm.conj().T @ cols)
             blocks.append(-np.concatenate([cols.real, cols.imag]))
         return blocks
 
-    p = np.array([float(f0), math.log(q), 0.0])
+    p = np.concatenate([[float(f0), math.log(q)], np.zeros(nd)])
     st, cost = evaluate(p)
     lam = 1e-3
     for _ in range(iters):
@@ -517,11 +525,8 @@ def fit_shared_oscillator(
         improved, rel = False, 0.0
         for _ in range(10):
             step = np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-300), -gvec)
-            pn = p.copy()
-            pn[0] += step[0] * df
-            pn[1] = min(max(p[1] + step[1], lq_lo), lq_hi)
-            if drift:
-                pn[2] += step[2] * df
+            pn = p + step * np.concatenate([[df, 1.0], np.full(nd, df)])
+            pn[1] = min(max(pn[1], lq_lo), lq_hi)
             stn, costn = evaluate(pn)
             if costn < cost:
                 rel = (cost - costn) / max(cost, 1e-300)
@@ -534,24 +539,30 @@ def fit_shared_oscillator(
     blocks = jacobian(p, st)
     A = sum(b.T @ b for b in blocks)
     n_lin = 2 * (order + 2) * h.shape[0]
-    n_nl = 3 if drift else 2
-    dof = max(int(2 * good.sum()) - n_lin - n_nl, 1)
+    dof = max(int(2 * good.sum()) - n_lin - 2 - nd, 1)
     chi2r = cost / dof  # per real component: weighted residual |r|² counts re and im
     try:
         cov = np.linalg.inv(A) * chi2r
     except np.linalg.LinAlgError:
         cov = np.full(A.shape, np.inf)
-    scale = np.array([df, 1.0, df][:n_nl])
-    cov = cov * np.outer(scale, scale)  # (f0 Hz, ln Q, g Hz per position unit)
-    f0_fit, q_fit, g = float(p[0]), float(math.exp(p[1])), float(p[2])
-    if drift and cov[2, 2] > 0:
-        d = -cov[0, 2] / cov[2, 2]  # position of the smallest error on f0 + g·d
-        f_at, var_at = f0_fit + g * d, cov[0, 0] - cov[0, 2] ** 2 / cov[2, 2]
-        pos_at, g_se = x_c + d, math.sqrt(cov[2, 2])
+    scale = np.concatenate([[df, 1.0], np.full(nd, df)])
+    cov = cov * np.outer(scale, scale)  # (f0 Hz, ln Q, g_j Hz)
+    q_fit = float(math.exp(p[1]))
+    # report f0 where along the sweep it is best known: the minimum over the span of the variance
+    # of f0 + Σ g_j u^j (for a linear drift: where f0 and g are uncorrelated, and the error equals
+    # a shared f0's with no drift)
+    ug = np.linspace(u.min(), u.max(), 401) if nd else np.zeros(1)
+    V = np.stack([np.ones_like(ug), np.zeros_like(ug)] + [ug**j for j in range(1, nd + 1)], axis=1)
+    var = np.einsum("gi,ij,gj->g", V, cov, V)
+    i = int(np.argmin(var))
+    f_at, var_at, pos_at = float(V[i] @ p), float(var[i]), x_c + x_s * float(ug[i])
+    if nd:  # local slope df0/dx at that position and its error
+        S = np.concatenate([[0.0, 0.0], [j * ug[i] ** (j - 1) for j in range(1, nd + 1)]]) / x_s
+        g, g_se = float(S @ p), float(math.sqrt(max(S @ cov @ S, 0.0)))
     else:
-        f_at, var_at, pos_at, g_se = f0_fit, cov[0, 0], x_c, 0.0
+        g, g_se = 0.0, 0.0
     coef = np.array([c for (_, _, c, _) in st])
     return SharedOscillatorFit(f_at, float(math.sqrt(max(var_at, 0.0))), q_fit,
-                               q_fit * float(math.sqrt(max(cov[1, 1], 0.0))), g, float(g_se), float(pos_at),
+                               q_fit * float(math.sqrt(max(cov[1, 1], 0.0))), g, g_se, float(pos_at),
                                float(chi2r), dof, int(h.shape[0]), (float(f[0]), float(f[-1])), coef,
-                               bool(conjugate), keep, f0_fit + g * dx, f_mid, f_span)
+                               bool(conjugate), keep, tune_f0(p), f_mid, f_span)

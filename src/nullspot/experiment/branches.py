@@ -262,8 +262,8 @@ def contact_resonance(frequency: np.ndarray, response: np.ndarray, positions: np
     outside the band, ε (maximum likelihood) from the residual of the tune's own free oscillator in
     ``fits``. Returns the :data:`CONTACT_RESONANCE_ATTRS` (NaN and a note when no
     position has a measured resonance or the fit fails); ``f_cr_position_um`` is where along the
-    sweep f_CR holds (its information-weighted centre) and ``f_cr_drift_hz_per_um`` its linear
-    drift along the sweep; ``f_cr_chi2_reduced`` ≫ 1 says one drifting pole does not describe the
+    sweep f_CR holds (where the drifting pole is best known) and ``f_cr_drift_hz_per_um`` the
+    drift's local slope there; ``f_cr_chi2_reduced`` ≫ 1 says one drifting pole does not describe the
     sweep (the errors are scaled by it).
     """
     from .noise import TuneNoise, relative_noise, white_sigma
@@ -301,7 +301,7 @@ def contact_resonance(frequency: np.ndarray, response: np.ndarray, positions: np
                 "f_cr_position_um": fit.position, "f_cr_drift_hz_per_um": fit.drift_hz_per_position,
                 "f_cr_drift_se_hz_per_um": fit.drift_se, "f_cr_chi2_reduced": fit.chi2_reduced,
                 "f_cr_band_hz": [fit.band_hz[0], fit.band_hz[1]],
-                "f_cr_note": f"{fit.n_positions} tunes, one pole drifting linearly along the sweep"})
+                "f_cr_note": f"{fit.n_positions} tunes, one pole drifting smoothly (quadratic) along the sweep"})
     if fit.chi2_reduced > CHI2_REDUCED_MAX:
         out["f_cr_note"] += (f"; it does not describe the tunes (chi2_reduced = {fit.chi2_reduced:.3g} "
                              f"> {CHI2_REDUCED_MAX:g}): the f_CR error is scaled by its square root")

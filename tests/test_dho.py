@@ -60,7 +60,7 @@ def test_bad_input_is_a_parameter_error():
 # one oscillator shared by every tune of a sweep
 
 
-def _sweep(f0=384e3, q=250.0, drift=0.0, n=30):
+def _sweep(f0=384e3, q=250.0, drift=0.0, n=30, curvature=0.0):
     """Thirty tunes of one pole f0 + drift·x: residues crossing zero at x = 20 (a null), a
     complex background per tune with the curvature of a mirror pole −conj(R)/(f + conj f*) and of
     a mode 250 kHz above — outside the fit's model class, so the band must keep it negligible."""
@@ -68,7 +68,7 @@ def _sweep(f0=384e3, q=250.0, drift=0.0, n=30):
     x = np.arange(n, dtype=float)
     rng = np.random.default_rng(7)
     A = (1 - x / 20) * 1e-3 * np.exp(0.3j)
-    fk = f0 + drift * (x - 10.0)
+    fk = f0 + drift * (x - 10.0) + curvature * (x - 10.0) ** 2
     clean = A[:, None] * damped_oscillator_transfer(f[None], fk[:, None], q)
     fs = f0 * (math.sqrt(1 - 1 / (4 * q * q)) + 0.5j / q)  # the oscillator's pole
     R = -A * f0**2 / (fs + np.conj(fs))  # its residue there
@@ -130,17 +130,20 @@ def test_shared_fit_band_removes_the_background_bias():
     assert max(abs(v) for v in per_tune) > 0.05
 
 
-def test_shared_fit_follows_a_drift():
-    """f0 drifting 1 Hz per position (a contact stiffening along the sweep): the drift is measured
-    and f0 at the reported position is the pole there; a shared fit without positions cannot
-    describe it and says so through χ²ᵣ ≫ 1."""
+@pytest.mark.parametrize("curvature", [0.0, -0.02])
+def test_shared_fit_follows_a_drift(curvature):
+    """f0 drifting 1 Hz per position, straight or concave (−0.02 Hz per position², a stiffness
+    growing linearly with travel): the local slope is measured and f0 at the reported position is
+    the pole there, to 3 standard errors; χ²ᵣ ≈ 1. A shared fit without positions cannot describe
+    the drift and says so through χ²ᵣ ≫ 1."""
     f0, q = 384e3, 250.0
-    f, x, clean = _sweep(f0, q, drift=1.0)
+    f, x, clean = _sweep(f0, q, drift=1.0, curvature=curvature)
     r = np.random.default_rng(3)
     h = clean + 2e-5 * (r.standard_normal(clean.shape) + 1j * r.standard_normal(clean.shape))
     fit = fit_shared_oscillator(f, h, f0=f0, q=q, positions=x, sigma=2e-5)
-    assert abs(fit.drift_hz_per_position - 1.0) < 3 * fit.drift_se
-    assert abs(fit.frequency - (f0 + (fit.position - 10.0))) < 3 * fit.frequency_se
+    d = fit.position - 10.0
+    assert abs(fit.drift_hz_per_position - (1.0 + 2 * curvature * d)) < 3 * fit.drift_se
+    assert abs(fit.frequency - (f0 + d + curvature * d * d)) < 3 * fit.frequency_se
     assert fit.chi2_reduced == pytest.approx(1.0, abs=0.1)
     still = fit_shared_oscillator(f, h, f0=f0, q=q, sigma=2e-5)
     assert still.chi2_reduced > 3

@@ -121,3 +121,40 @@ def test_cli_replay_errors(tmp_path, capsys):
     assert "replay needs the recorded folder" in capsys.readouterr().err
     assert main(["acquire", "--instrument", f"replay:{tmp_path / 'nothing'}", "--out", str(tmp_path / "x")]) != 0
     assert "not a folder" in capsys.readouterr().err
+
+
+def test_replay_reads_each_recorded_file_once(recorded, monkeypatch):
+    """Opening a replay parses each tune and the sweep log once; serving a tune (even twice) reads
+    nothing again, and hands out copies (a caller that changes them does not change the replay)."""
+    import collections
+
+    from nullspot.experiment.io import files
+
+    reads: collections.Counter = collections.Counter()
+
+    def counted(fn):
+        def wrapper(path, *a, **k):
+            reads[Path(path).name] += 1
+            return fn(path, *a, **k)
+        return wrapper
+
+    monkeypatch.setattr(files, "read_tune", counted(files.read_tune))
+    monkeypatch.setattr(files, "read_log", counted(files.read_log))
+    import nullspot.experiment.io as io
+
+    monkeypatch.setattr(io, "read_tune", counted(io.read_tune))
+    monkeypatch.setattr(io, "read_log", counted(io.read_log))
+    r = ReplayInstrument(recorded)
+    r.set_load(1000.0)
+    for x in (*DENSE, *DENSE):
+        r.move_laser(float(x))
+        t = r.acquire_tune(0.0, 1e9, 100)
+        t.amplitude_v[:] = -1.0
+    tunes = sorted((recorded / "L1000nN").glob("Tune_*.txt"))
+    assert len(tunes) == len(DENSE)
+    assert {q.name: reads[q.name] for q in tunes} == {q.name: 1 for q in tunes}
+    logs = [n for n in reads if n.endswith(".csv")]
+    assert logs and all(reads[n] == 1 for n in logs), dict(reads)
+    r.move_laser(0.0)
+    np.testing.assert_array_equal(r.acquire_tune(0.0, 1e9, 100).amplitude_v,
+                                  read_tune(tunes[0])["amplitude"].values)

@@ -37,12 +37,14 @@ from .registry import InstrumentEntrypoint
 
 @dataclass(frozen=True)
 class RecordedSweep:
-    """One recorded load: tune files by position (sorted), the images found, the log's bias."""
+    """One recorded load: tune files by position (sorted) with their data as read once, the images
+    found, the log's bias."""
 
     load_nn: float
     folder: Path
     positions_um: np.ndarray
     tune_files: tuple[Path, ...]
+    tunes: tuple  # the tune Datasets of ``tune_files`` (``read_tune``), read once when the folder is opened
     image_files: tuple[Path | None, ...]
     dc_bias_v: float
     skipped: tuple[dict, ...] = ()
@@ -81,7 +83,7 @@ def _image_for(tune: Path, index: int | None, log) -> Path | None:
 def read_recorded(folder: str | Path) -> list[RecordedSweep]:
     """The recorded sweeps in ``folder``: itself, or each sub-folder that holds tunes."""
     from ..experiment.errors import DataWarning
-    from ..experiment.io import find_log, index_from_name, load_tunes, read_log
+    from ..experiment.io import index_from_name, load_tunes
 
     root = Path(folder)
     if not root.is_dir():
@@ -96,8 +98,7 @@ def read_recorded(folder: str | Path) -> list[RecordedSweep]:
                 sf = load_tunes([f])
             except Exception as exc:
                 raise ParameterError(f"cannot replay {f}: {exc}") from None
-        logp = find_log(f)
-        log = read_log(logp) if logp is not None else None
+        log = sf.log  # the folder's sweep log, as load_tunes read it (None: no log)
         loads = sf.loads_nn[np.isfinite(sf.loads_nn)]
         if not loads.size:
             raise ParameterError(f"cannot replay {f}: no load in its log (load_nN) or file names (_L<load>nN)")
@@ -106,7 +107,7 @@ def read_recorded(folder: str | Path) -> list[RecordedSweep]:
             bias = float(np.nanmedian(log["dc_bias_V"].to_numpy(float)))
         images = tuple(_image_for(p, index_from_name(p.name), log) for p in sf.paths)
         sweeps.append(RecordedSweep(float(np.median(loads)), f, np.asarray(sf.positions_um, float),
-                                    tuple(sf.paths), images, bias, tuple(sf.skipped)))
+                                    tuple(sf.paths), tuple(sf.tunes), images, bias, tuple(sf.skipped)))
     sweeps.sort(key=lambda s: s.load_nn)
     return sweeps
 
@@ -184,21 +185,20 @@ class ReplayInstrument:
         return self._sweep, self._find(self._position_um, self._sweep.positions_um)
 
     def acquire_tune(self, f_start_hz: float, f_stop_hz: float, points: int, drive_v: float | None = None) -> TuneData:
-        """The recorded tune at the current load and position, its file unchanged."""
-        from ..experiment.io import read_tune
-
+        """The recorded tune at the current load and position, its file unchanged (as read when the
+        folder was opened; the arrays are copies, so a caller may change them)."""
         s, i = self._current()
         path = s.tune_files[i]
-        ds = read_tune(path)
-        f = ds["frequency"].values
+        ds = s.tunes[i]
+        f = ds["frequency"].values.copy()
         if f[-1] < f_start_hz or f[0] > f_stop_hz:
             raise InstrumentError(f"the tune recorded at {s.positions_um[i]:g} µm ({path.name}) spans "
                                   f"{f[0] / 1e3:.1f}–{f[-1] / 1e3:.1f} kHz, outside the requested "
                                   f"{f_start_hz / 1e3:.1f}–{f_stop_hz / 1e3:.1f} kHz")
-        phase = ds["phase"].values if "phase" in ds else np.zeros_like(f)
+        phase = ds["phase"].values.copy() if "phase" in ds else np.zeros_like(f)
         meta: dict[str, Any] = {**ds.attrs.get("note", {}), "LaserPositionUm": float(s.positions_um[i]),
                                 "Instrument": f"replay of {s.folder}"}
-        return TuneData(f, ds["amplitude"].values, phase, meta, source_file=path)
+        return TuneData(f, ds["amplitude"].values.copy(), phase, meta, source_file=path)
 
     def acquire_image(self, scan_size_m: float, lines: int, points: int) -> ImageData:
         """The recorded image at the current load and position; refused if none was recorded."""

@@ -55,6 +55,7 @@ class FileCollection:
     log_rows: list  # the log row (pandas Series) of each file, None where positions came otherwise
     position_source: str  # "explicit", "log" or "file name"
     skipped: list[dict] = field(default_factory=list)
+    log: object = None  # the sweep log as read (pandas DataFrame), None where none was used
 
 
 def _expand(paths: Sequence[str | Path], patterns: Sequence[str]) -> list[Path]:
@@ -189,7 +190,7 @@ def collect_files(
         names = [item[1].name for item in found if item[0] == d]
         raise DataFormatError(f"two {kind}s at position {d:g} µm: {', '.join(names)}")
     return FileCollection([item[2] for item in found], pos, [item[1] for item in found],
-                          [item[3] for item in found], source, skipped)
+                          [item[3] for item in found], source, skipped, logdf)
 
 
 def _log_position(p: Path, logdf, log, by_name: dict[str, int]):
@@ -232,6 +233,7 @@ class SweepFiles:
     invols_m_per_v: np.ndarray  # NaN where unknown
     loads_nn: np.ndarray  # NaN where unknown
     skipped: list[dict] = field(default_factory=list)
+    log: object = None  # the sweep log as read (pandas DataFrame), None where none was used
 
 
 def _read_tune_with_amplitude(p: Path):
@@ -287,7 +289,7 @@ def load_tunes(
         loads.append(load_k)
     return SweepFiles(tunes=fc.datasets, positions_um=fc.positions_um, paths=fc.paths,
                       position_source=fc.position_source, invols_m_per_v=np.asarray(inv, float),
-                      loads_nn=np.asarray(loads, float), skipped=fc.skipped)
+                      loads_nn=np.asarray(loads, float), skipped=fc.skipped, log=fc.log)
 
 
 # --------------------------------------------------------------------------------------------

@@ -30,7 +30,9 @@ def spectrogram(
     unwrapped along frequency; zero where the file has no phase), ``response`` (complex
     amplitude·e^{i·phase}). Coordinate ``position`` in µm, in the coordinate the positions were
     given in. Tunes on different frequency grids are interpolated onto the first one's grid
-    (restricted to the common range), with a :class:`DataWarning`.
+    (restricted to the common range), with a :class:`DataWarning`. Attributes: ``sources`` (each
+    position's tune file) and ``note_invols_m_per_v`` (the InvOLS in each tune's note, m/V, NaN
+    where the note has none), in the order of the positions.
     """
     if len(tunes) == 0:
         raise AnalysisError("no tunes to stack")
@@ -81,7 +83,13 @@ def spectrogram(
                 "frequency": ("frequency", f, {"units": "Hz"})},
     )
     ds.attrs["sources"] = [str(t.attrs.get("source", "")) for t in tunes]
+    ds.attrs["note_invols_m_per_v"] = [_note_invols(t) for t in tunes]
     return ds
+
+
+def _note_invols(tune: xr.Dataset) -> float:
+    v = tune.attrs.get("note", {}).get("InvOLS")
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else math.nan
 
 
 def spectrogram_from_files(

@@ -205,18 +205,9 @@ def analyse(path: Path) -> dict:
 
 def tune_invols(sweep) -> list[float]:
     """InvOLS (m/V) of every position of a sweep, from the notes of its tune files (NaN where a
-    note has none), in the order of the sweep's positions."""
-    from ..experiment import read_tune
-    from ..errors import NullspotError
-
-    out = []
-    for src in sweep.spectrogram.attrs.get("sources", []):
-        try:
-            v = read_tune(src).attrs.get("note", {}).get("InvOLS")
-        except (NullspotError, OSError):
-            v = None
-        out.append(float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else math.nan)
-    return out
+    note has none), in the order of the sweep's positions: as the analysis read them
+    (spectrogram attribute ``note_invols_m_per_v``), the files are not read again."""
+    return [float(v) for v in sweep.spectrogram.attrs.get("note_invols_m_per_v", [])]
 
 
 def tune_curves(sweep) -> list[dict]:

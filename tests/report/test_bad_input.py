@@ -105,6 +105,13 @@ def test_bad_options(virtual_run, tmp_path, capsys):
     rc, _, err = run_cli(capsys, ["report", virtual_run["run"], "--out", tmp_path / "r.html", "--spot-um", "nan"])
     _one_error(rc, err, "--spot-um")
     _no_output(tmp_path)
+    # the kit's rules (one home) name the valid values / range and what was typed
+    rc, _, err = run_cli(capsys, ["report", virtual_run["run"], "--out", tmp_path / "r.html", "--detection", "tip"])
+    _one_error(rc, err, "--detection must be one of displacement, slope", "'tip'")
+    for bad, shown in (("0", "0"), ("-2", "-2"), ("2e4", "20000")):
+        rc, _, err = run_cli(capsys, ["report", virtual_run["run"], "--out", tmp_path / "r.html", "--spot-um", bad])
+        _one_error(rc, err, "--spot-um must", "µm", f"'{shown}'")
+    _no_output(tmp_path)
 
 
 def test_atomic_write_leaves_no_partial_file(tmp_path, monkeypatch):

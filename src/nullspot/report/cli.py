@@ -60,12 +60,7 @@ def register(app: typer.Typer) -> None:
         as_json: kit.JsonOpt = False,
     ) -> None:
         """One self-contained HTML page: D-NS, D-ESBS, f_CR per load, figures, warnings, provenance."""
-        from ..errors import ParameterError
-        from ..instrument.detection import DETECTIONS
-
-        if detection is not None and detection not in DETECTIONS:
-            raise ParameterError(f"--detection must be {' or '.join(DETECTIONS)}, got {detection!r}")
-        kit.positive(spot_um, "--spot-um", unit="µm")
+        # --detection, --spot-um and --out are checked as they are parsed (cli_kit.OPTION_RULES)
         pr = kit.select_probe(probe, probe_file)
         written, rep = write_run_report(path, out, probe=pr, detection=detection, spot_um=spot_um, fit=fit,
                                         progress=not quiet and not as_json)

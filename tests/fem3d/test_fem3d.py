@@ -121,6 +121,23 @@ def test_operating_points_and_cone_switch(contact_1e5):
     assert set(d["d_ns"]) == {"x_over_l", "from_end_um", "depth", "kind"}
 
 
+def test_piezo_nulls_are_searched_once_per_contact(coarse, monkeypatch):
+    """The D-NS/S-NS search (piezo drive at f_CR) does not depend on the cone field: a contact
+    searches it once, and what it then reuses is what a new search finds."""
+    from nullspot.fem3d import model as fem_model
+
+    calls = []
+    real = fem_model.find_null
+    monkeypatch.setattr(fem_model, "find_null", lambda *a, **k: calls.append(1) or real(*a, **k))
+    c = coarse.contact(1e5)
+    on, off = c.operating_points(cone_field=True), c.operating_points(cone_field=False)
+    assert len(calls) == 4 + 2  # the four points, then only the two ESBS with the cone field off
+    assert off.d_ns == on.d_ns and off.s_ns == on.s_ns and off.rebound == on.rebound
+    c._piezo = None  # search again from scratch: the same nulls
+    again = c.operating_points(cone_field=False)
+    assert again.d_ns == on.d_ns and again.s_ns == on.s_ns and again.d_esbs == off.d_esbs
+
+
 def test_beam_agreement_two_levels():
     """(a) slender lever, short stiff tip, ν = 0: within the stated tolerance; errors shrink."""
     res = {lvl: beam_agreement(k_stars=(100.0, 1000.0), mesh=lvl) for lvl in ("coarse", "default")}

@@ -122,6 +122,7 @@ class ContactSolution:
         self.ritz: RitzBasis = ritz_basis(self.system, model.n_modes, es)
         self._setup_observation()
         self._res: Resonance | None = None
+        self._piezo: tuple | None = None  # (z at f_CR, D-NS, S-NS): the same with the cone field on or off
         self.seconds = time.perf_counter() - t0
 
     # -- observation along the top centre line -----------------------------------------------
@@ -335,30 +336,36 @@ class ContactSolution:
         return complex(om * ws / (2 * np.pi))
 
     # -- operating points -----------------------------------------------------------------------
-    def operating_points(self, cone_field: bool = True, quasistatic_hz: float = QUASISTATIC_HZ) -> OperatingPoints:
-        """f_CR, rebound, D-NS, S-NS (piezo, at f_CR) and D-ESBS, S-ESBS (electrostatic, quasistatic)."""
-        t0 = time.perf_counter()
-        res = self.resonance()
+    def _nulls(self, q: np.ndarray) -> tuple[np.ndarray, Any, Any]:
+        """(z on the grid, displacement null, slope null) of the response with reduced coordinates ``q``."""
         L = self.model.probe.length
-        piezo = Drive.piezo(3e-12)
-        es = Drive.body_electrostatic(1.0, 1.0)
-        qr = self.reduced([res.frequency], piezo)[0]
-        qq = self.reduced([quasistatic_hz], es, cone_field)[0]
-        zr, sr = self.Z @ qr, self.S @ qr
-        zq, sq = self.Z @ qq, self.S @ qq
+        z, s = self.Z @ q, self.S @ q
 
-        def ev(q, which):
+        def ev(which):
             def f(xl):
                 Z, S = self._observe(xl)
                 return (Z if which == 0 else S) @ q
             return f
 
-        pts = {
-            "d_ns": find_null(self.x_over_l, zr, DISPLACEMENT_WINDOW, L, ev(qr, 0)),
-            "s_ns": find_null(self.x_over_l, sr, SLOPE_WINDOW, L, ev(qr, 1)),
-            "d_esbs": find_null(self.x_over_l, zq, DISPLACEMENT_WINDOW, L, ev(qq, 0)),
-            "s_esbs": find_null(self.x_over_l, sq, SLOPE_WINDOW, L, ev(qq, 1)),
-        }
+        return (z, find_null(self.x_over_l, z, DISPLACEMENT_WINDOW, L, ev(0)),
+                find_null(self.x_over_l, s, SLOPE_WINDOW, L, ev(1)))
+
+    def _piezo_nulls(self) -> tuple[np.ndarray, Any, Any]:
+        """z at f_CR, D-NS and S-NS of the piezo drive, searched once per contact: the piezo drive
+        has no electrostatic part, so they do not depend on the cone field."""
+        if self._piezo is None:
+            self._piezo = self._nulls(self.reduced([self.resonance().frequency], Drive.piezo(3e-12))[0])
+        return self._piezo
+
+    def operating_points(self, cone_field: bool = True, quasistatic_hz: float = QUASISTATIC_HZ) -> OperatingPoints:
+        """f_CR, rebound, D-NS, S-NS (piezo, at f_CR) and D-ESBS, S-ESBS (electrostatic, quasistatic)."""
+        t0 = time.perf_counter()
+        res = self.resonance()
+        L = self.model.probe.length
+        zr, d_ns, s_ns = self._piezo_nulls()
+        _, d_esbs, s_esbs = self._nulls(self.reduced([quasistatic_hz], Drive.body_electrostatic(1.0, 1.0),
+                                                     cone_field)[0])
+        pts = {"d_ns": d_ns, "s_ns": s_ns, "d_esbs": d_esbs, "s_esbs": s_esbs}
         info = {"n_dofs": self.system.n_dofs, "electrostatic_dofs": self.model.field.n_dofs,
                 "n_elements": self.model.m3d.n_elements, "n_probe_elements": self.model.m3d.n_probe_elements,
                 "mesh": str(self.model.mesh_level), "mesh_sizes_um": self.model.m3d.sizes_um,

@@ -385,8 +385,8 @@ def test_no_nan_sneaks_through(tmp_path):
 
 
 def test_a_killed_writers_temporary_is_cleaned_at_the_next_write(tmp_path):
-    """A temporary whose writer died goes at the next write of that file; a live writer's stays
-    (each temporary's name carries its writer's pid)."""
+    """A temporary whose writer died goes at the next process's first write into that folder; a
+    live writer's stays (each temporary's name carries its writer's pid)."""
     dead_pid = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
                               text=True).stdout.strip()
     dead = tmp_path / f".m.nc.{dead_pid}-0123456789ab{atomic.TEMP_SUFFIX}.nc"
@@ -396,3 +396,26 @@ def test_a_killed_writers_temporary_is_cleaned_at_the_next_write(tmp_path):
     write_atomic(tmp_path / "m.nc", b"whole")
     assert not dead.exists() and live.exists()
     assert (tmp_path / "m.nc").read_bytes() == b"whole"
+
+
+def test_a_folder_is_swept_once_per_process(tmp_path, monkeypatch):
+    """The writes into one folder look for dead writers' temporaries once (the first write), not
+    at every write (a sweep's store writes thousands of chunks into one folder); a store opened for
+    resume has already swept its folder under its lock."""
+    from nullspot.store import ChunkStore
+
+    looked = []
+    real = atomic._remove_abandoned
+    monkeypatch.setattr(atomic, "_remove_abandoned", lambda c: looked.append(1) or real(c))
+    for i in range(5):
+        write_atomic(tmp_path / f"f{i}.txt", "x")
+    assert len(looked) == 1
+    looked.clear()
+    store = ChunkStore(tmp_path / "s.nc", {"x": 1}, resume=False)
+    store.close()
+    store = ChunkStore(tmp_path / "s.nc", {"x": 1}, resume=True)  # clean_leftovers sweeps the store
+    for i in range(5):
+        store.save(i, {"k1": [float(i)]})
+    store.close()
+    assert len(looked) == 2  # the new store's first write (meta.json), the resumed store's open
+    assert store.done() == set(range(5))

@@ -6,7 +6,8 @@ One home for three ideas every writer shares:
   (``O_CREAT | O_EXCL | O_NOFOLLOW``, an unpredictable name ``.NAME.<pid>-<random>.nstmp.SUFFIX``) in the
   destination's folder, written, fsynced, given the user's normal file mode (``0o666 & ~umask``,
   not mkstemp's 0600) and renamed over the destination (the rename replaces a planted symlink
-  instead of following it); the folder is fsynced so the rename survives a crash. Any
+  instead of following it); the folder is fsynced so the rename survives a crash. The first
+  write of a process into a folder removes the temporaries dead writers left there. Any
   ``OSError`` (full disk, read-only folder, …) or ``RuntimeError`` (netCDF's HDF errors) becomes
   one :class:`OutputError` naming the option and the path; the temporary file is removed and the
   destination untouched.
@@ -86,16 +87,32 @@ def _abandoned(p: Path) -> bool:
     return not pid.isdigit() or not process_alive(int(pid))
 
 
-def _clean_stale(path: Path) -> None:
-    """Remove the temporaries of ``path`` left by writers that died (kill -9 mid-write): each
-    temporary's name carries its writer's pid, and only those of dead writers are removed (no lock
-    on the file itself: HDF5 locks the files it writes)."""
-    import glob
+#: Folders whose dead writers' temporaries this process has removed (:func:`_clean_stale`).
+_swept: set[str] = set()
 
-    for p in path.parent.glob(f".{glob.escape(path.name)}.*{TEMP_SUFFIX}*"):
-        if _abandoned(p):
+
+def _remove_abandoned(candidates) -> list[Path]:
+    """Unlink the files (or links) among ``candidates`` that no live writer owns (:func:`_abandoned`)."""
+    removed = []
+    for p in candidates:
+        if (p.is_symlink() or p.is_file()) and _abandoned(p):
             with contextlib.suppress(OSError):
                 p.unlink()
+                removed.append(p)
+    return removed
+
+
+def _clean_stale(folder: Path) -> None:
+    """Remove, once per folder and process, the temporaries (``.*.nstmp*``) that writers which
+    died (kill -9 mid-write) left in ``folder``: each temporary's name carries its writer's pid,
+    and only those of dead writers are removed (no lock on the file itself: HDF5 locks the files
+    it writes). Later writes into the folder do not look again (a folder of many chunk files is
+    not listed once per chunk)."""
+    key = os.path.abspath(folder)
+    if key in _swept:
+        return
+    _swept.add(key)
+    _remove_abandoned(folder.glob(f".*{TEMP_SUFFIX}*"))
 
 
 def _create_temp(path: Path) -> tuple[int, Path]:
@@ -133,7 +150,7 @@ def atomic_output(path: str | os.PathLike, *, option: str = "--out") -> Iterator
     path = Path(path)
     folder = path.parent
     try:
-        _clean_stale(path)
+        _clean_stale(folder)
         fd, tmp = _create_temp(path)
     except OSError as exc:
         raise OutputError(f"{option} {path}: cannot write in {folder} ({_reason(exc)})") from None
@@ -184,15 +201,11 @@ def clean_leftovers(folder: str | os.PathLike, *, recursive: bool = True) -> lis
     """Remove the temporary files (``.*.nstmp*`` of dead writers, and the ``.NAME.tmp`` of older
     versions) killed writers left in ``folder``; called while holding the folder's :func:`folder_lock`."""
     folder = Path(folder)
-    removed = []
     if not folder.is_dir():
-        return removed
+        return []
     pattern = "**/.*" if recursive else ".*"
-    for p in folder.glob(pattern):
-        if (TEMP_SUFFIX in p.name or p.name.endswith(".tmp")) and (p.is_symlink() or p.is_file()) and _abandoned(p):
-            with contextlib.suppress(OSError):
-                p.unlink()
-                removed.append(p)
+    removed = _remove_abandoned(p for p in folder.glob(pattern) if TEMP_SUFFIX in p.name or p.name.endswith(".tmp"))
+    _swept.add(os.path.abspath(folder))  # the writes into it need not look again
     return removed
 
 

@@ -86,48 +86,46 @@ class ChunkStore:
         self.out = Path(out)
         self.dir = self.out.with_name(self.out.name + ".partial")
         self.sig = signature(params)
-        meta = self.dir / "meta.json"
         self._lock = contextlib.ExitStack()
-        existed = self.dir.exists()
-        if existed:  # a live run holds the lock: say so before anything else
-            self._lock.enter_context(folder_lock(self.dir, what="partial sweep"))
         try:
-            self._open(meta, params, resume, existed)
+            self._open(self.dir / "meta.json", params, resume)
         except BaseException:
             self._lock.close()
             raise
 
-    def _open(self, meta: Path, params: dict[str, Any], resume: bool, existed: bool) -> None:
-        if existed:
-            if not resume:
-                raise StoreError(
-                    f"an interrupted run left {self.dir}; rerun with --resume to continue it, "
-                    "or delete that folder to start over"
-                )
-            try:
-                old = json.loads(meta.read_text()).get("signature")
-            except (OSError, ValueError):
-                old = None
-            if old != self.sig:
-                raise StoreError(
-                    f"{self.dir} belongs to a run with different parameters; delete it or rerun with the "
-                    "original parameters"
-                )
-            clean_leftovers(self.dir)  # temporaries of a killed run (we hold the lock)
-        else:
-            try:
-                self.dir.mkdir(parents=True)
-            except FileExistsError:  # another run created it a moment ago
-                self._lock.enter_context(folder_lock(self.dir, what="partial sweep"))
-                return self._open(meta, params, resume, True)
-            except OSError as exc:
-                raise StoreError(f"cannot create {self.dir}: {exc.strerror or exc}") from None
-            self._lock.enter_context(folder_lock(self.dir, what="partial sweep"))
+    def _open(self, meta: Path, params: dict[str, Any], resume: bool) -> None:
+        try:
+            self.dir.mkdir(parents=True)
+            created = True
+        except FileExistsError:  # an earlier run's (or one that created it a moment ago)
+            created = False
+        except OSError as exc:
+            raise StoreError(f"cannot create {self.dir}: {exc.strerror or exc}") from None
+        # the one lock of the store, taken before anything is read or written: a live run that
+        # holds it is said before anything else
+        self._lock.enter_context(folder_lock(self.dir, what="partial sweep"))
+        if created:
             try:
                 write_atomic(meta, json.dumps({"signature": self.sig, "params": params}, default=repr), option="--out")
             except OutputError:  # nothing was stored: leave no half-made store behind
                 shutil.rmtree(self.dir, ignore_errors=True)
                 raise
+            return
+        if not resume:
+            raise StoreError(
+                f"an interrupted run left {self.dir}; rerun with --resume to continue it, "
+                "or delete that folder to start over"
+            )
+        try:
+            old = json.loads(meta.read_text()).get("signature")
+        except (OSError, ValueError):
+            old = None
+        if old != self.sig:
+            raise StoreError(
+                f"{self.dir} belongs to a run with different parameters; delete it or rerun with the "
+                "original parameters"
+            )
+        clean_leftovers(self.dir)  # temporaries of a killed run (we hold the lock)
 
     def _chunk(self, i: int) -> Path:
         return self.dir / f"chunk_{i:05d}.json"

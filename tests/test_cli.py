@@ -139,3 +139,22 @@ def test_sub_cli_does_not_import_the_main_cli():
         loaded = _loaded_after(f"import typer, {mod} as m\nm.register(typer.Typer())")
         assert "nullspot.cli" not in loaded, mod
         assert not [m for m in HEAVY if m in loaded], mod
+
+
+def test_one_command_app_is_made_like_the_app(capsys):
+    """``main`` runs one named command through an app holding that command alone; both apps come
+    from the kit's one maker, so the command parses, checks and helps the same through either."""
+    from nullspot import cli, cli_kit as kit
+
+    one = cli._app_for(["report", "--help"])
+    assert one is not cli.app and [c.name for c in one.registered_commands] == ["report"]
+    assert cli._app_for(["no-such-command"]) is cli.app and cli._app_for([]) is cli.app
+    for attr in ("_add_completion", "pretty_exceptions_enable", "rich_markup_mode"):
+        assert getattr(one, attr) == getattr(cli.app, attr) == getattr(kit.new_app(), attr)
+    assert one.info.cls is cli.app.info.cls is kit.CheckedGroup
+    assert one.info.no_args_is_help is cli.app.info.no_args_is_help is False
+    assert one.info.help == cli.app.info.help
+    assert cli.main(["report", "--help"]) == 0
+    through_one = capsys.readouterr().out
+    cli.app(args=["report", "--help"], standalone_mode=False, prog_name="nullspot")
+    assert capsys.readouterr().out == through_one and "--spot-um" in through_one

@@ -37,14 +37,7 @@ SUBCOMMAND_MODULES = (
     "nullspot.sem.cli",
 )
 
-app = typer.Typer(
-    cls=kit.CheckedGroup,
-    add_completion=False,
-    no_args_is_help=False,
-    pretty_exceptions_enable=False,
-    rich_markup_mode=None,
-    help="nullspot: where the null spots and electrostatic blind spots of a PFM probe sit.",
-)
+app = kit.new_app("nullspot: where the null spots and electrostatic blind spots of a PFM probe sit.")
 
 
 def build_contact(
@@ -493,8 +486,7 @@ def _app_for(args: list[str]) -> typer.Typer:
     chosen = [c for c in app.registered_commands if args and c.name == args[0]]
     if len(chosen) != 1:
         return app
-    one = typer.Typer(cls=kit.CheckedGroup, add_completion=False, no_args_is_help=False, pretty_exceptions_enable=False,
-                      rich_markup_mode=None, help=app.info.help)
+    one = kit.new_app(app.info.help)
     one.registered_commands = chosen
     one.registered_callback = app.registered_callback
     return one

@@ -384,6 +384,15 @@ class CheckedGroup(TyperGroup):
             _checked(name, cmd)
 
 
+def new_app(help: Optional[str] = None) -> typer.Typer:
+    """A ``nullspot`` typer app: options checked as they are parsed (:class:`CheckedGroup`), no
+    shell-completion options, no help for a bare call, plain tracebacks and plain help text. The
+    one home of these settings: the ``nullspot`` app and the one-command app that runs a single
+    command (:func:`nullspot.cli.main`) are both made here."""
+    return typer.Typer(cls=CheckedGroup, add_completion=False, no_args_is_help=False,
+                       pretty_exceptions_enable=False, rich_markup_mode=None, help=help)
+
+
 def reject_empty(command: str, params: list, args: list[str]) -> None:
     """An empty value typed on the command line (``--opt ""``, ``--opt=``, a ``""`` argument) is an
     error naming the option, never a silent default (typer turns ``""`` into ``.`` for paths)."""
@@ -642,7 +651,7 @@ __all__ = [
     "ModelOpt", "OutOpt", "PngOpt", "ProbeFileOpt", "ProbeOpt", "QuietOpt", "SchedulerOpt", "WorkersOpt",
     "check_number", "count", "default_k2_ratio", "echo_json", "echo_points", "fmt", "fraction", "json_clean",
     "json_dumps", "output_path", "parse_list", "parse_range", "parse_span", "positive", "select_probe",
-    "split_assignment",
+    "split_assignment", "new_app",
 ]
 
 

@@ -24,3 +24,26 @@ def first_root(bm, f_lo, f_hi, n=400):
     assert i.size, "no eigenfrequency in the bracket"
     i = i[0]
     return brentq(lambda ff: bm.determinant(2 * np.pi * ff).real, f[i], f[i + 1], xtol=1e-12, rtol=1e-15)
+
+
+@pytest.fixture
+def file_reads(monkeypatch):
+    """``count(module, *names)`` wraps each reader ``module.name(path, ...)`` so that it counts its
+    calls by file name into the returned :class:`collections.Counter` (undone after the test)."""
+    import collections
+    from pathlib import Path
+
+    reads: collections.Counter = collections.Counter()
+
+    def counted(fn):
+        def wrapper(path, *a, **k):
+            reads[Path(path).name] += 1
+            return fn(path, *a, **k)
+        return wrapper
+
+    def count(module, *names):
+        for name in names:
+            monkeypatch.setattr(module, name, counted(getattr(module, name)))
+        return reads
+
+    return count

@@ -123,27 +123,14 @@ def test_cli_replay_errors(tmp_path, capsys):
     assert "not a folder" in capsys.readouterr().err
 
 
-def test_replay_reads_each_recorded_file_once(recorded, monkeypatch):
+def test_replay_reads_each_recorded_file_once(recorded, file_reads):
     """Opening a replay parses each tune and the sweep log once; serving a tune (even twice) reads
     nothing again, and hands out copies (a caller that changes them does not change the replay)."""
-    import collections
-
+    import nullspot.experiment.io as io
     from nullspot.experiment.io import files
 
-    reads: collections.Counter = collections.Counter()
-
-    def counted(fn):
-        def wrapper(path, *a, **k):
-            reads[Path(path).name] += 1
-            return fn(path, *a, **k)
-        return wrapper
-
-    monkeypatch.setattr(files, "read_tune", counted(files.read_tune))
-    monkeypatch.setattr(files, "read_log", counted(files.read_log))
-    import nullspot.experiment.io as io
-
-    monkeypatch.setattr(io, "read_tune", counted(io.read_tune))
-    monkeypatch.setattr(io, "read_log", counted(io.read_log))
+    file_reads(files, "read_tune", "read_log")
+    reads = file_reads(io, "read_tune", "read_log")
     r = ReplayInstrument(recorded)
     r.set_load(1000.0)
     for x in (*DENSE, *DENSE):

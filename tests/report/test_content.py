@@ -107,27 +107,16 @@ def test_warnings_and_provenance(virtual_run, page):
     assert re.search(r"<dt>nullspot</dt><dd>\d+\.\d+", prov)
 
 
-def test_report_reads_each_tune_once(virtual_run, monkeypatch, tmp_path):
+def test_report_reads_each_tune_once(virtual_run, file_reads, tmp_path):
     """The per-position InvOLS comes from the tunes the analyses read (their notes), not from
     reading every tune file a second time."""
-    import collections
-    from pathlib import Path
-
     import nullspot.experiment as ex
     from nullspot.experiment.io import files
     from nullspot.report.cli import write_run_report
 
-    reads: collections.Counter = collections.Counter()
-
-    def counted(fn):
-        def wrapper(path, *a, **k):
-            reads[Path(path).name] += 1
-            return fn(path, *a, **k)
-        return wrapper
-
-    monkeypatch.setattr(files, "read_tune", counted(files.read_tune))
-    monkeypatch.setattr(ex, "read_tune", counted(ex.read_tune))
-    _, rep = write_run_report(virtual_run["run"], tmp_path / "again.html", fit=False, command="test")
+    file_reads(files, "read_tune")
+    reads = file_reads(ex, "read_tune")
+    write_run_report(virtual_run["run"], tmp_path / "again.html", fit=False, command="test")
     tunes = sorted(virtual_run["run"].rglob("Tune*.txt"))
     assert tunes and {q.name: reads[q.name] for q in tunes} == {q.name: 1 for q in tunes}
     page = (tmp_path / "again.html").read_text(encoding="utf-8")

@@ -151,3 +151,20 @@ def test_images_without_tunes_give_the_d_esbs(virtual_run, tmp_path, capsys):
     row = json.loads(text)["loads"][0]
     assert row["d_ns_um"] is None and row["d_esbs_average_um"] is not None
     assert "No tunes were analysed" in out.read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize("text, detection, rows", [
+    ('{"detection": "slope", "per_load": [{"load_nN": 500, "ns_um": 27.5, "f_cr_hz": 6.1e5}]}', "slope", 1),
+    ('{"detection": "tip"}', "displacement", 0),
+    ('["not", "an", "object"]', "displacement", 0),
+    ("{half a file", "displacement", 0),
+])
+def test_truth_json_read_once_for_detection_and_provenance(tmp_path, text, detection, rows):
+    """The run's truth.json gives the detection (when --detection is not given) and the provenance
+    table from one read; a malformed one is ignored (displacement, no table), never a traceback."""
+    from nullspot.report import build
+
+    (tmp_path / "truth.json").write_text(text)
+    doc = build._truth_doc(tmp_path)
+    assert build.detection_of(doc) == detection and len(build._truth(doc)) == rows
+    assert build._truth_doc(tmp_path / "nowhere") == {}

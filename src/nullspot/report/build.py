@@ -356,12 +356,19 @@ def _inputs(root: Path, exclude: set[Path]) -> list[dict]:
     return out
 
 
-def _truth(root: Path) -> list[dict]:
-    p = root / "truth.json"
-    if not p.is_file():
-        return []
+def _truth_doc(root: Path) -> dict:
+    """The run's ``truth.json`` (the virtual instrument's), read once; ``{}`` when there is none
+    or it cannot be read."""
     try:
-        doc = json.loads(p.read_text())
+        doc = json.loads((root / "truth.json").read_text())
+    except (OSError, ValueError):
+        return {}
+    return doc if isinstance(doc, dict) else {}
+
+
+def _truth(doc: dict) -> list[dict]:
+    """The truth table of the provenance: one row per load of ``truth.json`` (:func:`_truth_doc`)."""
+    try:
         rows = []
         for t in doc.get("per_load", []):
             es = t.get("esbs_um") or {}
@@ -370,7 +377,7 @@ def _truth(root: Path) -> list[dict]:
                          "esbs": "—" if es.get("average") is None else f"{es['average']:.2f}",
                          "f_cr": "—" if t.get("f_cr_hz") is None else f"{t['f_cr_hz'] / 1e3:.3f}"})
         return rows
-    except (ValueError, KeyError, TypeError):
+    except (ValueError, KeyError, TypeError, AttributeError):
         return []
 
 
@@ -383,13 +390,13 @@ def _version() -> str:
         return "unknown"
 
 
-def detection_of(root: Path) -> str:
-    """Detection of the run: the virtual instrument's truth.json says it; else displacement."""
-    try:
-        d = json.loads((root / "truth.json").read_text()).get("detection")
-        return d if d in ("displacement", "slope") else "displacement"
-    except (OSError, ValueError, AttributeError):
-        return "displacement"
+def detection_of(truth: dict) -> str:
+    """Detection of the run: the virtual instrument's truth.json (:func:`_truth_doc`) says it; else
+    displacement."""
+    from ..instrument.detection import DETECTIONS
+
+    d = truth.get("detection")
+    return d if isinstance(d, str) and d in DETECTIONS else "displacement"
 
 
 # --------------------------------------------------------------------------------------------
@@ -434,7 +441,8 @@ def build_report(path: str | Path, *, probe=None, detection: str | None = None, 
         from ..probe import preset
 
         probe = preset("multi75e-g")
-    detection = detection or detection_of(root)
+    truth = _truth_doc(root)
+    detection = detection or detection_of(truth)
     found = adapter.analyse(root)
     loads: list[adapter.SweepAnalysis] = found["loads"]
     if not any(a.sweep is not None or a.contrast is not None for a in loads):
@@ -482,7 +490,7 @@ def build_report(path: str | Path, *, probe=None, detection: str | None = None, 
             "source": str(root.resolve()), "layout": found["layout"],
             "probe_name": probe.name, "probe": [(k, v) for k, v in probe.to_lab_units().items() if k != "name"],
             "detection": detection, "spot_um": spot_um, "fit": fit,
-            "inputs": _inputs(root, exclude_set), "truth": _truth(root),
+            "inputs": _inputs(root, exclude_set), "truth": _truth(truth),
         }
         steps("provenance")
     finally:

@@ -310,6 +310,11 @@ OPTION_RULES: dict[str, Rule] = {
     "--q1": Rule(positive=True, high=1e7),
     "--q2": Rule(positive=True, high=1e7),
     "--qcr": Rule(positive=True, high=1e7),
+    "--f1-se-khz": Rule(low=0.0),  # standard errors: zero (none given) or positive
+    "--f2-se-khz": Rule(low=0.0),
+    "--fcr-se-khz": Rule(low=0.0),
+    "--q1-se": Rule(low=0.0),
+    "--qcr-se": Rule(low=0.0),
     "--tip-radius-nm": Rule(unit="nm", positive=True, high=1e6),
     "--reduced-modulus-gpa": Rule(unit="GPa", positive=True, high=1e4),
     "--friction-nn": Rule(unit="nN", low=0.0, high=1e6),

@@ -249,3 +249,22 @@ def test_detected_signal_is_continuous_as_the_spot_crosses_the_free_end():
     z = detect(p, c, "m4", "displacement", 4.0, [30e3], xc, _DRIVES)["p"][0]
     step = np.abs(np.diff(z)) / np.max(np.abs(z))
     assert np.max(step) < 2 * np.median(step)
+
+
+@pytest.mark.parametrize("args, words", [
+    (["fit-sweep", ".", "--detection", "tip"], ["--detection must be one of displacement, slope", "'tip'"]),
+    (["fit-sweep", ".", "--spot-um", "0"], ["--spot-um must be positive (µm)", "'0'"]),
+    (["fit-sweep", ".", "--png", "fit.jpg"], ["--png must end in .png"]),
+    (["calibrate", "--f1-khz", "-75"], ["--f1-khz must be positive (kHz)"]),
+    (["calibrate", "--f1-khz", "75", "--q1", "0"], ["--q1 must be positive"]),
+    (["calibrate", "--f1-khz", "75", "--qcr-se", "-0.1"], ["--qcr-se must lie in [0, inf)", "'-0.1'"]),
+    (["calibrate", "--f1-khz", "75", "--fcr-se-khz", "nan"], ["--fcr-se-khz must be finite"]),
+])
+def test_options_are_checked_once_by_the_kit_rules(capsys, args, words):
+    """fit-sweep and calibrate leave their options to the kit's rules (checked as they are parsed):
+    one error line naming the option and its valid values, before anything is read or computed."""
+    assert main(args) == 2
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: ")
+    for w in words:
+        assert w in lines[0], (w, lines[0])

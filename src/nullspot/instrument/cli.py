@@ -163,13 +163,7 @@ def register(app: typer.Typer) -> None:
         from ..probe import dump_probe
         from .calibrate import calibrate_contact, calibrate_free, calibration_uncertainty
 
-        kit.positive(f1_khz, "--f1-khz", unit="kHz")
-        for value, option in ((f2_khz, "--f2-khz"), (q1, "--q1"), (q2, "--q2"), (fcr_khz, "--fcr-khz"), (qcr, "--qcr")):
-            if value is not None:
-                kit.positive(value, option)
-        for value, option in ((f1_se_khz, "--f1-se-khz"), (f2_se_khz, "--f2-se-khz"), (q1_se, "--q1-se"),
-                              (fcr_se_khz, "--fcr-se-khz"), (qcr_se, "--qcr-se")):
-            kit.check_number(value, option, low=0.0)
+        # the frequencies, Qs and their standard errors are checked as they are parsed (cli_kit.OPTION_RULES)
         pr = kit.select_probe(probe, probe_file)
 
         def run(f1, f2, q_1, fcr, q_cr):
@@ -221,10 +215,7 @@ def register(app: typer.Typer) -> None:
 
         from .fit import FitFailed, fit_sweep, load_sweep, plot_fit
 
-        if detection not in ("displacement", "slope"):
-            raise ParameterError(f"--detection must be displacement or slope, got {detection!r}")
-        kit.positive(spot_um, "--spot-um", unit="µm")
-        png = kit.output_path(png, "--png", suffixes=(".png",))
+        # --detection, --spot-um and --png are checked as they are parsed (cli_kit.OPTION_RULES)
         pr = kit.select_probe(probe, probe_file)
         spec = load_sweep(paths, log)
         fit = fit_sweep(spec, pr, calibrated=probe_file is not None, detection=detection, spot_diameter_um=spot_um)

@@ -63,6 +63,18 @@ def test_fit_recovers_the_virtual_truth_within_its_intervals(virtual_fit):
         assert lo <= truth[name] <= hi, (name, d[f"{name}_um"], truth[name])
 
 
+def test_fit_of_a_dense_30_tune_sweep_finds_the_true_basin(cov):
+    """A real sweep's layout (30 tunes at 1 µm steps): the best-scored start lies in a false basin
+    (k* 625 N/m against the true 1397, χ²ᵣ 1.43 — 20 σ off, yet under the threshold 2); refining the
+    best few starts finds the truth. χ²ᵣ within 6 √(2/dof) of 1, k* within 4 standard errors."""
+    spec, vi = cov.simulated_spectrogram(0, positions_um=np.arange(30.0))
+    d = fit_sweep(spec, ns.preset("multi75e-g")).to_dict()
+    assert d["ok"], d["reasons"]
+    assert abs(d["chi2_reduced"] - 1) < 6 * math.sqrt(2 / d["dof"])
+    k_true = vi.contact(1000.0, drift=False).normal_stiffness
+    assert abs(d["k_star_n_per_m"] - k_true) < 4 * d["k_star_n_per_m"] * d["stderr"]["ln_k_0"]  # a per-tune k*'s error: looser than the mean's
+
+
 def test_fit_that_does_not_describe_the_data_says_so(virtual_fit):
     """A 25° phase error on every other tune (a detector the model knows nothing of) → χ²ᵣ reason."""
     spec = virtual_fit[0].copy(deep=True)

@@ -68,6 +68,7 @@ CHI2_MAX = 2.0
 Z95 = 1.959963984540054
 #: per-tune peaks whose scatter about their weighted mean exceeds this reduced χ² (they differ by
 #: more than ~2 standard errors) mark a contact drifting along the sweep: one k* per tune is fitted
+N_REFINED_STARTS = 3  # starts refined on the subset before the whole-sweep refinement
 DRIFT_CHI2 = 4.0
 POINTS = ("d_ns", "s_ns", "d_esbs", "s_esbs")
 #: the fitted contact dashpot's range (N·s/m)
@@ -648,19 +649,20 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
     # the best start is refined on the subset, then on the whole sweep. Levenberg–Marquardt crosses
     # the valley far better than a trust region with bounds; the bounds are checked on the result
     # ("sits on its bound")
-    whole = sub.size == n_pos  # the subset is the sweep: its refinement is the fit
-    best = least_squares(pr_sub.residual, min(starts, key=lambda c: c[0])[1], jac=pr_sub.jacobian,
-                         method="lm", x_scale="jac", xtol=1e-10 if whole else 1e-6,
-                         ftol=1e-12 if whole else 1e-8, max_nfev=150 if whole else 20)
+    # The candidates sit ~6 % apart in f_free, so the basin of the truth is often the second or third
+    # best start, not the first (a 30-tune sweep at 1 µm steps went to k* 625 N/m against a true
+    # 1397 with χ²ᵣ 1.43): the best few starts are each refined on the subset, the lowest cost wins.
+    whole = sub.size == n_pos  # the subset is the sweep: the winner's refinement is the fit
+    best = min((least_squares(pr_sub.residual, t0, jac=pr_sub.jacobian, method="lm", x_scale="jac",
+                              xtol=1e-6, ftol=1e-8, max_nfev=20)
+                for _, t0 in sorted(starts, key=lambda c: c[0])[:N_REFINED_STARTS]), key=lambda r: r.cost)
     t = pr_sub.physical(best.x)
     theta0 = np.r_[np.interp(pos, pos[sub], t[:n_ks]), t[n_ks:]] if drift else t
-    pr = _Problem(probe, template, model, detection, spot_diameter_um, names, pos, f, h, sigma, valley)
+    pr = pr_sub if whole else _Problem(probe, template, model, detection, spot_diameter_um, names, pos, f, h,
+                                       sigma, valley)
     bounds = (np.array([lo[n] for n in names]), np.array([hi[n] for n in names]))
-    if whole:
-        sol = best
-    else:
-        sol = least_squares(pr.residual, pr.internal(theta0), jac=pr.jacobian, method="lm", x_scale="jac",
-                            xtol=1e-10, ftol=1e-12, gtol=1e-10, max_nfev=150)
+    sol = least_squares(pr.residual, pr.internal(theta0), jac=pr.jacobian, method="lm", x_scale="jac",
+                        xtol=1e-10, ftol=1e-12, gtol=1e-10, max_nfev=150)
     theta = sol.x
     theta_phys = pr.physical(theta)
     dof = max(sol.fun.size - len(names) - 2 * pr.n_linear, 1)

@@ -245,8 +245,6 @@ def map_cmd(
                             DEFAULT_NORMAL_DAMPING, 0.0, 0.0)
     drives = {"piezo": Drive.piezo(), "electrostatic": Drive.body_electrostatic(),
               "combined": Drive.piezo() + Drive.body_electrostatic() + Drive(tip_force=1e-12)}
-    if drive not in drives:
-        raise ParameterError(f"--drive must be one of {', '.join(drives)}, got {drive!r}")
     fr = None
     if f_range_khz is not None:
         a, b = kit.parse_span(f_range_khz, "--f-range-khz", unit="kHz", positive=True)

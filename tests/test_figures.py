@@ -62,6 +62,23 @@ def test_from_nc_redraws_the_same_pngs(rendered, tmp_path, capsys):
         assert a.shape == b.shape and np.array_equal(a, b), name
 
 
+@pytest.mark.parametrize("name", ["fig2a", "figS3", "figS17"])
+def test_tick_memo_keeps_the_pixels(rendered, name, tmp_path):
+    # the per-state tick memo of save_png (shared grid, colour bar, twin axes) changes no pixel
+    import matplotlib.image as mpimg
+
+    from nullspot.figures.render import lay_out, save_png
+
+    with xr.open_dataset(rendered[0] / f"{name}.nc") as ds:
+        ds.load()
+    plain = draw(name, ds)
+    lay_out(plain)
+    plain.savefig(tmp_path / "plain.png", format="png")
+    save_png(draw(name, ds), tmp_path / "memo.png")
+    a, b = mpimg.imread(tmp_path / "plain.png"), mpimg.imread(tmp_path / "memo.png")
+    assert a.shape == b.shape and np.array_equal(a, b)
+
+
 def _signature(fig) -> list:
     """What each axes shows: line data, collection offsets, image arrays, patches, texts, legend."""
     sig = []

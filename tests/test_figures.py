@@ -224,3 +224,15 @@ def test_fem3d_cache_is_keyed_by_everything_the_result_depends_on(tmp_path):
     assert calls == [1.0, 3.0]
     assert again.f.values.tolist() == first.f.values.tolist() == [1.0, 2.0] and moved.f.values.tolist() == [3.0, 6.0]
     assert again.f.attrs["units"] == "Hz" and len(list(tmp_path.glob("t-*.nc"))) == 2
+
+
+def test_render_leaves_the_garbage_collector_as_it_found_it(tmp_path):
+    # render() freezes the collector and raises its young threshold for the run (forked pool), then restores both
+    import gc
+
+    from nullspot.figures.render import render
+
+    before = gc.get_threshold(), gc.get_freeze_count()
+    rows = render(tmp_path, ["fig2b", "figS2"], workers=2)
+    assert [r[0] for r in rows] == ["fig2b", "figS2"] and all((tmp_path / f"{n}.png").is_file() for n, _, _ in rows)
+    assert (gc.get_threshold(), gc.get_freeze_count()) == before

@@ -15,11 +15,12 @@ from ..parallel import run_tasks
 from ..store import StoreError, write_netcdf
 from .registry import build, draw, groups, import_all, missing_extra, names
 
-#: Rough relative cost of each figure, ~CPU s × 10 to compute, draw and save it (longest first on
-#: the pool); the 3-D figures (fig5, S14, S15) come first because they take minutes when the fem3d
-#: cache is cold.
-COST = {"fig5": 100, "figS15": 90, "figS14": 80, "fig2a": 25, "figS9": 21, "figS10": 18, "figS11": 17,
-        "figS16": 16, "fig1": 15, "figS17": 13, "figS3": 12, "figS13": 12, "fig2c": 10, "figS2": 5, "fig2b": 4}
+#: Relative cost of each figure on the pool, ~CPU s × 10 to compute, draw and save it with a warm
+#: fem3d cache (measured 2026-12-18; the pool takes the costly ones first so that the two workers
+#: finish together). The 3-D figures (fig5, S14, S15) are placed first whatever they cost warm:
+#: with a cold cache they take minutes.
+COST = {"figS14": 100, "fig5": 95, "figS15": 90, "figS9": 17, "figS10": 16, "fig2a": 16, "figS11": 15,
+        "figS3": 10, "figS17": 9, "figS13": 9, "figS16": 7, "fig2c": 7, "fig1": 6, "figS2": 3, "fig2b": 3}
 SKIP_MESSAGE = {"fem3d": "skipped: the fem3d extra is not installed (pip install 'nullspot[fem3d]')"}
 
 

@@ -236,3 +236,22 @@ def test_render_leaves_the_garbage_collector_as_it_found_it(tmp_path):
     rows = render(tmp_path, ["fig2b", "figS2"], workers=2)
     assert [r[0] for r in rows] == ["fig2b", "figS2"] and all((tmp_path / f"{n}.png").is_file() for n, _, _ in rows)
     assert (gc.get_threshold(), gc.get_freeze_count()) == before
+
+
+def _parent_pid(_):
+    import os
+
+    return os.getppid()
+
+
+def test_progress_bar_keeps_the_fork_pool(monkeypatch):
+    # the progress bar (default `nullspot figures`) starts a tqdm monitor thread; created before the pool chose
+    # its start method, it turned fork into forkserver and every worker re-imported everything (~2 s CPU each)
+    import os
+    import threading
+
+    from nullspot.parallel import run_tasks
+
+    if threading.active_count() > 1:
+        pytest.skip("another thread runs in this process: the pool uses forkserver whatever the bar does")
+    assert run_tasks(_parent_pid, [0, 1], workers=2, progress=True) == [os.getpid()] * 2

@@ -68,7 +68,7 @@ def run_tasks(
     if n == 0:
         return results
     client = _connect(scheduler) if scheduler else None
-    bar = _progress(n, desc) if progress else None
+    bar = None
 
     def done(i: int, r: Any) -> None:
         results[i] = r
@@ -79,10 +79,12 @@ def run_tasks(
 
     try:
         if client is not None:
+            bar = _progress(n, desc) if progress else None
             _run_dask(client, func, tasks, done)
         else:
             w = min(workers or default_workers(), n)
             if w <= 1 or n < serial_below:
+                bar = _progress(n, desc) if progress else None
                 for i, t in enumerate(tasks):
                     done(i, func(t))
             else:
@@ -90,6 +92,9 @@ def run_tasks(
                                            initargs=(os.getpid(),))
                 try:
                     futures = {pool.submit(func, t): i for i, t in enumerate(tasks)}
+                    # the bar only now: its monitor thread, alive when the pool chose its start method, would
+                    # have turned fork (workers inherit this process's imports) into forkserver (they redo them)
+                    bar = _progress(n, desc) if progress else None
                     for fut in as_completed(futures):
                         done(futures[fut], fut.result())
                 except BaseException:  # an error or Ctrl-C: drop the queued tasks, do not wait for them

@@ -123,9 +123,8 @@ def test_saturation_onset():
     assert not s["saturated"]
 
 
-def test_load_series(tmp_path):
-    """Three loads (stiffer contact at higher load): f_CR rises, D-NS per load within 0.1 µm of
-    the solver's, images give a D-ESBS per load."""
+@pytest.fixture
+def three_loads(tmp_path):
     pytest.importorskip("igorwriter")
     from nullspot.experiment.synthetic import synthetic_images
 
@@ -137,7 +136,28 @@ def test_load_series(tmp_path):
         synthetic_images(d, contact=default_contact(k), positions_um=np.arange(0.0, 30.0, 2.0),
                          shape=(16, 128), seed=load)
         truth[load] = sw
-    series = analyze_load(tmp_path)
+    return tmp_path, truth
+
+
+def test_load_series_parses_each_log_once(three_loads, file_reads):
+    """The load discovery, the sweep and the contrast analysis of a folder share one parse of its
+    log (it was parsed three times)."""
+    import nullspot.experiment.io.files as files_module
+    import nullspot.experiment.load as load_module
+
+    run, _ = three_loads
+    file_reads(files_module, "read_log")
+    reads = file_reads(load_module, "read_log")
+    series = analyze_load(run)
+    assert all(c is not None for c in series.contrasts) and np.all(np.isfinite(series.f_cr_hz))
+    assert len(reads) == 3 and set(reads.values()) == {1}, reads
+
+
+def test_load_series(three_loads):
+    """Three loads (stiffer contact at higher load): f_CR rises, D-NS per load within 0.1 µm of
+    the solver's, images give a D-ESBS per load."""
+    run, truth = three_loads
+    series = analyze_load(run)
     assert list(series.loads_nn) == [250, 750, 1250]
     assert np.all(np.diff(series.f_cr_hz) > 0)
     for k, load in enumerate(series.loads_nn):

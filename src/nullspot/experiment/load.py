@@ -144,15 +144,22 @@ class LoadSeries:
                 "skipped": self.skipped}
 
 
-def _load_of(folder: Path) -> float | None:
+def _folder_log(folder: Path):
+    """The folder's sweep log, read once for the load, the sweep and the contrast analysis: the
+    parsed log, its path when it cannot be parsed (the analyses then name the problem), or None."""
     log = find_log(folder)
-    if log is not None:
-        try:
-            df = read_log(log)
-            if "load_nN" in df.columns and np.isfinite(df["load_nN"]).any():
-                return float(np.nanmedian(df["load_nN"].to_numpy(float)))
-        except DataFormatError:
-            pass
+    if log is None:
+        return None
+    try:
+        return read_log(log)
+    except DataFormatError:
+        return log
+
+
+def _load_of(folder: Path, log=None) -> float | None:
+    df = log if hasattr(log, "columns") else None
+    if df is not None and "load_nN" in df.columns and np.isfinite(df["load_nN"]).any():
+        return float(np.nanmedian(df["load_nN"].to_numpy(float)))
     v = load_from_name("_L" + folder.name) if re.search(r"\d+nN", folder.name, re.I) else None
     if v is None:
         m = re.search(r"(\d+(?:p\d+)?)\s*nN", folder.name, re.I)
@@ -173,9 +180,11 @@ def analyze_load(run_dir: str | Path, *, slope_fraction: float = 0.2,
     subs = sorted(p for p in run.iterdir() if p.is_dir() and any(p.glob("*.txt")))
     groups: list[tuple[float, Path, list[Path]]] = []
     skipped: list[dict] = []
+    logs: dict[Path, object] = {}
     if subs:
         for p in subs:
-            L = _load_of(p)
+            logs[p] = _folder_log(p)
+            L = _load_of(p, logs[p])
             if L is None:
                 skipped.append({"file": str(p), "reason": "no load (log load_nN, folder or file name)"})
                 continue
@@ -196,7 +205,7 @@ def analyze_load(run_dir: str | Path, *, slope_fraction: float = 0.2,
     for L, folder, inputs in groups:
         sw = ct = None
         try:
-            sw = analyze_sweep(inputs, log=find_log(folder) if inputs == [folder] else None,
+            sw = analyze_sweep(inputs, log=logs.get(folder) if inputs == [folder] else None,
                                free_end_um=free_end_um)
             skipped.extend(sw.skipped)
         except (DataFormatError, AnalysisError) as exc:
@@ -204,7 +213,7 @@ def analyze_load(run_dir: str | Path, *, slope_fraction: float = 0.2,
             skipped.append({"file": str(folder), "reason": f"sweep: {exc}"})
         if inputs == [folder] and any(folder.glob("*.ibw")):
             try:
-                ct, sk = analyze_contrast([folder], log=find_log(folder), free_end_um=free_end_um)
+                ct, sk = analyze_contrast([folder], log=logs.get(folder), free_end_um=free_end_um)
                 skipped.extend(sk)
             except (DataFormatError, AnalysisError) as exc:
                 skipped.append({"file": str(folder), "reason": f"contrast: {exc}"})

@@ -89,7 +89,8 @@ def collect_files(
     ``patterns``: groups of glob patterns for folders, tried in order until one finds files.
     ``read(path)`` returns the file's data or raises :class:`DataFormatError` (the file is then
     skipped). ``discover_log``: use a ``*log*.csv`` of a given folder when no log is given.
-    ``log_name_column``: a log column holding file paths matched (by base name, any case)
+    ``log``: the sweep log's path, or the log already read (:func:`read_log`'s DataFrame, so a
+    caller reading several kinds of file from one folder parses it once). ``log_name_column``: a log column holding file paths matched (by base name, any case)
     before the trailing index. ``positions_from``: None (file names and log must agree), ``"names"``
     or ``"log"`` (that source wins; module doc).
     """
@@ -111,7 +112,9 @@ def collect_files(
         raise DataFormatError(f"{len(positions_um)} explicit positions for {len(files)} {kind} files")
     if discover_log and log is None and positions_um is None:
         log = next((find_log(p) for p in paths if Path(p).is_dir() and find_log(p) is not None), None)
-    logdf = read_log(log) if log is not None else None
+    logdf = log if hasattr(log, "columns") else read_log(log) if log is not None else None  # a path or a read log
+    if logdf is not None:
+        log = Path(logdf.attrs.get("source", "log"))
     if logdf is not None and "position_x_um" not in logdf.columns and positions_um is None:
         if positions_from != "names" or any(position_from_name(p.name) is None for p in files):
             raise DataFormatError("log has no position_x_um column"

@@ -32,7 +32,7 @@ def read_log(path: str | Path):
     a non-numeric cell or a ragged row raises :class:`DataFormatError` naming file and line. The
     ``resonance_freq_Hz``/``q_factor`` columns are kept but never used by the analysis (in the
     published sample they hold the tune window start, not the resonance). Column ``_line`` holds
-    each row's line number in the file.
+    each row's line number in the file; ``attrs["source"]`` the path.
     """
     import pandas as pd
 
@@ -74,12 +74,15 @@ def read_log(path: str | Path):
 
 
 def write_log(path: str | Path, rows: Sequence[Mapping]) -> Path:
-    """Write a sweep log CSV with the standard columns (missing ones left empty)."""
-    path = Path(path)
-    with path.open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(LOG_COLUMNS)
-        for r in rows:
-            w.writerow([format_value(r[c]) if c in r and not isinstance(r[c], str) else r.get(c, "")
-                        for c in LOG_COLUMNS])
-    return path
+    """Write a sweep log CSV with the standard columns (missing ones left empty), atomically."""
+    import io
+
+    from ...atomic import write_atomic
+
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(LOG_COLUMNS)
+    for r in rows:
+        w.writerow([format_value(r[c]) if c in r and not isinstance(r[c], str) else r.get(c, "")
+                    for c in LOG_COLUMNS])
+    return write_atomic(Path(path), buf.getvalue(), option="log")

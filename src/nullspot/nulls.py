@@ -24,7 +24,7 @@ import numpy as np
 
 from .contact import Contact
 from .defaults import DISPLACEMENT_WINDOW, QUASISTATIC_HZ, SLOPE_WINDOW
-from .drive import unit_amplitudes
+from .drive import CHANNELS, unit_amplitudes
 from .errors import ParameterError
 from .minima import find_minima
 from .probe import Probe
@@ -35,6 +35,7 @@ from .solver import BeamModel
 GRID_POINTS = 600
 
 ES_UNIT = unit_amplitudes("electrostatic")
+ES_CHANNEL = CHANNELS.index("electrostatic")
 
 
 @dataclass(frozen=True)
@@ -174,15 +175,16 @@ _POINTS = (("d_ns", "piezo", 0, False), ("s_ns", "piezo", 1, True),
 
 
 def _beam_field(bm: BeamModel, solution, omega: np.ndarray, amps: np.ndarray, order: np.ndarray,
-                group: np.ndarray):
+                group: np.ndarray, grid: np.ndarray | None = None, grid_fields: np.ndarray | None = None):
     """:data:`~nullspot.minima.FieldFactory` of the beam: F = z^(order) and two x/L-derivatives, exact.
 
     One search row per (batch entry, field): row r is the field of ``group[r]`` (0: piezo at f_CR,
     1: electrostatic at the quasistatic frequency), i.e. the solution at ``omega[r]`` for drive
     ``amps[r]``, and samples derivative ``order[r]``; rows are ``entry + nb·field``. For one contact
-    the grid's ``solution`` (both frequencies × both drives) is evaluated at the rows' positions
-    as shared positions; for a batch each group is solved once per entry (one position each), so
-    the piezo rows never pay for the electrostatic load's particular solution.
+    the exact z..z‴ of each group on the ``grid`` (``grid_fields`` (group, 4, n), SI) are carried
+    to the positions asked for from the nearest grid sample on the same segment
+    (:meth:`BeamModel.local_fields`); for a batch each group is solved once per entry (one
+    position each), so the piezo rows never pay for the electrostatic load's particular solution.
     """
     nb = bm.batch_size
     L = bm.probe.length
@@ -192,13 +194,18 @@ def _beam_field(bm: BeamModel, solution, omega: np.ndarray, amps: np.ndarray, or
         rows = np.asarray(rows)
         k = np.arange(3)[:, None]
         if nb == 1:
-            g, j = group[rows][None, :], order[rows][None, :] + k
+            g, j = group[rows], order[rows][None, :] + k
+            om, load = omega[rows], amps[rows, ES_CHANNEL]
+            n1 = int(np.searchsorted(grid, bm.layout.contact * (1 + 1e-15), side="right"))  # segment-1 samples
+            cols = np.arange(rows.size)[None, :]
 
             def evaluate(x):
-                xu, at = np.unique(x, return_inverse=True)
-                f = solution.fields(xu, (0, 1, 2, 3))
-                f = np.stack([f[i] for i in range(4)])  # (4, frequency, drive, position)
-                return f[j, g, g, at.reshape(1, -1)] * scale
+                i = np.clip(np.searchsorted(grid, x), 1, grid.size - 1)
+                i = np.where(x - grid[i - 1] <= grid[i] - x, i - 1, i)  # nearest sample
+                in1 = x <= bm.layout.contact * (1 + 1e-15)
+                i = np.where(in1, np.minimum(i, n1 - 1), np.maximum(i, n1))  # on the same segment
+                state = grid_fields[g, :, i].T  # (4, m)
+                return bm.local_fields(om, load, grid[i], state, x)[j, cols] * scale
 
             return evaluate
         parts = []
@@ -251,8 +258,14 @@ def operating_points_batch(
     # the resonance is piezo-driven and the quasistatic point electrostatic
     omega = np.stack([om_r, om_q], axis=-1)  # (nb, 2)
     drives = {"piezo": PIEZO_UNIT, "electrostatic": ES_UNIT}
-    solution = bm.solution(omega if nb > 1 else omega[0], np.stack([PIEZO_UNIT, ES_UNIT]))
-    f = solution.fields(grid, (0, 1))
+    both = np.stack([PIEZO_UNIT, ES_UNIT])
+    solution = grid_fields = None
+    if nb > 1:
+        solution = bm.solution(omega, both)
+        f = solution.fields(grid, (0, 1))
+    else:  # z..z‴ on the grid: the refinement carries them to its positions (_beam_field)
+        f = bm.fields(omega[0], grid, both, (0, 1, 2, 3))
+        grid_fields = np.stack([np.stack([f[j][0, 0] for j in range(4)]), np.stack([f[j][1, 1] for j in range(4)])])
     fr = {j: f[j].reshape(nb, 2, 2, -1)[:, 0, 0] for j in (0, 1)}
     fq = {j: f[j].reshape(nb, 2, 2, -1)[:, 1, 1] for j in (0, 1)}
     vals, om, amps, order, group, lo, hi, kink = [], [], [], [], [], [], [], []
@@ -269,7 +282,7 @@ def operating_points_batch(
         kink.append(np.full(nb, xc if slope else np.nan))
     cat = np.concatenate
     m = find_minima(grid, cat(vals), (cat(lo), cat(hi)), kink=cat(kink),
-                    field=_beam_field(bm, solution, cat(om), cat(amps), cat(order), cat(group)))
+                    field=_beam_field(bm, solution, cat(om), cat(amps), cat(order), cat(group), grid, grid_fields))
     reb = rebound(np.abs(fr[0]))
     L = bm.probe.length
     return [

@@ -115,16 +115,15 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     """
     if not 1 <= n_modes <= len(_BETA_CC):
         raise ParameterError(f"n_modes must be in 1..{len(_BETA_CC)}, got {n_modes!r}")
-    bu = bm.undamped()
     nb = bm.batch_size
     f_free = bm.probe.free_resonance_hz
     span = bm.layout.contact
     f_hi = 1.3 * f_free * (_BETA_CC[n_modes - 1] / (BETA1_L * span)) ** 2
-    f_hi = min(f_hi, 0.999 * bu.max_frequency())
+    f_hi = min(f_hi, 0.999 * bm.max_frequency(damped=False))
     f_lo = 0.05 * tip_mass_lower_bound(bm.probe)
     # 5 % steps: contact modes of a cantilever are never that close (f2/f1 > 2.5)
     grid = np.geomspace(f_lo, f_hi, int(math.log(f_hi / f_lo) / math.log(1.05)) + 2)
-    det = bu.determinant(2 * np.pi * np.broadcast_to(grid, (nb, grid.size))).real
+    det = bm._determinant(2 * np.pi * np.broadcast_to(grid, (nb, grid.size)), damped=False).real
     sgn = np.sign(det)
     change = sgn[:, 1:] * sgn[:, :-1] < 0
     out = np.full((nb, n_modes), np.nan)
@@ -146,14 +145,14 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     for m, rows, a, b, _, _ in brackets:
         lo[rows, m], hi[rows, m] = a, b
     nodes = lo[..., None] + (hi - lo)[..., None] * (1 + _CHEB_NODES) / 2  # (nb, n_modes, K)
-    vals = bu.determinant(2 * np.pi * nodes.reshape(nb, -1), analytic=True).real.reshape(nodes.shape)
+    vals = bm._determinant(2 * np.pi * nodes.reshape(nb, -1), analytic=True, damped=False).real.reshape(nodes.shape)
     root, ok = _chebyshev_root(vals)
     f_root = lo + (hi - lo) * (1 + root) / 2
     for m, rows, a, b, da, db in brackets:
         out[rows, m] = f_root[rows, m]
         bad = ~ok[rows, m]
         if np.any(bad):  # the interpolant does not resolve the determinant: bracketed iteration
-            sub = bu.subset(rows[bad])
+            sub = bm.undamped().subset(rows[bad])
 
             def fun(f, sub=sub):
                 return sub.determinant(2 * np.pi * f).real
@@ -319,7 +318,8 @@ def damped_peak(bm: BeamModel, f_center: np.ndarray, half_width: np.ndarray, pol
         return np.where(has_pole, f - np.where(has_pole, pole, 0), 1.0)
 
     nodes = (fc - hw)[:, None] + hw[:, None] * (1 + _CHEB_NODES)[None, :]
-    z = bm.point_fields(2 * np.pi * nodes, x_over_l, amplitudes)[0]
+    z = bm.fields(2 * np.pi * nodes if bm.batch_size > 1 else 2 * np.pi * nodes[0], np.array([float(x_over_l)]),
+                  np.asarray(amplitudes, float)[None])[0][..., 0, 0].reshape(nodes.shape)
     c, ok = _chebyshev_fit(z * factor(nodes))
 
     # the maximum of A = |P|²/|u|² (P the interpolant of z·u, u = f − f* = u0 + hw t): first on

@@ -58,6 +58,11 @@ CLOSED_FORM_POSITIONS = 16
 #: Up to this many shared positions (one contact, real frequencies) :meth:`BeamModel.fields` runs
 #: the fused few-position kernel (:meth:`BeamModel._few_fields`).
 FEW_POSITIONS = 16
+#: Up to this many frequencies (one contact) the fused kernel also serves up to
+#: FEW_FREQUENCIES_POSITIONS positions (e.g. an operating-point grid at two frequencies): its
+#: position tables are memoised across models, the map path rebuilds them per call.
+FEW_FREQUENCIES = 4
+FEW_FREQUENCIES_POSITIONS = 1024
 #: Frequencies per block of the few-position kernel: its reused workspace is ~0.4 kB per frequency
 #: and position, so a block stays in cache and no call allocates (and page-faults) fresh temporaries.
 _FEW_CHUNK = 4096
@@ -119,6 +124,27 @@ def _load_moments(bm: "BeamModel", segment: int, xs: np.ndarray, m_max: int) -> 
         _MOMENTS[key] = tab
         while len(_MOMENTS) > _MOMENTS_MAX:
             _MOMENTS.popitem(last=False)
+    return tab
+
+
+_TABLES: "OrderedDict[tuple, _FewTable]" = OrderedDict()
+_TABLES_MAX = 32  # entries; a table on 16 positions is ≲ 0.1 MB, on a 601-point grid ≲ 3 MB
+
+
+def _few_table(bm: "BeamModel", x: np.ndarray, orders: tuple[int, ...]) -> "_FewTable":
+    """The :class:`_FewTable` of ``bm``'s geometry at positions ``x``, memoised across models: like
+    :func:`_load_moments` it depends on the probe, the model and the overhang's width only."""
+    key = (bm.probe, bm.model, bm.overhang_width_ratio, x.shape, x.tobytes(), orders)
+    with _MOMENTS_LOCK:
+        tab = _TABLES.get(key)
+        if tab is not None:
+            _TABLES.move_to_end(key)
+            return tab
+    tab = _FewTable(bm, x, orders)
+    with _MOMENTS_LOCK:
+        _TABLES[key] = tab
+        while len(_TABLES) > _TABLES_MAX:
+            _TABLES.popitem(last=False)
     return tab
 
 
@@ -243,11 +269,12 @@ class BeamModel:
                 f"of the closed-form solver for this probe (≤ {f_max:.6g} Hz, |α|L ≤ {ser.MAX_ALPHA_L:g})"
             )
 
-    def max_frequency(self) -> float:
-        """Highest frequency (Hz) accepted, where |α|L = MAX_ALPHA_L."""
+    def max_frequency(self, damped: bool = True) -> float:
+        """Highest frequency (Hz) accepted, where |α|L = MAX_ALPHA_L (of :meth:`undamped` if not ``damped``)."""
         lam_max = ser.MAX_ALPHA_L**4 / self.lam_scale
+        g = self.g if damped else 0.0
         # |ω² − i g ω| = lam_max  ->  ω⁴ + g² ω² − lam_max² = 0
-        w2 = (-self.g**2 + math.sqrt(self.g**4 + 4 * lam_max**2)) / 2
+        w2 = (-g**2 + math.sqrt(g**4 + 4 * lam_max**2)) / 2
         return math.sqrt(w2) / (2 * math.pi)
 
     def _require_load(self, amplitudes: np.ndarray) -> None:
@@ -426,9 +453,72 @@ class BeamModel:
         ``analytic=True`` the positive factor is removed so the result is analytic in complex ω
         (for complex-eigenvalue iteration).
         """
-        system = self.assemble(omega)
-        d = np.linalg.det(system.matrix)
-        return d * system.row_scale if analytic else d
+        return self._determinant(omega, analytic)
+
+    def _contact_plan(self) -> "_ContactPlan":
+        """The contact rows reduced to constants (:class:`_ContactPlan`), built once per model."""
+        cp = self.__dict__.get("_cplan")
+        if cp is None:
+            cp = self._cplan = _ContactPlan(self)
+        return cp
+
+    def _determinant(self, omega: np.ndarray, analytic: bool = False, damped: bool = True) -> np.ndarray:
+        """:meth:`determinant` (of :meth:`undamped` when ``damped`` is False) without assembling the 4×4 system.
+
+        With the contact rows A₁ = [M₀, −P R] (M₀ = P R Φ″‴ + Kq Φ, Φ = z..z‴ of S₃, S₄ at x_c) and
+        the free-end rows A₂ = [G₂₁ Φ, G₂₂] (z″, z‴ of S₁..S₄ at the overhang's end), det A =
+        det G₂₂ · det(M₀ + P R G₂₂⁻¹ G₂₁ Φ), which for 2×2 blocks is the entire expression
+        d·det M₀ + tr(adj M₀ · Y) + det(P R) det G₂₁ det Φ with d = det G₂₂ and Y = P R adj(G₂₂) G₂₁ Φ
+        (no division). Φ and G are λ-series from the model's table (:class:`_FewTable`), Kq from
+        :class:`_ContactPlan`; ω may be complex. Not analytic: divided by the product of the 4×4
+        system's row maxima, as :meth:`assemble` scales it.
+        """
+        omega = np.asarray(omega)
+        cp = self._contact_plan()
+        if cp.kind == "general" or not self._flat_batch or omega.size == 0:
+            bm = self if damped else self.undamped()
+            system = bm.assemble(omega)
+            d = np.linalg.det(system.matrix)
+            return d * system.row_scale if analytic else d
+        g = self.g if damped else 0.0
+        if self._one_contact:
+            sh = omega.shape
+            k_re, k_im = cp.k_re[:, None], (cp.k_im[:, None] if damped else 0.0)
+        else:
+            ks = [self._batch(np.asarray(a, float), omega) for a in (self.k1, self.k2, self.c1, self.c2)]
+            sh = np.broadcast_shapes(omega.shape, *(k.shape for k in ks))
+            su = self.stiffness_unit
+            k_re = np.stack([np.broadcast_to(k, sh).ravel() for k in ks[0:2]]) / su
+            k_im = np.stack([np.broadcast_to(k, sh).ravel() for k in ks[2:4]]) / su if damped else 0.0
+        om = np.broadcast_to(omega, sh).ravel()
+        n = om.size
+        lam = self.lam_scale * (om * om - 1j * g * om)
+        with np.errstate(over="ignore", invalid="ignore"):
+            s_max = float(np.max(np.abs(lam))) ** 0.25
+        if not math.isfinite(s_max):
+            s_max = ser.MAX_ALPHA_L
+        tab_c, tab_d = _few_table(self, np.zeros(0), ()).select(False, False).complex_t(s_max)
+        pw = ser.lambda_powers(lam, max(tab_c.shape[0], tab_d.shape[0], 2))  # (n, nt)
+        w = (pw[:, :tab_c.shape[0]] @ tab_c).reshape(n, 4, 2)  # z..z‴ of S₃, S₄ at x_c
+        phi = w[:, 0:2]
+        pr = cp.pr
+        m0 = pr @ w[:, 2:4] + cp.kq(om, lam, k_re, k_im) @ phi
+        det = m0[:, 0, 0] * m0[:, 1, 1] - m0[:, 0, 1] * m0[:, 1, 0]
+        if tab_d.shape[1]:
+            gm = (pw[:, :tab_d.shape[0]] @ tab_d).reshape(n, 2, 4)  # z″, z‴ of S₁..S₄ at the overhang's end
+            g21, g22 = gm[:, :, 0:2], gm[:, :, 2:4]
+            gphi = g21 @ phi
+            y = pr @ ((g22[:, _ADJ_I, _ADJ_J] * _ADJ_S) @ gphi)
+            det *= g22[:, 0, 0] * g22[:, 1, 1] - g22[:, 0, 1] * g22[:, 1, 0]
+            det += np.sum(m0[:, _ADJ_I, _ADJ_J] * _ADJ_S * np.swapaxes(y, 1, 2), axis=(1, 2))
+            det += ((pr[0, 0] * pr[1, 1] - pr[0, 1] * pr[1, 0]) * (g21[:, 0, 0] * g21[:, 1, 1] - g21[:, 0, 1] * g21[:, 1, 0])
+                    * (phi[:, 0, 0] * phi[:, 1, 1] - phi[:, 0, 1] * phi[:, 1, 0]))
+        if not analytic:  # the row maxima of the 4×4 system
+            scale = np.prod(np.maximum(np.abs(m0).max(axis=2), cp.pr_row), axis=1)
+            if tab_d.shape[1]:
+                scale *= np.prod(np.maximum(np.abs(gphi).max(axis=2), np.abs(g22).max(axis=2)), axis=1)
+            det = det / scale
+        return det.reshape(sh)
 
     # -- fields ------------------------------------------------------------------------------
     def _solve_drives(self, omega: np.ndarray, amps: np.ndarray):
@@ -575,9 +665,11 @@ class BeamModel:
         written into the result, so temporaries stay the size of one chunk.
         """
         omega = np.asarray(omega)
-        if (omega.dtype.kind in "fiu" and omega.size and np.ndim(amplitudes) == 2
-                and 0 < np.size(x_over_l) <= FEW_POSITIONS
-                and (omega.ndim == 1 if self._one_contact else self._flat_batch)):
+        nx = np.size(x_over_l)
+        if (omega.dtype.kind in "fiu" and omega.size and np.ndim(amplitudes) == 2 and nx
+                and (omega.ndim == 1 if self._one_contact else self._flat_batch)
+                and (nx <= FEW_POSITIONS or (self._one_contact and omega.size <= FEW_FREQUENCIES
+                                             and nx <= FEW_FREQUENCIES_POSITIONS))):
             return self._few_fields(omega, x_over_l, amplitudes, orders)
         one_contact = self._one_contact
         if omega.ndim != 1 or omega.size <= FREQUENCY_CHUNK or not one_contact:
@@ -611,6 +703,48 @@ class BeamModel:
         amps[9, _U0] = 1.0
         return BeamSolution(self, lam, c, left, amps).fields(x_over_l, orders)
 
+    def local_fields(self, omega: np.ndarray, load: np.ndarray, x0: np.ndarray, state0: np.ndarray,
+                     x: np.ndarray) -> np.ndarray:
+        """z, z′, z″, z‴ (SI), (4, m), at positions x/L from the exact z..z‴ (SI) ``state0`` (4, m) at
+        nearby positions ``x0`` on the same segment: the initial-value solution of Eq. S1 across h = x − x0.
+
+        One entry per (ω, x0, x), arrays (m,); ``load`` (m,) is the electrostatic amplitude
+        (channel ``electrostatic``) of each entry's drive (the only drive acting inside a segment).
+        z^(d)(x0 + h) = Σ_i z^(i)(x0) S_(i+1)^(d)(h) + load · ∫₀ʰ S_(4−d)(h − t) q(x0 + t) dt, with
+        S₁..S₄ as λ-series in λh⁴ (three terms: |λ h⁴| ≤ 1e-5 for |h| ≤ 2e-3 even at |α|L = 20, the
+        first dropped term ~1e-5³/12! ≈ 2e-24) and the load's integral by a 6-point Gauss–Legendre
+        rule (its integrand is smooth on |h|; q's pole lies ≥ 0.1 L beyond the free end). ``m2``'s overhang is the cubic of
+        Eq. S11: λ = 0 and no load there. Meant for |h| up to a few grid steps (~1e-2); the error
+        grows like (|α| h)¹²/12! beyond. Used to refine minima next to grid samples.
+        """
+        omega, load, x0, x = (np.asarray(a, float) for a in (omega, load, x0, x))
+        L, xc = self.probe.length, self.layout.contact
+        lam = self.lam(omega)
+        seg2 = x0 > xc * (1 + 1e-15)
+        if self.layout.cubic:
+            lam = np.where(seg2, 0.0, lam)
+            load = np.where(seg2, 0.0, load)
+        h = x - x0
+        scale = L ** np.arange(4.0)[:, None]
+        s = np.asarray(state0) * scale  # z^(i) per (x/L)^i
+
+        def basis(v, lam_v):  # S₁..S₄ at v, (4,) + v.shape
+            mu = lam_v * v**4
+            inv = _LOCAL_INV.reshape((4, 3) + (1,) * v.ndim)
+            return (inv[:, 0] + mu * (inv[:, 1] + mu * inv[:, 2])) * v ** _LOCAL_POW.reshape((4,) + (1,) * v.ndim)
+
+        sv = basis(h, lam)
+        ext = np.concatenate([lam * sv, sv])  # ext[4 + i − d] = d^d/dh^d S_(i+1)
+        out = np.sum(s[None, :, :] * ext[_LOCAL_IDX], axis=1)
+        if np.any(load) and self._load_matrix is not None:
+            t = h[:, None] * _LOCAL_GL_U[None, :]  # (m, G)
+            pos = x0[:, None] + t
+            q = np.where(seg2[:, None], self._load2(pos - xc), self._load1(pos))
+            kern = basis(h[:, None] - t, lam[:, None])  # S₁..S₄ (h − t), (4, m, G)
+            part = (kern * (q * _LOCAL_GL_W)).sum(axis=-1) * h  # ∫ S_k(h − t) q dt, k = 1..4
+            out = out + load * part[::-1]  # d-th derivative uses S_(4−d)
+        return out / scale
+
     # -- fused few-position kernel -------------------------------------------------------------
     def _few_plan(self, x_over_l, orders, amplitudes) -> "_FewPlan":
         """Everything of :meth:`_few_fields` that does not depend on the frequencies (cached per model)."""
@@ -620,11 +754,7 @@ class BeamModel:
         plan = self._few_cache.get(key)
         if plan is None:
             self._require_load(amps)
-            tkey = (x.tobytes(), tuple(orders))
-            table = self._few_cache.get(tkey)
-            if table is None:
-                table = self._few_cache[tkey] = _FewTable(self, x, tuple(orders))
-            plan = _FewPlan(self, table, x, amps)
+            plan = _FewPlan(self, _few_table(self, x, tuple(orders)), x, amps)
             if len(self._few_cache) > 64:
                 self._few_cache.clear()
             self._few_cache[key] = plan
@@ -817,10 +947,19 @@ class BeamModel:
                     o2 += mul(get(yd, "e2e", n)[:, None], plan.e_eval, out=t2)
 
 
+#: :meth:`BeamModel.local_fields`: 1/(4n+k)! (k = 0..3 for S₁..S₄, n = 0..2), the powers of h of
+#: S₁..S₄, the index of d^d S_(i+1)/dh^d in [λ S, S] and the 6-point Gauss–Legendre rule on [0, 1].
+_LOCAL_INV = np.array([[1.0 / math.factorial(4 * n + k) for n in range(3)] for k in range(4)])
+_LOCAL_POW = np.arange(4.0)
+_LOCAL_IDX = 4 + np.arange(4)[None, :] - np.arange(4)[:, None]  # (d, i)
+_LOCAL_GL_U = (1.0 + np.polynomial.legendre.leggauss(6)[0]) / 2.0
+_LOCAL_GL_W = np.polynomial.legendre.leggauss(6)[1] / 2.0
 #: Signs of the adjugate of a stack of 2×2 matrices laid out (2, 2, n), and where its entries sit
 #: in the overhang's (2, 4, n) block G (G₂₂ = columns 2, 3).
 _ADJ_SIGN = np.array([[1.0, -1.0], [-1.0, 1.0]])[:, :, None]
 _ADJ_ROWS, _ADJ_COLS = np.array([[1, 0], [1, 0]]), np.array([[3, 3], [2, 2]])
+#: The adjugate of a stack of 2×2 matrices laid out (n, 2, 2): adj = a[:, _ADJ_I, _ADJ_J] * _ADJ_S.
+_ADJ_I, _ADJ_J, _ADJ_S = np.array([[1, 0], [1, 0]]), np.array([[1, 1], [0, 0]]), np.array([[1.0, -1.0], [-1.0, 1.0]])
 #: Up to this many frequencies per block the kernel prefers fewer, larger numpy operations.
 _FEW_SMALL = 256
 #: Workspaces of the few-position kernel kept for reuse (process-wide, least recently used dropped).
@@ -918,7 +1057,7 @@ class _FewTable:
         if not has_e:
             skip |= {"we", "e1e", "ge", "e2e"}
         out = object.__new__(_FewTable)
-        out.__dict__.update({k: v for k, v in self.__dict__.items() if k not in ("_all", "_selected")})
+        out.__dict__.update({k: v for k, v in self.__dict__.items() if k not in ("_all", "_selected", "_truncated", "_complex_t")})
         out.blocks = {}
         tables = []
         for src in self._all:
@@ -935,6 +1074,27 @@ class _FewTable:
         self._selected[key] = out
         return out
 
+    def truncated(self, s_max: float) -> tuple[np.ndarray, np.ndarray]:
+        """Contiguous (table_c, table_d) truncated to the terms needed for |α|L ≤ ``s_max`` (cached)."""
+        nt = min(ser.n_terms(s_max * self.x_max), self.nmax)
+        nt_d = min(ser.n_terms(s_max * self.x_d), nt) if self.table_d.shape[0] else 0
+        cache = self.__dict__.setdefault("_truncated", {})
+        hit = cache.get((nt, nt_d))
+        if hit is None:
+            hit = cache[(nt, nt_d)] = (np.ascontiguousarray(self.table_c[:, :nt]),
+                                       np.ascontiguousarray(self.table_d[:, :nt_d]))
+        return hit
+
+    def complex_t(self, s_max: float) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`truncated` transposed to (terms, rows) and complex, for λ-powers laid out (n, terms) (cached)."""
+        c, d = self.truncated(s_max)
+        cache = self.__dict__.setdefault("_complex_t", {})
+        key = (c.shape[1], d.shape[1])
+        hit = cache.get(key)
+        if hit is None:
+            hit = cache[key] = (np.ascontiguousarray(c.T) + 0j, np.ascontiguousarray(d.T) + 0j)
+        return hit
+
     def get(self, y: np.ndarray, name: str, n: int) -> np.ndarray:
         """Block ``name`` of the values ``y`` (rows of one table), shaped (block shape…, n)."""
         start, stop, shape = self.blocks[name]
@@ -942,16 +1102,82 @@ class _FewTable:
 
 
 
+class _ContactPlan:
+    """The contact rows of :meth:`BeamModel.contact_terms` reduced to constants (one per model).
+
+    For one contact the impedances are k + iωc (Eq. S3), so a rigid tip's rows are linear in
+    (k1c, k2c), a cone-scalar tip's in (k1c, k2c_eff) (Eq. S18) and a cone-full tip's (Eq. S16)
+    are N(β)/den(β) with numerators and denominator linear in β = (1, k1c, k2c, k1c k2c). The
+    frames are those of :meth:`BeamModel.contact_terms` (spring frame for rigid and cone-scalar
+    tips, lever frame for cone-full); a tip height ≈ 0 (``kind`` ``general``) uses
+    :meth:`BeamModel.contact_terms` itself. ``k_re``, ``k_im`` (2,): k1c, k2c = k_re + iω k_im of
+    the model's one contact (None for a batch).
+    """
+
+    def __init__(self, bm: BeamModel) -> None:
+        c, h, su = bm.contact, bm.h, bm.stiffness_unit
+        tip = bm.tip_model
+        if tip == "cone-full" and math.isinf(c.cone_lateral_stiffness) and math.isinf(c.cone_axial_stiffness):
+            tip = "rigid"
+        n, t = apex_frame(bm.theta)
+        self.n, self.t = n, t
+        one = bm._one_contact  # else k_re, k_im come per entry with each call
+        self.k_re = np.array([float(bm.k1), float(bm.k2)]) / su if one else None  # k1c, k2c = k_re + iω k_im
+        self.k_im = np.array([float(bm.c1), float(bm.c2)]) / su if one else None
+        p_mat = None
+        if h < 1e-6:
+            self.kind = "general"
+        elif tip != "cone-full":  # spring frame: rows k1c (Aᵀn)ᵀ, k2c (Aᵀt)ᵀ
+            p_mat = np.stack([n, t]) @ np.array([[0.0, 1.0 / h], [1.0, 0.0]])
+            self.ck = np.array([[n[1], h * n[0]], [t[1], h * t[0]]])
+            self.kind = "rigid" if tip == "rigid" else "cone-scalar"
+            if tip != "rigid":
+                self.cone = c.cone_lateral_stiffness / su
+        else:  # cone-full, lever frame: K_eff = (K_c + det K_c adj C)/den, S likewise (Eq. S16)
+            self.kind = "cone-full"
+            cl, ca = su / c.cone_lateral_stiffness, su / c.cone_axial_stiffness
+            one, k1, k2, dk = np.eye(4)
+            nn, tt = np.outer(n, n), np.outer(t, t)
+            kc = nn[:, :, None] * k1 + tt[:, :, None] * k2  # K_c on β, (2, 2, 4)
+            self.den = (one + cl * kc[0, 0] + ca * kc[1, 1] + cl * ca * dk)[None, :]
+            self.keff = kc + np.array([[ca, 0.0], [0.0, cl]])[:, :, None] * dk
+            self.s_op = np.array([[one + ca * kc[1, 1], -ca * kc[0, 1]], [-cl * kc[1, 0], one + cl * kc[0, 0]]])
+            p_mat = np.array([[0.0, 1.0 / h], [1.0, 0.0]])
+            self.ck = np.stack([self.keff[:, 1], h * self.keff[:, 0]], axis=1).reshape(4, 4)  # Kq·den on β
+        if p_mat is None:
+            p_mat = np.asarray(bm.contact_terms(np.array([1.0]))[0]).reshape(-1, 2, 2)[0]
+        self.p_mat, self.pr = p_mat, p_mat @ _JUMP  # P and P R (R of _JUMP)
+        self.pr_c = self.pr + 0j
+        self.pr_row = np.max(np.abs(self.pr), axis=1)  # row maxima of −P R in the 4×4 system
+        self.mass = None
+        if bm.tip_mass_ratio:  # Kq += P diag(−m_T/m λ, −(H/4)² m_T/m λ) (Eqs. S6, S8)
+            mvec = np.array([-bm.tip_mass_ratio, -(h / 4.0) ** 2 * bm.tip_mass_ratio])
+            self.mass = (p_mat * mvec)[:, :, None] + 0j
+
+    def kq(self, omega: np.ndarray, lam: np.ndarray, k_re: np.ndarray, k_im: np.ndarray) -> np.ndarray:
+        """Kq (N, 2, 2) at ``omega`` (N,), real or complex, with λ = ``lam`` and k1c, k2c = k_re + iω k_im ((2, 1|N))."""
+        kk = (k_re + 1j * omega * k_im).T  # (N, 2)
+        if self.kind == "cone-full":
+            beta = np.empty((omega.size, 4), complex)
+            beta[:, 0] = 1.0
+            beta[:, 1:3] = kk
+            np.multiply(kk[:, 0], kk[:, 1], out=beta[:, 3])
+            kq = ((beta @ self.ck.T) / (beta @ self.den.T)).reshape(-1, 2, 2)
+        else:
+            if self.kind == "cone-scalar":  # k2 in series with the cone (Eq. S18)
+                kk = np.stack([kk[:, 0], series_stiffness(kk[:, 1], self.cone)], axis=1)
+            kq = kk[:, :, None] * self.ck
+        if self.mass is not None:
+            kq = kq + self.mass[:, :, 0] * lam[:, None, None]
+        return kq
+
+
 class _FewPlan:
     """The frequency-independent part of one :meth:`BeamModel._few_fields` call (positions, orders, drives).
 
     Holds the table blocks of the drives in use, the drive amplitudes shaped for the kernel,
-    and the contact rows of :meth:`BeamModel.contact_terms` reduced to constants: for one contact
-    the impedances are k + iωc (Eq. S3), so a rigid tip's rows are constant + iω·constant, a
-    cone-scalar tip's are linear in (k1c, k2c_eff) (Eq. S18) and a cone-full tip's (Eq. S16) are
-    N(β)/den(β) with numerators and denominator linear in β = (1, k1c, k2c, k1c k2c). The frames
-    are those of :meth:`BeamModel.contact_terms` (spring frame for rigid and cone-scalar tips,
-    lever frame for cone-full); a tip height ≈ 0 uses :meth:`BeamModel.contact_terms` itself.
+    and the contact rows of the model's :class:`_ContactPlan` with the drives' columns
+    (D·amplitudes) reduced to constants the same way.
     """
 
     def __init__(self, bm: BeamModel, table: _FewTable, x: np.ndarray, amps: np.ndarray) -> None:
@@ -963,68 +1189,34 @@ class _FewPlan:
         self.u_col, self.e_col = u[:, None] + 0j, e[:, None] + 0j
         self.u_eval, self.e_eval = u[None, :, None, None] + 0j, e[None, :, None, None] + 0j
         self._tables: dict = {}
-        c, h, su, fu = bm.contact, bm.h, bm.stiffness_unit, bm.force_unit
-        tip = bm.tip_model
-        if tip == "cone-full" and math.isinf(c.cone_lateral_stiffness) and math.isinf(c.cone_axial_stiffness):
-            tip = "rigid"
-        n, t = apex_frame(bm.theta)
-        one = bm._one_contact  # else k_re, k_im come per entry with each call
-        self.k_re = np.array([float(bm.k1), float(bm.k2)]) / su if one else None  # k1c, k2c = k_re + iω k_im
-        self.k_im = np.array([float(bm.c1), float(bm.c2)]) / su if one else None
-        ad, af = amps[:, (0, 1)].T, amps[:, (2, _FT)].T * fu  # (2, n_out): sample and tip-force drives
-        p_mat = None
-        if h < 1e-6:
-            self.kind = "general"
-        elif tip != "cone-full":  # spring frame: rows k1c (Aᵀn)ᵀ, k2c (Aᵀt)ᵀ
-            p_mat = np.stack([n, t]) @ np.array([[0.0, 1.0 / h], [1.0, 0.0]])
-            ck = np.array([[n[1], h * n[0]], [t[1], h * t[0]]])
-            if tip == "rigid":
-                self.kind = "rigid"
-                self.ck_rigid, self.ad_rigid, self.af_rigid = ck, ad, af
-                if one:
-                    self.kq_re = (self.k_re[:, None] * ck)[:, :, None]
-                    self.kq_im = (self.k_im[:, None] * ck)[:, :, None]
-                    self.dr_re = (self.k_re[:, None] * ad + af)[:, :, None]
-                    self.dr_im = (self.k_im[:, None] * ad)[:, :, None]
-            else:
-                self.kind = "cone-scalar"
-                self.cone = c.cone_lateral_stiffness / su
-                self.ck, self.ad, self.af = ck[:, :, None], ad[:, :, None], af[:, :, None]
-        else:  # cone-full, lever frame: K_eff = (K_c + det K_c adj C)/den, S likewise (Eq. S16)
-            self.kind = "cone-full"
-            cl, ca = su / c.cone_lateral_stiffness, su / c.cone_axial_stiffness
-            one, k1, k2, dk = np.eye(4)
-            nn, tt = np.outer(n, n), np.outer(t, t)
-            kc = nn[:, :, None] * k1 + tt[:, :, None] * k2  # K_c on β, (2, 2, 4)
-            self.den = (one + cl * kc[0, 0] + ca * kc[1, 1] + cl * ca * dk)[None, :]
-            keff = kc + np.array([[ca, 0.0], [0.0, cl]])[:, :, None] * dk
-            s_op = np.array([[one + ca * kc[1, 1], -ca * kc[0, 1]], [-cl * kc[1, 0], one + cl * kc[0, 0]]])
-            p_mat = np.array([[0.0, 1.0 / h], [1.0, 0.0]])
-            self.ck = np.stack([keff[:, 1], h * keff[:, 0]], axis=1).reshape(4, 4)  # Kq·den on β
+        cp = bm._contact_plan()
+        self.kind, self.k_re, self.k_im, self.mass = cp.kind, cp.k_re, cp.k_im, cp.mass
+        self.p_mat, self.pr, self.pr_c = cp.p_mat, cp.pr, cp.pr_c
+        ad, af = amps[:, (0, 1)].T, amps[:, (2, _FT)].T * bm.force_unit  # (2, n_out): sample and tip-force drives
+        if cp.kind == "rigid":
+            ck = cp.ck
+            self.ck_rigid, self.ad_rigid, self.af_rigid = ck, ad, af
+            if bm._one_contact:
+                self.kq_re = (self.k_re[:, None] * ck)[:, :, None]
+                self.kq_im = (self.k_im[:, None] * ck)[:, :, None]
+                self.dr_re = (self.k_re[:, None] * ad + af)[:, :, None]
+                self.dr_im = (self.k_im[:, None] * ad)[:, :, None]
+        elif cp.kind == "cone-scalar":
+            self.cone = cp.cone
+            self.ck, self.ad, self.af = cp.ck[:, :, None], ad[:, :, None], af[:, :, None]
+        elif cp.kind == "cone-full":
+            n, t, keff, s_op = cp.n, cp.t, cp.keff, cp.s_op
+            self.den, self.ck = cp.den, cp.ck
             dq = (np.einsum("rib,i,o->rob", keff, n, ad[0]) + np.einsum("rib,i,o->rob", keff, t, ad[1])
                   + np.einsum("rib,i,o->rob", s_op, n, af[0]) + np.einsum("rib,i,o->rob", s_op, t, af[1]))
             self.nd = dq.reshape(-1, 4)  # Dq·amplitudes·den on β, (2·n_out, 4)
-        if p_mat is None:
-            p_mat = np.asarray(bm.contact_terms(np.array([1.0]))[0]).reshape(-1, 2, 2)[0]
-        self.p_mat, self.pr = p_mat, p_mat @ _JUMP  # P and P R (R of _JUMP)
-        self.pr_c = self.pr + 0j
         self._last: tuple = (None, None)  # (s_max, tables) of the previous call
-        self.mass = None
-        if bm.tip_mass_ratio:  # Kq += P diag(−m_T/m λ, −(H/4)² m_T/m λ) (Eqs. S6, S8)
-            mvec = np.array([-bm.tip_mass_ratio, -(h / 4.0) ** 2 * bm.tip_mass_ratio])
-            self.mass = (p_mat * mvec)[:, :, None] + 0j
 
     def tables(self, s_max: float) -> tuple[np.ndarray, np.ndarray]:
         """Contiguous tables of the clamped segment and the overhang, truncated for |α|L ≤ ``s_max``."""
         if s_max == self._last[0]:
             return self._last[1]
-        bm, tab = self.bm, self.table
-        nt = min(ser.n_terms(s_max * tab.x_max), bm.n_max)
-        nt_d = min(ser.n_terms(s_max * tab.x_d), nt) if tab.table_d.shape[0] else 0
-        hit = self._tables.get((nt, nt_d))
-        if hit is None:
-            hit = self._tables[(nt, nt_d)] = (np.ascontiguousarray(tab.table_c[:, :nt]),
-                                              np.ascontiguousarray(tab.table_d[:, :nt_d]))
+        hit = self.table.truncated(s_max)
         self._last = (s_max, hit)
         return hit
 

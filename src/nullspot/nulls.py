@@ -17,6 +17,7 @@ and z′ along the lever (e.g. the 3-D finite-element model) builds them with :f
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass, field
 
@@ -169,6 +170,14 @@ def _check_window(name: str, w: tuple[float, float]) -> tuple[float, float]:
     return a, b
 
 
+@functools.lru_cache(maxsize=64)
+def _grid(grid_points: int, xc: float, dwin: tuple, swin: tuple) -> np.ndarray:
+    """The search grid (x/L): ``grid_points`` intervals plus x_c and the window edges (read-only, memoised)."""
+    grid = np.unique(np.concatenate([np.linspace(0.0, 1.0, grid_points + 1), [xc], dwin, swin]))
+    grid.setflags(write=False)
+    return grid
+
+
 #: The four operating points of Table 1: (key, drive, derivative order, searched in the slope window).
 _POINTS = (("d_ns", "piezo", 0, False), ("s_ns", "piezo", 1, True),
            ("d_esbs", "electrostatic", 0, False), ("s_esbs", "electrostatic", 1, True))
@@ -251,7 +260,7 @@ def operating_points_batch(
     nb = len(res)
     fcr = np.array([r.natural_frequency for r in res])  # |ω*|/2π where Q < 1/√2 (no peak)
     xc = bm.layout.contact
-    grid = np.unique(np.concatenate([np.linspace(0.0, 1.0, grid_points + 1), [xc], dwin, swin]))
+    grid = _grid(grid_points, xc, dwin, swin)
     om_r = 2 * np.pi * fcr
     om_q = np.full(nb, 2 * np.pi * qs)
     # fields on the grid in one call: (resonance, quasistatic) × (piezo, electrostatic), orders 0, 1;

@@ -106,6 +106,14 @@ def tip_mass_lower_bound(probe) -> float:
     return 1.0 / (2 * math.pi * math.sqrt(inv_w2))
 
 
+@functools.lru_cache(maxsize=64)
+def _scan_grid(f_lo: float, f_hi: float) -> np.ndarray:
+    """Geometric scan grid from f_lo to f_hi in ≤ 5 % steps (read-only, memoised: it depends on the probe only)."""
+    grid = np.geomspace(f_lo, f_hi, int(math.log(f_hi / f_lo) / math.log(1.05)) + 2)
+    grid.setflags(write=False)
+    return grid
+
+
 def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     """Undamped eigenfrequencies (Hz) of the first ``n_modes`` modes, shape (batch, n_modes).
 
@@ -122,7 +130,7 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     f_hi = min(f_hi, 0.999 * bm.max_frequency(damped=False))
     f_lo = 0.05 * tip_mass_lower_bound(bm.probe)
     # 5 % steps: contact modes of a cantilever are never that close (f2/f1 > 2.5)
-    grid = np.geomspace(f_lo, f_hi, int(math.log(f_hi / f_lo) / math.log(1.05)) + 2)
+    grid = _scan_grid(f_lo, f_hi)
     det = bm._determinant(2 * np.pi * np.broadcast_to(grid, (nb, grid.size)), damped=False).real
     sgn = np.sign(det)
     change = sgn[:, 1:] * sgn[:, :-1] < 0
@@ -208,14 +216,21 @@ def _taylor(c: np.ndarray, j: np.ndarray) -> np.ndarray:
     return np.einsum("...k,t...k->...t", c, _fine_tables()[0][:, j])
 
 
-def _horner(a: np.ndarray, tau: np.ndarray):
-    """P, P′, P″ of the polynomial Σ a[..., k] τ^k at τ."""
-    p = dp = d2p = 0.0
-    for k in range(a.shape[-1] - 1, -1, -1):
-        d2p = d2p * tau + 2 * dp
+def _horner(a: np.ndarray, tau: np.ndarray, derivatives: int = 2):
+    """P, P′ (and P″ for ``derivatives`` = 2) of the polynomial Σ a[..., k] τ^k at τ."""
+    top = a.shape[-1] - 1
+    p, dp, d2p = a[..., top], 0.0, 0.0
+    for k in range(top - 1, -1, -1):
+        if derivatives > 1:
+            d2p = d2p * tau + 2 * dp
         dp = dp * tau + p
         p = p * tau + a[..., k]
-    return p, dp, d2p
+    return (p, dp, d2p) if derivatives > 1 else (p, dp)
+
+
+def _clamp(v: np.ndarray, lo, hi) -> np.ndarray:
+    """v limited to [lo, hi], NaN → lo (an iteration's undefined step stays inside its interval)."""
+    return np.fmin(np.fmax(v, lo), hi)
 
 
 def _chebyshev_root(vals: np.ndarray, iters: int = 8):
@@ -234,12 +249,12 @@ def _chebyshev_root(vals: np.ndarray, iters: int = 8):
     f_lo = np.take_along_axis(fine, j[..., None], -1)[..., 0]
     f_hi = np.take_along_axis(fine, j[..., None] + 1, -1)[..., 0]
     with np.errstate(divide="ignore", invalid="ignore"):
-        tau = np.clip(np.nan_to_num(np.where(f_hi != f_lo, step * f_lo / (f_lo - f_hi), 0.0)), 0.0, step)
+        tau = _clamp(step * f_lo / (f_lo - f_hi), 0.0, step)
     a = _taylor(c, j)
     for _ in range(iters):
-        p, dp, _ = _horner(a, tau)
+        p, dp = _horner(a, tau, 1)
         with np.errstate(divide="ignore", invalid="ignore"):
-            tn = np.clip(np.nan_to_num(tau - p / dp), 0.0, step)
+            tn = _clamp(tau - p / dp, 0.0, step)
         done = np.abs(tn - tau) <= 1e-14
         tau = tn
         if np.all(done):
@@ -325,7 +340,7 @@ def damped_peak(bm: BeamModel, f_center: np.ndarray, half_width: np.ndarray, pol
     # the maximum of A = |P|²/|u|² (P the interpolant of z·u, u = f − f* = u0 + hw t): first on
     # the fine grid, then Newton on A′ ∝ Re(P̄ P′)|u|² − |P|² u1 Re u on P's Taylor polynomial
     fine = np.abs(_on_fine_grid(c)) ** 2 / np.abs(factor(fc[:, None] + hw[:, None] * _FINE[None, :])) ** 2
-    j_max = np.argmax(np.nan_to_num(fine, nan=-1.0), axis=-1)
+    j_max = np.argmax(np.fmax(fine, -1.0), axis=-1)  # NaN never wins
     j = np.clip(j_max, 1, _FINE.size - 2)
     u0 = factor((fc + hw * _FINE[j])[:, None])[:, 0]
     u1 = np.where(has_pole[:, 0], hw, 0.0)
@@ -339,7 +354,7 @@ def damped_peak(bm: BeamModel, f_center: np.ndarray, half_width: np.ndarray, pol
         n0 = pp * np.abs(u) ** 2 - np.abs(p) ** 2 * u1 * u.real
         n1 = (np.abs(dp) ** 2 + np.real(np.conj(p) * d2p)) * np.abs(u) ** 2 - np.abs(p) ** 2 * u1 * u1
         with np.errstate(divide="ignore", invalid="ignore"):
-            tn = np.clip(np.nan_to_num(tau - n0 / n1), -step, step)
+            tn = _clamp(tau - n0 / n1, -step, step)
         tn = np.where(n1 < 0, tn, tau)  # a maximum only
         done = np.abs(tn - tau) <= 1e-14
         tau = tn

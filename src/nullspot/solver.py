@@ -127,7 +127,11 @@ def _load_moments(bm: "BeamModel", segment: int, xs: np.ndarray, m_max: int) -> 
     return tab
 
 
+#: The load's particular solutions at x_c and the free end as λ-series (BeamModel._load_matrix), per geometry.
+_LOAD_MATRICES: dict = {}
 _TABLES: "OrderedDict[tuple, _FewTable]" = OrderedDict()
+#: :class:`_ContactPlan` and :class:`_FewPlan` per geometry (and positions, orders, drives), shared by all contacts.
+_PLANS: dict = {}
 _TABLES_MAX = 32  # entries; a table on 16 positions is ≲ 0.1 MB, on a 601-point grid ≲ 3 MB
 
 
@@ -208,17 +212,24 @@ class BeamModel:
         self._load1, self._load2 = load1, load2
         self._one_contact = all(np.ndim(a) == 0 for a in (self.k1, self.k2, self.c1, self.c2))
         self._flat_batch = all(np.ndim(a) <= 1 for a in (self.k1, self.k2, self.c1, self.c2))
-        self._few_cache: dict = {}
         self.n_max = ser.n_terms(ser.MAX_ALPHA_L)
         # the load's particular solutions at x_c (j = 0..3) and at the free end (j = 2, 3) are
         # Σ_k λ^k B[k, col]: one small matrix product per call (None without a load)
         self._load_matrix = None
         if self.min_gap >= MIN_GAP:
-            m_max = 4 * self.n_max + 3
-            mom_c = ser.pad_table(_load_moments(self, 1, np.array([self.layout.contact]), m_max))
-            mom_d = ser.pad_table(_load_moments(self, 2, np.array([self.layout.overhang]), m_max))
-            cols = [(mom_c, j) for j in range(4)] + [(mom_d, j) for j in (2, 3)]
-            self._load_matrix = np.stack([ser.series_rows(tab, 3, j, self.n_max)[:, 0] for tab, j in cols], axis=1)
+            key = (probe, model, self.overhang_width_ratio)
+            self._load_matrix = _LOAD_MATRICES.get(key)
+            if self._load_matrix is None:
+                m_max = 4 * self.n_max + 3
+                mom_c = ser.pad_table(_load_moments(self, 1, np.array([self.layout.contact]), m_max))
+                mom_d = ser.pad_table(_load_moments(self, 2, np.array([self.layout.overhang]), m_max))
+                cols = [(mom_c, j) for j in range(4)] + [(mom_d, j) for j in (2, 3)]
+                mat = np.stack([ser.series_rows(tab, 3, j, self.n_max)[:, 0] for tab, j in cols], axis=1)
+                mat.setflags(write=False)
+                with _MOMENTS_LOCK:
+                    if len(_LOAD_MATRICES) >= _MOMENTS_MAX:
+                        _LOAD_MATRICES.clear()
+                    self._load_matrix = _LOAD_MATRICES[key] = mat
 
     # -- batches -----------------------------------------------------------------------------
     @property
@@ -455,12 +466,39 @@ class BeamModel:
         """
         return self._determinant(omega, analytic)
 
+    def _geometry_key(self) -> tuple:
+        """What the frequency-independent plans depend on: probe, model, overhang width and the
+        contact's tip (not its springs or dashpots, which enter per call)."""
+        key = self.__dict__.get("_gkey")
+        if key is None:
+            c = self.contact
+            key = self._gkey = (self.probe, self.model, self.overhang_width_ratio, self.tip_model,
+                                c.sample_slope, c.cone_lateral_stiffness, c.cone_axial_stiffness)
+        return key
+
     def _contact_plan(self) -> "_ContactPlan":
-        """The contact rows reduced to constants (:class:`_ContactPlan`), built once per model."""
+        """The contact rows reduced to constants (:class:`_ContactPlan`), memoised per geometry."""
         cp = self.__dict__.get("_cplan")
         if cp is None:
-            cp = self._cplan = _ContactPlan(self)
+            key = self._geometry_key()
+            cp = _PLANS.get(key)
+            if cp is None:
+                cp = _ContactPlan(self)
+                with _MOMENTS_LOCK:
+                    if len(_PLANS) >= 4 * _TABLES_MAX:
+                        _PLANS.clear()
+                    _PLANS[key] = cp
+            self._cplan = cp
         return cp
+
+    def _springs(self) -> tuple[np.ndarray, np.ndarray]:
+        """(k_re, k_im), each (2, 1): k1c, k2c = k_re + iω k_im of the model's one contact, in EI/L³."""
+        ks = self.__dict__.get("_ks")
+        if ks is None:
+            su = self.stiffness_unit
+            ks = self._ks = (np.array([[float(self.k1)], [float(self.k2)]]) / su,
+                             np.array([[float(self.c1)], [float(self.c2)]]) / su)
+        return ks
 
     def _determinant(self, omega: np.ndarray, analytic: bool = False, damped: bool = True) -> np.ndarray:
         """:meth:`determinant` (of :meth:`undamped` when ``damped`` is False) without assembling the 4×4 system.
@@ -483,7 +521,9 @@ class BeamModel:
         g = self.g if damped else 0.0
         if self._one_contact:
             sh = omega.shape
-            k_re, k_im = cp.k_re[:, None], (cp.k_im[:, None] if damped else 0.0)
+            k_re, k_im = self._springs()
+            if not damped:
+                k_im = 0.0
         else:
             ks = [self._batch(np.asarray(a, float), omega) for a in (self.k1, self.k2, self.c1, self.c2)]
             sh = np.broadcast_shapes(omega.shape, *(k.shape for k in ks))
@@ -750,14 +790,15 @@ class BeamModel:
         """Everything of :meth:`_few_fields` that does not depend on the frequencies (cached per model)."""
         x = np.asarray(x_over_l, float).ravel()
         amps = np.asarray(amplitudes, float)
-        key = (x.tobytes(), tuple(orders), amps.tobytes(), amps.shape)
-        plan = self._few_cache.get(key)
+        self._require_load(amps)
+        key = (self._geometry_key(), x.tobytes(), tuple(orders), amps.tobytes(), amps.shape)
+        plan = _PLANS.get(key)
         if plan is None:
-            self._require_load(amps)
             plan = _FewPlan(self, _few_table(self, x, tuple(orders)), x, amps)
-            if len(self._few_cache) > 64:
-                self._few_cache.clear()
-            self._few_cache[key] = plan
+            with _MOMENTS_LOCK:
+                if len(_PLANS) >= 4 * _TABLES_MAX:
+                    _PLANS.clear()
+                _PLANS[key] = plan
         return plan
 
     def _few_fields(self, omega: np.ndarray, x_over_l, amplitudes, orders) -> dict[int, np.ndarray]:
@@ -788,7 +829,9 @@ class BeamModel:
             return self.solution(omega, plan.amps).fields(plan.x, orders)
         sh = omega.shape
         k_re = k_im = None
-        if not self._one_contact:  # a batch of contacts: one entry per (contact, frequency), flattened
+        if self._one_contact:
+            contacts = self._springs()
+        else:  # a batch of contacts: one entry per (contact, frequency), flattened
             ks = [self._batch(np.asarray(a, float), omega) for a in (self.k1, self.k2, self.c1, self.c2)]
             sh = np.broadcast_shapes(sh, *(k.shape for k in ks))
             flat = [np.broadcast_to(k, sh).ravel() for k in ks]
@@ -796,7 +839,7 @@ class BeamModel:
             k_im = np.stack(flat[2:4]) / self.stiffness_unit
             omega = np.broadcast_to(omega, sh).ravel()
         n = omega.size
-        table_c, table_d = plan.tables(s_max)
+        table_c, table_d = plan.table.truncated(s_max)
         res = np.empty((len(tab.orders), n, plan.n_out, tab.n1 + tab.n2), complex)
         out = res.transpose(0, 2, 3, 1)  # (nj, n_out, nx, n) view the kernel writes into
         chunk = _FEW_CHUNK
@@ -805,7 +848,7 @@ class BeamModel:
             m = min(chunk, n - i)
             if m != ws.n:
                 ws = plan.workspace(m, keep=False)
-            ki = None if k_re is None else (k_re[:, i:i + m], k_im[:, i:i + m])
+            ki = contacts if k_re is None else (k_re[:, i:i + m], k_im[:, i:i + m])
             self._few_kernel(omega[i:i + m], plan, ws, table_c, table_d, out[..., i:i + m], ki)
         res = res.reshape((len(tab.orders),) + sh + res.shape[2:])
         return {j: res[jj] for jj, j in enumerate(tab.orders)}
@@ -855,7 +898,7 @@ class BeamModel:
                     pvec += get(y, "we", n)[:, None, :] * plan.e_col
                 else:
                     mul(get(y, "we", n)[:, None, :], plan.e_col, out=pvec)
-        kq, drive = plan.contact(omega, lam, ws, contacts)
+        kq, drive = plan.contact(omega, lam, ws, contacts, self)
         pr = plan.pr_c
         qmat, t22 = ws.qmat, ws.t22
         hn = hmat = yd = None
@@ -1110,8 +1153,8 @@ class _ContactPlan:
     are N(β)/den(β) with numerators and denominator linear in β = (1, k1c, k2c, k1c k2c). The
     frames are those of :meth:`BeamModel.contact_terms` (spring frame for rigid and cone-scalar
     tips, lever frame for cone-full); a tip height ≈ 0 (``kind`` ``general``) uses
-    :meth:`BeamModel.contact_terms` itself. ``k_re``, ``k_im`` (2,): k1c, k2c = k_re + iω k_im of
-    the model's one contact (None for a batch).
+    :meth:`BeamModel.contact_terms` itself. It depends on the probe, model and tip only (the springs
+    and dashpots enter per call), so it is shared by every contact stiffness.
     """
 
     def __init__(self, bm: BeamModel) -> None:
@@ -1121,9 +1164,6 @@ class _ContactPlan:
             tip = "rigid"
         n, t = apex_frame(bm.theta)
         self.n, self.t = n, t
-        one = bm._one_contact  # else k_re, k_im come per entry with each call
-        self.k_re = np.array([float(bm.k1), float(bm.k2)]) / su if one else None  # k1c, k2c = k_re + iω k_im
-        self.k_im = np.array([float(bm.c1), float(bm.c2)]) / su if one else None
         p_mat = None
         if h < 1e-6:
             self.kind = "general"
@@ -1181,26 +1221,20 @@ class _FewPlan:
     """
 
     def __init__(self, bm: BeamModel, table: _FewTable, x: np.ndarray, amps: np.ndarray) -> None:
-        self.bm, self.x, self.amps = bm, x, amps
+        self.x, self.amps, self.n_max = x, amps, bm.n_max
         self.n_out = amps.shape[0]
         u, e = amps[:, _U0], amps[:, _ES]
         self.has_u, self.has_e = bool(u.any()), bm._load_matrix is not None and bool(e.any())
         self.table = table.select(self.has_u, self.has_e)
         self.u_col, self.e_col = u[:, None] + 0j, e[:, None] + 0j
         self.u_eval, self.e_eval = u[None, :, None, None] + 0j, e[None, :, None, None] + 0j
-        self._tables: dict = {}
         cp = bm._contact_plan()
-        self.kind, self.k_re, self.k_im, self.mass = cp.kind, cp.k_re, cp.k_im, cp.mass
+        self.kind, self.mass = cp.kind, cp.mass
         self.p_mat, self.pr, self.pr_c = cp.p_mat, cp.pr, cp.pr_c
         ad, af = amps[:, (0, 1)].T, amps[:, (2, _FT)].T * bm.force_unit  # (2, n_out): sample and tip-force drives
         if cp.kind == "rigid":
             ck = cp.ck
             self.ck_rigid, self.ad_rigid, self.af_rigid = ck, ad, af
-            if bm._one_contact:
-                self.kq_re = (self.k_re[:, None] * ck)[:, :, None]
-                self.kq_im = (self.k_im[:, None] * ck)[:, :, None]
-                self.dr_re = (self.k_re[:, None] * ad + af)[:, :, None]
-                self.dr_im = (self.k_im[:, None] * ad)[:, :, None]
         elif cp.kind == "cone-scalar":
             self.cone = cp.cone
             self.ck, self.ad, self.af = cp.ck[:, :, None], ad[:, :, None], af[:, :, None]
@@ -1210,15 +1244,6 @@ class _FewPlan:
             dq = (np.einsum("rib,i,o->rob", keff, n, ad[0]) + np.einsum("rib,i,o->rob", keff, t, ad[1])
                   + np.einsum("rib,i,o->rob", s_op, n, af[0]) + np.einsum("rib,i,o->rob", s_op, t, af[1]))
             self.nd = dq.reshape(-1, 4)  # Dq·amplitudes·den on β, (2·n_out, 4)
-        self._last: tuple = (None, None)  # (s_max, tables) of the previous call
-
-    def tables(self, s_max: float) -> tuple[np.ndarray, np.ndarray]:
-        """Contiguous tables of the clamped segment and the overhang, truncated for |α|L ≤ ``s_max``."""
-        if s_max == self._last[0]:
-            return self._last[1]
-        hit = self.table.truncated(s_max)
-        self._last = (s_max, hit)
-        return hit
 
     def workspace(self, n: int, keep: bool = True) -> "_FewWorkspace":
         """The temporaries of :meth:`BeamModel._few_kernel` for blocks of ``n`` frequencies.
@@ -1228,7 +1253,7 @@ class _FewPlan:
         """
         tab = self.table
         key = (threading.get_ident(), n, tab.table_c.shape[0], tab.table_d.shape[0], self.n_out,
-               len(tab.orders), tab.n1, tab.n2, self.bm.n_max)
+               len(tab.orders), tab.n1, tab.n2, self.n_max)
         ws = _WORKSPACES.pop(key, None)
         if ws is None:
             ws = _FewWorkspace(self, n)
@@ -1240,15 +1265,16 @@ class _FewPlan:
         return ws
 
     def contact(self, omega: np.ndarray, lam: np.ndarray, ws: "_FewWorkspace",
-                contacts=None) -> tuple[np.ndarray, np.ndarray]:
+                contacts, bm: BeamModel) -> tuple[np.ndarray, np.ndarray]:
         """Kq (2, 2, n) and Dq·amplitudes (2, n_out, n) at the frequencies ``omega`` (λ = ``lam``).
 
-        ``contacts`` = (k_re, k_im), each (2, n): one contact per entry (k1c, k2c = k_re + iω k_im).
+        ``contacts`` = (k_re, k_im), each (2, n) (one contact per entry) or (2, 1) (one contact for
+        all): k1c, k2c = k_re + iω k_im; ``bm`` the model (for a tip height ≈ 0, kind ``general``).
         """
         n = omega.size
         kind = self.kind
-        k_re, k_im = (self.k_re[:, None], self.k_im[:, None]) if contacts is None else contacts
-        if kind == "rigid" and contacts is not None:
+        k_re, k_im = contacts
+        if kind == "rigid":
             kq, drive, ck, ad = ws.kq, ws.drive, self.ck_rigid, self.ad_rigid
             np.multiply(ck[:, :, None], k_re[:, None, :], out=kq.real)
             np.multiply(ck[:, :, None], k_im[:, None, :], out=kq.imag)
@@ -1257,15 +1283,8 @@ class _FewPlan:
             drive.real += self.af_rigid[:, :, None]
             np.multiply(ad[:, :, None], k_im[:, None, :], out=drive.imag)
             drive.imag *= omega
-        elif kind == "rigid":
-            kq = ws.kq
-            kq.real[...] = self.kq_re
-            np.multiply(self.kq_im, omega, out=kq.imag)
-            drive = ws.drive
-            drive.real[...] = self.dr_re
-            np.multiply(self.dr_im, omega, out=drive.imag)
         elif kind == "general":
-            _, kq, dq = self.bm.contact_terms(omega)
+            _, kq, dq = bm.contact_terms(omega)
             kq, drive = kq.transpose(1, 2, 0), (dq @ self.amps.T).transpose(1, 2, 0)
         else:
             kk = np.empty((2, n), complex)
@@ -1301,7 +1320,7 @@ class _FewWorkspace:
         tab, no = plan.table, plan.n_out
         nj = len(tab.orders)
         self.n = n
-        self.pw = np.empty((plan.bm.n_max, n), complex)
+        self.pw = np.empty((plan.n_max, n), complex)
         self.pw[0] = 1.0
         self.pw_f = self.pw.view(float)
         self.y_f = np.empty((tab.table_c.shape[0], 2 * n))

@@ -888,9 +888,9 @@ class BeamModel:
         tab, get, y = plan.table, plan.table.get, ws.y
         w = get(y, "w", n)  # (z..z‴ at x_c, [S₃, S₄], n)
         has_u, has_e = plan.has_u, plan.has_e
-        pvec = None  # particular state at x_c⁻ (base motion, load), (4, n_out, n)
+        pvec = None  # particular state at x_c⁻ (base motion, load), (4, n_out, n), next to w in ws.wx
         if has_u or has_e:
-            pvec = ws.pvec
+            pvec = ws.wx[:, 2:]
             if has_u:
                 mul(get(y, "wu", n)[:, None, :], plan.u_col, out=pvec)
             if has_e:
@@ -923,24 +923,25 @@ class BeamModel:
             _contract(gi, gm[:, 0:2], hmat, t22, small)
             if has_e:
                 hn = ws.hn
-                _contract(gi, get(yd, "ge", n)[:, None, :] * plan.e_col, hn, ws.t2n, small)
+                _contract(gi, mul(get(yd, "ge", n)[:, None, :], plan.e_col, out=ws.t2n_b), hn, ws.t2n, small)
             q2 = qmat[:, 0:2]
             _contract(pr[:, :, None], hmat, q2, t22, small)
             q2 += kq
         else:
             qmat[:, 0:2] = kq
-        # contact rows P R (y⁻ − y⁺) + Kq q = D: [Kq + P R hmat, P R] (z, z′, z″, z‴)⁻ = D − P R hn
-        mat = ws.mat
-        _contract(qmat, w, mat, t22, small)
-        rhs, tn = ws.rhs, ws.t2n
-        if hn is None and pvec is None:
-            rhs = drive
+        # contact rows P R (y⁻ − y⁺) + Kq q = D: [Kq + P R hmat, P R] (z, z′, z″, z‴)⁻ = D − P R hn,
+        # y⁻ = w (a, b) + pvec: one product of qmat with [w, pvec + (0, hn)]
+        tn = ws.t2n
+        if pvec is None:
+            mat, rhs = ws.mat, drive
+            _contract(qmat, w, mat, t22, small)
         else:
-            rhs[...] = drive
-            if hn is not None:
-                rhs -= _contract(pr[:, :, None], hn, tn, ws.t2n_b, small)
-            if pvec is not None:
-                rhs -= _contract(qmat, pvec, tn, ws.t2n_b, small)
+            wx, mx = ws.wx, ws.mx
+            wx[:, 0:2] = w
+            if hn is not None:  # (rows 2, 3 of wx[:, 2:] are not used below: the overhang starts from z, z′)
+                pvec[2:4] += hn
+            _contract(qmat, wx, mx, ws.t2x, small)
+            mat, rhs = mx[:, 0:2], sub(drive, mx[:, 2:], out=ws.rhs)
         with np.errstate(divide="ignore", invalid="ignore"):  # scaled partial pivoting
             mag, scale = ws.mag, ws.scale
             np.abs(mat, out=mag)
@@ -968,9 +969,10 @@ class BeamModel:
             if has_e:
                 o1 += mul(get(y, "e1e", n)[:, None], plan.e_eval, out=t1)
         if tab.n2:
-            state = _contract(w, ab, ws.state, ws.t4n, small)  # z..z‴ at x_c⁻, (4, n_out, n)
+            rows = 4 if tab.cubic is not None else 2  # z..z‴ (m2) or z, z′ at x_c⁻, (rows, n_out, n)
+            state = _contract(w[:rows], ab, ws.state[:rows], ws.t4n[:rows], small)
             if pvec is not None:
-                state += pvec
+                state += pvec[:rows]
             o2 = out[:, :, tab.s2]
             if tab.cubic is not None:  # m2: Eq. S11 from the state at x_c⁻
                 o2[...] = (tab.cubic[:, :, None, :, None] * state[None, :, :, None, :]).sum(1)
@@ -1277,12 +1279,16 @@ class _FewPlan:
         if kind == "rigid":
             kq, drive, ck, ad = ws.kq, ws.drive, self.ck_rigid, self.ad_rigid
             np.multiply(ck[:, :, None], k_re[:, None, :], out=kq.real)
-            np.multiply(ck[:, :, None], k_im[:, None, :], out=kq.imag)
-            kq.imag *= omega
             np.multiply(ad[:, :, None], k_re[:, None, :], out=drive.real)
             drive.real += self.af_rigid[:, :, None]
-            np.multiply(ad[:, :, None], k_im[:, None, :], out=drive.imag)
-            drive.imag *= omega
+            if k_im.shape[1] == 1:  # one contact: constant · ω
+                np.multiply(ck[:, :, None] * k_im[:, None, :], omega, out=kq.imag)
+                np.multiply(ad[:, :, None] * k_im[:, None, :], omega, out=drive.imag)
+            else:
+                np.multiply(ck[:, :, None], k_im[:, None, :], out=kq.imag)
+                kq.imag *= omega
+                np.multiply(ad[:, :, None], k_im[:, None, :], out=drive.imag)
+                drive.imag *= omega
         elif kind == "general":
             _, kq, dq = bm.contact_terms(omega)
             kq, drive = kq.transpose(1, 2, 0), (dq @ self.amps.T).transpose(1, 2, 0)
@@ -1309,7 +1315,7 @@ class _FewPlan:
                 kq *= inv
                 drive *= inv
         if self.mass is not None:
-            kq = kq + self.mass * lam
+            kq += np.multiply(self.mass, lam, out=ws.t22)
         return kq, drive
 
 
@@ -1329,7 +1335,9 @@ class _FewWorkspace:
         c = complex
         self.kq, self.gi, self.hmat, self.t22, self.mat = (np.empty((2, 2, n), c) for _ in range(5))
         self.drive, self.hn, self.t2n, self.t2n_b, self.rhs, self.ab = (np.empty((2, no, n), c) for _ in range(6))
-        self.pvec, self.state, self.t4n, self.coef = (np.empty((4, no, n), c) for _ in range(4))
+        self.state, self.t4n, self.coef = (np.empty((4, no, n), c) for _ in range(3))
+        self.wx = np.empty((4, 2 + no, n), c)  # [w, particular state] at x_c⁻
+        self.mx, self.t2x = np.empty((2, 2 + no, n), c), np.empty((2, 2 + no, n), c)
         self.qmat = np.empty((2, 4, n), c)
         self.v1, self.v2 = np.empty(n, c), np.empty(n, c)
         self.mag, self.scale = np.empty((2, 2, n)), np.empty((2, n))

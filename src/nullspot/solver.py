@@ -849,7 +849,8 @@ class BeamModel:
             if m != ws.n:
                 ws = plan.workspace(m, keep=False)
             ki = contacts if k_re is None else (k_re[:, i:i + m], k_im[:, i:i + m])
-            self._few_kernel(omega[i:i + m], plan, ws, table_c, table_d, out[..., i:i + m], ki)
+            self._few_kernel(omega[i:i + m], plan, ws, table_c, table_d, out[..., i:i + m], ki,
+                             wide=tab.n1 + tab.n2 >= _FEW_WIDE and tab.n1 + tab.n2 > m)
         res = res.reshape((len(tab.orders),) + sh + res.shape[2:])
         return {j: res[jj] for jj, j in enumerate(tab.orders)}
 
@@ -862,10 +863,13 @@ class BeamModel:
         return not bool(np.all(np.abs(det) >= 1e-6 * (np.abs(d1) ** 2 + np.abs(d2 * d4))))
 
     def _few_kernel(self, omega, plan: "_FewPlan", ws: "_FewWorkspace", table_c, table_d, out,
-                    contacts=None) -> None:
+                    contacts=None, wide: bool = False) -> None:
         """One block of :meth:`_few_fields`: all temporaries live in the reused workspace ``ws``.
 
         ``contacts`` = (k_re, k_im), each (2, n), for a batch of contacts (None: the model's one contact).
+        ``wide`` (many positions, few frequencies): the fields at the positions come from one real
+        matrix product of the positions' table (rows (order, position), columns (basis, λ^k)) with
+        the coefficients × λ^k, instead of basis values per frequency (:meth:`_FewTable.wide`).
         """
         mul, sub = np.multiply, np.subtract
         n = omega.size
@@ -884,8 +888,11 @@ class BeamModel:
             mul(pw[1:1 + m], pw[have - 1], out=pw[have:have + m])
             have += m
         wf = ws.pw_f[:nt]
-        np.matmul(table_c, wf[:nt_c], out=ws.y_f)  # every basis value of the clamped segment
         tab, get, y = plan.table, plan.table.get, ws.y
+        if wide:  # the values at x_c (and the overhang's end) only
+            np.matmul(table_c[:tab.solve_c], wf[:nt_c], out=ws.y_f[:tab.solve_c])
+        else:
+            np.matmul(table_c, wf[:nt_c], out=ws.y_f)  # every basis value of the clamped segment
         w = get(y, "w", n)  # (z..z‴ at x_c, [S₃, S₄], n)
         has_u, has_e = plan.has_u, plan.has_e
         pvec = None  # particular state at x_c⁻ (base motion, load), (4, n_out, n), next to w in ws.wx
@@ -903,7 +910,10 @@ class BeamModel:
         qmat, t22 = ws.qmat, ws.t22
         hn = hmat = yd = None
         if nt_d:
-            np.matmul(table_d, wf[:nt_d], out=ws.yd_f)
+            if wide:
+                np.matmul(table_d[:tab.solve_d], wf[:nt_d], out=ws.yd_f[:tab.solve_d])
+            else:
+                np.matmul(table_d, wf[:nt_d], out=ws.yd_f)
             yd = ws.yd
             gm = get(yd, "g", n)  # z″, z‴ of S₁..S₄ at the overhang's end, (2, 4, n)
             g00, g01, g10, g11 = gm[0, 2], gm[0, 3], gm[1, 2], gm[1, 3]
@@ -958,7 +968,12 @@ class BeamModel:
             sub(rhs[0], mul(mat[0, 1], ab[1], out=ab[0]), out=ab[0])
             ab[0] /= mat[0, 0]
         # exactly at an undamped eigenfrequency the system is singular and the state infinite
-        if tab.n1:
+        if wide:
+            w1, w2 = tab.wide(nt_c, nt_d)
+        if tab.n1 and wide:
+            cb = [ab[0], ab[1]] + ([plan.u_col] if has_u else []) + ([plan.e_col] if has_e else [])
+            _wide_product(w1, cb, pw[:nt_c], out[:, :, tab.s1])
+        elif tab.n1:
             e1 = get(y, "e1", n)  # (nj, 2, n1, n)
             o1 = out[:, :, tab.s1]
             t1 = ws.t_e1
@@ -983,6 +998,9 @@ class BeamModel:
                 if hn is not None:
                     coef[2:4] += hn
                 np.negative(coef[2:4], out=coef[2:4])
+                if wide:
+                    _wide_product(w2, list(coef) + ([plan.e_col] if has_e else []), pw[:nt_d], o2)
+                    return
                 e2 = get(yd, "e2", n)
                 t2 = ws.t_e2
                 mul(e2[:, 0, None], coef[0, None, :, None], out=o2)
@@ -990,6 +1008,19 @@ class BeamModel:
                     o2 += mul(e2[:, k, None], coef[k, None, :, None], out=t2)
                 if has_e:
                     o2 += mul(get(yd, "e2e", n)[:, None], plan.e_eval, out=t2)
+
+
+def _wide_product(table: np.ndarray, coefs: list, pw: np.ndarray, out: np.ndarray) -> None:
+    """out (nj, n_out, nx, n) = Σ_(b,k) table[(j, x), (b, k)] · coefs[b] λ^k: the fields of one segment
+    from its :meth:`_FewTable.wide` table, coefficients ``coefs`` (each broadcasting to (n_out, n))
+    and λ-powers ``pw`` (nt, n), as one real matrix product."""
+    nj, n_out, nx, n = out.shape
+    cb = np.empty((len(coefs), n_out, n), complex)
+    for b, c in enumerate(coefs):
+        cb[b] = c
+    cmat = (cb[:, None] * pw[None, :, None, :]).reshape(-1, n_out * n)  # (basis·nt, n_out·n)
+    res = (table @ cmat.view(float)).view(complex)  # (nj·nx, n_out·n)
+    out[...] = res.reshape(nj, nx, n_out, n).transpose(0, 2, 1, 3)
 
 
 #: :meth:`BeamModel.local_fields`: 1/(4n+k)! (k = 0..3 for S₁..S₄, n = 0..2), the powers of h of
@@ -1005,6 +1036,9 @@ _ADJ_SIGN = np.array([[1.0, -1.0], [-1.0, 1.0]])[:, :, None]
 _ADJ_ROWS, _ADJ_COLS = np.array([[1, 0], [1, 0]]), np.array([[3, 3], [2, 2]])
 #: The adjugate of a stack of 2×2 matrices laid out (n, 2, 2): adj = a[:, _ADJ_I, _ADJ_J] * _ADJ_S.
 _ADJ_I, _ADJ_J, _ADJ_S = np.array([[1, 0], [1, 0]]), np.array([[1, 1], [0, 0]]), np.array([[1.0, -1.0], [-1.0, 1.0]])
+#: From this many positions (and more positions than frequencies) the kernel evaluates the fields
+#: as one matrix product with the positions' table (``wide``).
+_FEW_WIDE = 32
 #: Up to this many frequencies per block the kernel prefers fewer, larger numpy operations.
 _FEW_SMALL = 256
 #: Workspaces of the few-position kernel kept for reuse (process-wide, least recently used dropped).
@@ -1102,7 +1136,7 @@ class _FewTable:
         if not has_e:
             skip |= {"we", "e1e", "ge", "e2e"}
         out = object.__new__(_FewTable)
-        out.__dict__.update({k: v for k, v in self.__dict__.items() if k not in ("_all", "_selected", "_truncated", "_complex_t")})
+        out.__dict__.update({k: v for k, v in self.__dict__.items() if k not in ("_all", "_selected", "_truncated", "_complex_t", "_wide")})
         out.blocks = {}
         tables = []
         for src in self._all:
@@ -1116,8 +1150,38 @@ class _FewTable:
                 start += flat.shape[0]
             tables.append(np.ascontiguousarray(np.concatenate(rows)) if rows else np.zeros((0, self.nmax)))
         out.table_c, out.table_d = tables
+        # the rows of the values at x_c and at the overhang's end come first in each table
+        out.solve_c = sum(v[1] - v[0] for k, v in out.blocks.items() if k in ("w", "wu", "we"))
+        out.solve_d = sum(v[1] - v[0] for k, v in out.blocks.items() if k in ("g", "ge"))
         self._selected[key] = out
         return out
+
+    def wide(self, nt_c: int, nt_d: int) -> tuple[np.ndarray, np.ndarray]:
+        """The position blocks rearranged for :func:`_wide_product` (cached): rows (order, position),
+        columns (basis, k) with the bases S₃, S₄ (, S₁, P₁) of the clamped segment and S₁..S₄ (, P₂)
+        of the overhang, truncated to ``nt_c`` and ``nt_d`` terms."""
+        cache = self.__dict__.setdefault("_wide", {})
+        hit = cache.get((nt_c, nt_d))
+        if hit is not None:
+            return hit
+        nj = len(self.orders)
+
+        def block(src, name, nt, nx):
+            if name not in self.blocks:
+                return None
+            start, stop, shape = self.blocks[name]
+            rows = src[start:stop, :nt].reshape(shape[:1] + (-1, nx, nt))  # (nj, basis, nx, nt)
+            return rows.transpose(0, 2, 1, 3)
+
+        parts1 = [b for b in (block(self.table_c, k, nt_c, self.n1) for k in ("e1", "e1u", "e1e")) if b is not None]
+        parts2 = [b for b in (block(self.table_d, k, nt_d, self.n2) for k in ("e2", "e2e")) if b is not None]
+        w1 = (np.ascontiguousarray(np.concatenate(parts1, axis=2).reshape(nj * self.n1, -1)) if parts1
+              else np.zeros((0, 0)))
+        w2 = (np.ascontiguousarray(np.concatenate(parts2, axis=2).reshape(nj * self.n2, -1)) if parts2
+              else np.zeros((0, 0)))
+        hit = cache[(nt_c, nt_d)] = (w1, w2)
+        return hit
+
 
     def truncated(self, s_max: float) -> tuple[np.ndarray, np.ndarray]:
         """Contiguous (table_c, table_d) truncated to the terms needed for |α|L ≤ ``s_max`` (cached)."""

@@ -277,21 +277,19 @@ def operating_points_batch(
         grid_fields = np.stack([np.stack([f[j][0, 0] for j in range(4)]), np.stack([f[j][1, 1] for j in range(4)])])
     fr = {j: f[j].reshape(nb, 2, 2, -1)[:, 0, 0] for j in (0, 1)}
     fq = {j: f[j].reshape(nb, 2, 2, -1)[:, 1, 1] for j in (0, 1)}
-    vals, om, amps, order, group, lo, hi, kink = [], [], [], [], [], [], [], []
-    for _, drive, j, slope in _POINTS:
-        piezo = drive == "piezo"
-        group.append(np.full(nb, 0 if piezo else 1))
-        vals.append((fr if piezo else fq)[j])
-        om.append(om_r if piezo else om_q)
-        amps.append(np.broadcast_to(drives[drive], (nb, len(PIEZO_UNIT))))
-        order.append(np.full(nb, j))
-        w = swin if slope else dwin
-        lo.append(np.full(nb, w[0]))
-        hi.append(np.full(nb, w[1]))
-        kink.append(np.full(nb, xc if slope else np.nan))
-    cat = np.concatenate
-    m = find_minima(grid, cat(vals), (cat(lo), cat(hi)), kink=cat(kink),
-                    field=_beam_field(bm, solution, cat(om), cat(amps), cat(order), cat(group), grid, grid_fields))
+    # the four searches of all entries as one: rows entry + nb·point, in the order of _POINTS
+    piezo = np.array([drive == "piezo" for _, drive, _, _ in _POINTS])
+    slope = np.array([s for *_, s in _POINTS])
+    order = np.repeat([j for _, _, j, _ in _POINTS], nb)
+    group = np.repeat(np.where(piezo, 0, 1), nb)
+    vals = np.concatenate([(fr if p else fq)[j] for p, (_, _, j, _) in zip(piezo, _POINTS)])
+    om = np.where(group == 0, np.tile(om_r, 4), om_q[0])
+    amps = np.stack([drives[drive] for _, drive, _, _ in _POINTS])[np.repeat(np.arange(4), nb)]
+    lo = np.repeat(np.where(slope, swin[0], dwin[0]), nb)
+    hi = np.repeat(np.where(slope, swin[1], dwin[1]), nb)
+    kink = np.repeat(np.where(slope, xc, np.nan), nb)
+    m = find_minima(grid, vals, (lo, hi), kink=kink,
+                    field=_beam_field(bm, solution, om, amps, order, group, grid, grid_fields))
     reb = rebound(np.abs(fr[0]))
     L = bm.probe.length
     return [

@@ -248,17 +248,16 @@ def _chebyshev_root(vals: np.ndarray, iters: int = 8):
     step = _FINE[1] - _FINE[0]
     f_lo = np.take_along_axis(fine, j[..., None], -1)[..., 0]
     f_hi = np.take_along_axis(fine, j[..., None] + 1, -1)[..., 0]
+    a = _taylor(c, j)
     with np.errstate(divide="ignore", invalid="ignore"):
         tau = _clamp(step * f_lo / (f_lo - f_hi), 0.0, step)
-    a = _taylor(c, j)
-    for _ in range(iters):
-        p, dp = _horner(a, tau, 1)
-        with np.errstate(divide="ignore", invalid="ignore"):
+        for _ in range(iters):
+            p, dp = _horner(a, tau, 1)
             tn = _clamp(tau - p / dp, 0.0, step)
-        done = np.abs(tn - tau) <= 1e-14
-        tau = tn
-        if np.all(done):
-            break
+            done = np.abs(tn - tau) <= 1e-14
+            tau = tn
+            if np.all(done):
+                break
     return _FINE[j] + tau, ok
 
 
@@ -280,19 +279,22 @@ def complex_eigenfrequency(bm: BeamModel, f_start: np.ndarray, maxiter: int = 60
     active = np.isfinite(w)
     for _ in range(maxiter):
         h = 1e-4 * np.abs(w)
-        d = bm.determinant(w[..., None] + h[..., None] * np.array([-1.0, 0.0, 1.0]), analytic=True)
+        d = bm.determinant(w[..., None] + h[..., None] * _PARABOLA, analytic=True)
         dm, d0, dp = d[..., 0], d[..., 1], d[..., 2]
         d1 = (dp - dm) / (2 * h)
         d2 = (dp - 2 * d0 + dm) / (2 * h * h)
         root = np.sqrt(d1 * d1 - 4 * d0 * d2)
         den = np.where(np.abs(d1 + root) >= np.abs(d1 - root), d1 + root, d1 - root)
         with np.errstate(divide="ignore", invalid="ignore"):
-            step = np.where(active & (den != 0), -2 * d0 / np.where(den != 0, den, 1), 0)
-        step = np.where(np.isfinite(step), step, 0)
+            step = -2 * d0 / den
+        step = np.where(active & np.isfinite(step), step, 0)  # den = 0: no step
         w = w + step
         if np.all(np.abs(step) <= 1e-7 * np.abs(w)):
             break
     return w / (2 * np.pi)
+
+
+_PARABOLA = np.array([-1.0, 0.0, 1.0])
 
 
 def _zoom_peak(point_abs, f_center, half_width, npts: int = 17, rounds: int = 5):
@@ -347,19 +349,18 @@ def damped_peak(bm: BeamModel, f_center: np.ndarray, half_width: np.ndarray, pol
     a = _taylor(c, j)
     step = _FINE[1] - _FINE[0]
     tau = np.zeros(fc.shape)
-    for _ in range(8):
-        p, dp, d2p = _horner(a, tau)
-        u = u0 + u1 * tau
-        pp = np.real(np.conj(p) * dp)
-        n0 = pp * np.abs(u) ** 2 - np.abs(p) ** 2 * u1 * u.real
-        n1 = (np.abs(dp) ** 2 + np.real(np.conj(p) * d2p)) * np.abs(u) ** 2 - np.abs(p) ** 2 * u1 * u1
-        with np.errstate(divide="ignore", invalid="ignore"):
-            tn = _clamp(tau - n0 / n1, -step, step)
-        tn = np.where(n1 < 0, tn, tau)  # a maximum only
-        done = np.abs(tn - tau) <= 1e-14
-        tau = tn
-        if np.all(done):
-            break
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for _ in range(8):
+            p, dp, d2p = _horner(a, tau)
+            u = u0 + u1 * tau
+            au2, ap2 = np.abs(u) ** 2, np.abs(p) ** 2
+            n0 = np.real(np.conj(p) * dp) * au2 - ap2 * u1 * u.real
+            n1 = (np.abs(dp) ** 2 + np.real(np.conj(p) * d2p)) * au2 - ap2 * u1 * u1
+            tn = np.where(n1 < 0, _clamp(tau - n0 / n1, -step, step), tau)  # a maximum only
+            done = np.abs(tn - tau) <= 1e-14
+            tau = tn
+            if np.all(done):
+                break
     # a maximum on the window's edge (the peak lies outside it, e.g. Q near 1/√2) stays there
     out = fc + hw * np.where(j_max == j, _FINE[j] + tau, _FINE[j_max])
     bad = np.nonzero(~ok)[0]

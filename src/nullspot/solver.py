@@ -533,11 +533,11 @@ class BeamModel:
         om = np.broadcast_to(omega, sh).ravel()
         n = om.size
         lam = self.lam_scale * (om * om - 1j * g * om)
-        with np.errstate(over="ignore", invalid="ignore"):
-            s_max = float(np.max(np.abs(lam))) ** 0.25
-        if not math.isfinite(s_max):
-            s_max = ser.MAX_ALPHA_L
-        tab_c, tab_d = _few_table(self, np.zeros(0), ()).select(False, False).complex_t(s_max)
+        w_max = float(np.max(np.abs(om)))  # |λ| ≤ m L³/EI |ω| (|ω| + g): a bound on |α|L for the terms
+        s_max = (self.lam_scale * w_max * (w_max + g)) ** 0.25 if math.isfinite(w_max) else ser.MAX_ALPHA_L
+        if cp.det_table is None:
+            cp.det_table = _few_table(self, np.zeros(0), ()).select(False, False)
+        tab_c, tab_d = cp.det_table.complex_t(s_max)
         pw = ser.lambda_powers(lam, max(tab_c.shape[0], tab_d.shape[0], 2))  # (n, nt)
         w = (pw[:, :tab_c.shape[0]] @ tab_c).reshape(n, 4, 2)  # z..z‴ of S₃, S₄ at x_c
         phi = w[:, 0:2]
@@ -1230,6 +1230,7 @@ class _ContactPlan:
             tip = "rigid"
         n, t = apex_frame(bm.theta)
         self.n, self.t = n, t
+        self.det_table = None  # the values at x_c and the overhang's end (BeamModel._determinant)
         p_mat = None
         if h < 1e-6:
             self.kind = "general"

@@ -9,7 +9,8 @@ and prints numba's import and compile cost, which a user pays once per process (
 machine with ``cache=True``). numba is not a dependency of nullspot; the script says so and exits
 when it is missing.
 
-Run: python benchmarks/bench_jit_prototype.py
+Run: python benchmarks/bench_jit_prototype.py [--cache]   (--cache: numba's on-disk cache, so a second
+run shows the warm start: import plus loading the compiled kernel)
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from bench_solver import cpu_best  # noqa: E402
 import nullspot as ns  # noqa: E402
 
 
-def build():
+def build(cache: bool = False):
     here = Path(__file__).resolve().parent
     saved = list(sys.path)  # benchmarks/coverage.py would shadow the coverage package numba imports
     sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != here]
@@ -43,7 +44,7 @@ def build():
     finally:
         sys.path[:] = saved
 
-    @numba.njit(cache=False)
+    @numba.njit(cache=cache)
     def kernel(omega, ls, g, tc, td, kre, kim, ck, ad, af, pr, out):  # pragma: no cover - timing only
         n = omega.size
         c_rows, nt = tc.shape
@@ -94,7 +95,7 @@ def build():
 
 def main() -> int:
     try:
-        kernel, t_import = build()
+        kernel, t_import = build(cache="--cache" in sys.argv[1:])
     except ImportError:
         print("numba is not installed: nothing to measure (pip install numba to run this prototype)")
         return 0
@@ -108,8 +109,9 @@ def main() -> int:
     for n in (20, 2000):
         om = 2 * np.pi * np.linspace(10e3, 700e3, n)
         s_max = (bm.lam_scale * om.max() * np.hypot(om.max(), bm.g)) ** 0.25
-        tc, td = plan.tables(s_max)
-        args = (om, bm.lam_scale, bm.g, tc, td, plan.k_re, plan.k_im, plan.ck_rigid,
+        tc, td = plan.table.truncated(s_max)
+        k_re, k_im = (k[:, 0].copy() for k in bm._springs())
+        args = (om, bm.lam_scale, bm.g, tc, td, k_re, k_im, plan.ck_rigid,
                 plan.ad_rigid[:, 0].copy(), plan.af_rigid[:, 0].copy(), plan.pr)
         out = np.empty((4, n), complex)
         t0 = time.process_time()

@@ -38,6 +38,8 @@ def n_terms(s_max: float, tol: float = 1e-18) -> int:
     log_tol = log(tol)
     # start from the tabulated bound (the stopping values log s_n grow with n), then check exactly
     n = 2 + bisect_left(_LOG_S_STOP, ls) if tol == 1e-18 else 2
+    if tol == 1e-18 and 3 <= n < len(_LOG_S_STOP) and _LOG_S_STOP[n - 3] + 1e-9 < ls <= _LOG_S_STOP[n - 2] - 1e-9:
+        return n + 1  # clear of both tabulated bounds: the checks below would not move n
     while n > 2 and not 4 * (n - 1) * ls - lgamma(4 * (n - 1) + 1.0) > log_tol:
         n -= 1
     while 4 * n * ls - lgamma(4 * n + 1.0) > log_tol:
@@ -167,7 +169,7 @@ def lambda_powers(lam: np.ndarray, n: int) -> np.ndarray:
     out = np.empty(lam.shape + (n,), complex)
     out[..., 0] = 1.0
     out[..., 1:] = lam[..., None]
-    return np.cumprod(out, axis=-1, out=out)
+    return out.cumprod(axis=-1, out=out)
 
 
 def series_sum(powers: np.ndarray, terms, orders, *, shared_positions: bool = True,

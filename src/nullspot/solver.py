@@ -504,12 +504,11 @@ class BeamModel:
         """:meth:`determinant` (of :meth:`undamped` when ``damped`` is False) without assembling the 4×4 system.
 
         With the contact rows A₁ = [M₀, −P R] (M₀ = P R Φ″‴ + Kq Φ, Φ = z..z‴ of S₃, S₄ at x_c) and
-        the free-end rows A₂ = [G₂₁ Φ, G₂₂] (z″, z‴ of S₁..S₄ at the overhang's end), det A =
-        det G₂₂ · det(M₀ + P R G₂₂⁻¹ G₂₁ Φ), which for 2×2 blocks is the entire expression
-        d·det M₀ + tr(adj M₀ · Y) + det(P R) det G₂₁ det Φ with d = det G₂₂ and Y = P R adj(G₂₂) G₂₁ Φ
-        (no division). Φ and G are λ-series from the model's table (:class:`_FewTable`), Kq from
-        :class:`_ContactPlan`; ω may be complex. Not analytic: divided by the product of the 4×4
-        system's row maxima, as :meth:`assemble` scales it.
+        the free-end rows A₂ = [G₂₁ Φ, G₂₂] (z″, z‴ of S₁..S₄ at the overhang's end), det A is the
+        Laplace expansion along A₁: Σ over column pairs S of ± det A₁[:, S] · det A₂[:, S̄] — products
+        of entire functions, no division, so analytic in ω. Φ and G are λ-series from the model's
+        table (:class:`_FewTable`), Kq from :class:`_ContactPlan`; ω may be complex. Not analytic:
+        divided by the product of the 4×4 system's row maxima, as :meth:`assemble` scales it.
         """
         omega = np.asarray(omega)
         cp = self._contact_plan()
@@ -530,10 +529,10 @@ class BeamModel:
             su = self.stiffness_unit
             k_re = np.stack([np.broadcast_to(k, sh).ravel() for k in ks[0:2]]) / su
             k_im = np.stack([np.broadcast_to(k, sh).ravel() for k in ks[2:4]]) / su if damped else 0.0
-        om = np.broadcast_to(omega, sh).ravel()
+        om = (omega if omega.shape == sh else np.broadcast_to(omega, sh)).ravel()
         n = om.size
         lam = self.lam_scale * (om * om - 1j * g * om)
-        w_max = float(np.max(np.abs(om)))  # |λ| ≤ m L³/EI |ω| (|ω| + g): a bound on |α|L for the terms
+        w_max = float(np.abs(om).max())  # |λ| ≤ m L³/EI |ω| (|ω| + g): a bound on |α|L for the terms
         s_max = (self.lam_scale * w_max * (w_max + g)) ** 0.25 if math.isfinite(w_max) else ser.MAX_ALPHA_L
         if cp.det_table is None:
             cp.det_table = _few_table(self, np.zeros(0), ()).select(False, False)
@@ -541,22 +540,21 @@ class BeamModel:
         pw = ser.lambda_powers(lam, max(tab_c.shape[0], tab_d.shape[0], 2))  # (n, nt)
         w = (pw[:, :tab_c.shape[0]] @ tab_c).reshape(n, 4, 2)  # z..z‴ of S₃, S₄ at x_c
         phi = w[:, 0:2]
-        pr = cp.pr
-        m0 = pr @ w[:, 2:4] + cp.kq(om, lam, k_re, k_im) @ phi
-        det = m0[:, 0, 0] * m0[:, 1, 1] - m0[:, 0, 1] * m0[:, 1, 0]
-        if tab_d.shape[1]:
+        m0 = cp.pr @ w[:, 2:4] + cp.kq(om, lam, k_re, k_im) @ phi
+        if tab_d.shape[1]:  # Laplace expansion along the contact rows: Σ ± minor(top) · complementary minor(bottom)
             gm = (pw[:, :tab_d.shape[0]] @ tab_d).reshape(n, 2, 4)  # z″, z‴ of S₁..S₄ at the overhang's end
-            g21, g22 = gm[:, :, 0:2], gm[:, :, 2:4]
-            gphi = g21 @ phi
-            y = pr @ ((g22[:, _ADJ_I, _ADJ_J] * _ADJ_S) @ gphi)
-            det *= g22[:, 0, 0] * g22[:, 1, 1] - g22[:, 0, 1] * g22[:, 1, 0]
-            det += np.sum(m0[:, _ADJ_I, _ADJ_J] * _ADJ_S * np.swapaxes(y, 1, 2), axis=(1, 2))
-            det += ((pr[0, 0] * pr[1, 1] - pr[0, 1] * pr[1, 0]) * (g21[:, 0, 0] * g21[:, 1, 1] - g21[:, 0, 1] * g21[:, 1, 0])
-                    * (phi[:, 0, 0] * phi[:, 1, 1] - phi[:, 0, 1] * phi[:, 1, 0]))
-        if not analytic:  # the row maxima of the 4×4 system
-            scale = np.prod(np.maximum(np.abs(m0).max(axis=2), cp.pr_row), axis=1)
-            if tab_d.shape[1]:
-                scale *= np.prod(np.maximum(np.abs(gphi).max(axis=2), np.abs(g22).max(axis=2)), axis=1)
+            top = np.concatenate([m0, np.broadcast_to(-cp.pr, (n, 2, 2))], axis=2)  # [M₀, −P R]
+            bottom = np.concatenate([gm[:, :, 0:2] @ phi, gm[:, :, 2:4]], axis=2)  # [G₂₁ Φ, G₂₂]
+            det = (_minors(top) * _minors(bottom)[:, ::-1]) @ _LAPLACE_SIGN
+        else:  # m1, m2: the free-end rows are z″⁺ = z‴⁺ = 0
+            top, bottom = m0, None
+            det = m0[:, 0, 0] * m0[:, 1, 1] - m0[:, 0, 1] * m0[:, 1, 0]
+        if not analytic:  # divided by the row maxima of the 4×4 system
+            if bottom is None:
+                top = np.concatenate([m0, np.broadcast_to(-cp.pr, (n, 2, 2))], axis=2)
+            scale = np.prod(np.abs(top).max(axis=2), axis=1)
+            if bottom is not None:
+                scale *= np.prod(np.abs(bottom).max(axis=2), axis=1)
             det = det / scale
         return det.reshape(sh)
 
@@ -1034,8 +1032,16 @@ _LOCAL_GL_W = np.polynomial.legendre.leggauss(6)[1] / 2.0
 #: in the overhang's (2, 4, n) block G (G₂₂ = columns 2, 3).
 _ADJ_SIGN = np.array([[1.0, -1.0], [-1.0, 1.0]])[:, :, None]
 _ADJ_ROWS, _ADJ_COLS = np.array([[1, 0], [1, 0]]), np.array([[3, 3], [2, 2]])
-#: The adjugate of a stack of 2×2 matrices laid out (n, 2, 2): adj = a[:, _ADJ_I, _ADJ_J] * _ADJ_S.
-_ADJ_I, _ADJ_J, _ADJ_S = np.array([[1, 0], [1, 0]]), np.array([[1, 1], [0, 0]]), np.array([[1.0, -1.0], [-1.0, 1.0]])
+#: Column pairs (i < j) of a 2×4 block, in the order whose reverse is the complementary pairs, and the
+#: signs (−1)^(i+j+1) of the Laplace expansion of a 4×4 determinant along its first two rows.
+_PAIR_I, _PAIR_J = np.array([0, 0, 0, 1, 1, 2]), np.array([1, 2, 3, 2, 3, 3])
+_LAPLACE_SIGN = np.array([1.0, -1.0, 1.0, 1.0, -1.0, 1.0])
+
+
+def _minors(rows: np.ndarray) -> np.ndarray:
+    """The six 2×2 minors (n, 6) of a stack of 2×4 blocks (n, 2, 4), columns in :data:`_PAIR_I`/`_PAIR_J` order."""
+    a, b = rows[:, 0], rows[:, 1]
+    return a[:, _PAIR_I] * b[:, _PAIR_J] - a[:, _PAIR_J] * b[:, _PAIR_I]
 #: From this many positions (and more positions than frequencies) the kernel evaluates the fields
 #: as one matrix product with the positions' table (``wide``).
 _FEW_WIDE = 32
@@ -1136,7 +1142,7 @@ class _FewTable:
         if not has_e:
             skip |= {"we", "e1e", "ge", "e2e"}
         out = object.__new__(_FewTable)
-        out.__dict__.update({k: v for k, v in self.__dict__.items() if k not in ("_all", "_selected", "_truncated", "_complex_t", "_wide")})
+        out.__dict__.update({k: v for k, v in self.__dict__.items() if k not in ("_all", "_selected", "_truncated", "_complex_t", "_complex_last", "_wide")})
         out.blocks = {}
         tables = []
         for src in self._all:
@@ -1196,12 +1202,16 @@ class _FewTable:
 
     def complex_t(self, s_max: float) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`truncated` transposed to (terms, rows) and complex, for λ-powers laid out (n, terms) (cached)."""
+        last = self.__dict__.get("_complex_last")
+        if last is not None and last[0] == s_max:
+            return last[1]
         c, d = self.truncated(s_max)
         cache = self.__dict__.setdefault("_complex_t", {})
         key = (c.shape[1], d.shape[1])
         hit = cache.get(key)
         if hit is None:
             hit = cache[key] = (np.ascontiguousarray(c.T) + 0j, np.ascontiguousarray(d.T) + 0j)
+        self._complex_last = (s_max, hit)
         return hit
 
     def get(self, y: np.ndarray, name: str, n: int) -> np.ndarray:
@@ -1255,7 +1265,6 @@ class _ContactPlan:
             p_mat = np.asarray(bm.contact_terms(np.array([1.0]))[0]).reshape(-1, 2, 2)[0]
         self.p_mat, self.pr = p_mat, p_mat @ _JUMP  # P and P R (R of _JUMP)
         self.pr_c = self.pr + 0j
-        self.pr_row = np.max(np.abs(self.pr), axis=1)  # row maxima of −P R in the 4×4 system
         self.mass = None
         if bm.tip_mass_ratio:  # Kq += P diag(−m_T/m λ, −(H/4)² m_T/m λ) (Eqs. S6, S8)
             mvec = np.array([-bm.tip_mass_ratio, -(h / 4.0) ** 2 * bm.tip_mass_ratio])

@@ -26,6 +26,7 @@ with a compliant cone (full 2×2 balance by default).
 
 from __future__ import annotations
 
+import itertools
 import math
 import threading
 from collections import OrderedDict
@@ -545,7 +546,7 @@ class BeamModel:
             gm = (pw[:, :tab_d.shape[0]] @ tab_d).reshape(n, 2, 4)  # z″, z‴ of S₁..S₄ at the overhang's end
             top = np.concatenate([m0, np.broadcast_to(-cp.pr, (n, 2, 2))], axis=2)  # [M₀, −P R]
             bottom = np.concatenate([gm[:, :, 0:2] @ phi, gm[:, :, 2:4]], axis=2)  # [G₂₁ Φ, G₂₂]
-            det = (_minors(top) * _minors(bottom)[:, ::-1]) @ _LAPLACE_SIGN
+            det = np.einsum("nij,ijkl,nkl->n", _wedge(top), _LEVI_CIVITA, _wedge(bottom), optimize=False)
         else:  # m1, m2: the free-end rows are z″⁺ = z‴⁺ = 0
             top, bottom = m0, None
             det = m0[:, 0, 0] * m0[:, 1, 1] - m0[:, 0, 1] * m0[:, 1, 0]
@@ -1032,16 +1033,23 @@ _LOCAL_GL_W = np.polynomial.legendre.leggauss(6)[1] / 2.0
 #: in the overhang's (2, 4, n) block G (G₂₂ = columns 2, 3).
 _ADJ_SIGN = np.array([[1.0, -1.0], [-1.0, 1.0]])[:, :, None]
 _ADJ_ROWS, _ADJ_COLS = np.array([[1, 0], [1, 0]]), np.array([[3, 3], [2, 2]])
-#: Column pairs (i < j) of a 2×4 block, in the order whose reverse is the complementary pairs, and the
-#: signs (−1)^(i+j+1) of the Laplace expansion of a 4×4 determinant along its first two rows.
-_PAIR_I, _PAIR_J = np.array([0, 0, 0, 1, 1, 2]), np.array([1, 2, 3, 2, 3, 3])
-_LAPLACE_SIGN = np.array([1.0, -1.0, 1.0, 1.0, -1.0, 1.0])
+def _levi_civita4() -> np.ndarray:
+    """ε_ijkl / 4: Σ ε/4 W(top)_ij W(bottom)_kl is the Laplace expansion of a 4×4 determinant along its
+    first two rows (each 2×2 minor appears in W twice, each pair of them four times)."""
+    eps = np.zeros((4, 4, 4, 4))
+    for perm in itertools.permutations(range(4)):
+        inv = sum(1 for a in range(4) for b in range(a + 1, 4) if perm[a] > perm[b])
+        eps[perm] = (-1.0) ** inv / 4.0
+    return eps
 
 
-def _minors(rows: np.ndarray) -> np.ndarray:
-    """The six 2×2 minors (n, 6) of a stack of 2×4 blocks (n, 2, 4), columns in :data:`_PAIR_I`/`_PAIR_J` order."""
-    a, b = rows[:, 0], rows[:, 1]
-    return a[:, _PAIR_I] * b[:, _PAIR_J] - a[:, _PAIR_J] * b[:, _PAIR_I]
+_LEVI_CIVITA = _levi_civita4()
+
+
+def _wedge(rows: np.ndarray) -> np.ndarray:
+    """The 2×2 minors of a stack of 2×4 blocks (n, 2, 4) as antisymmetric (n, 4, 4): W_ij = a_i b_j − a_j b_i."""
+    outer = rows[:, 0, :, None] * rows[:, 1, None, :]
+    return outer - outer.transpose(0, 2, 1)
 #: From this many positions (and more positions than frequencies) the kernel evaluates the fields
 #: as one matrix product with the positions' table (``wide``).
 _FEW_WIDE = 32

@@ -124,3 +124,70 @@ def test_few_kernel_contact_batches(multi75, model, tip_model):
             assert got[j].shape == ref[j].shape == lam.shape + (2, X_BOTH.size)
             err = np.abs(got[j] - ref[j]).max(axis=(-2, -1)) / np.abs(over[j]).max(axis=(-2, -1))
             assert np.all(err < allow), (j, float(np.max(err / allow)))
+
+
+@pytest.mark.parametrize(("model", "tip_model"), list(itertools.product(solver.MODELS, ("rigid", "cone-scalar",
+                                                                                            "cone-full"))))
+def test_few_kernel_wide_mode(multi75, model, tip_model):
+    """Many positions at ≤ FEW_FREQUENCIES frequencies (an operating-point grid) take the kernel's wide
+    mode — one product of the positions' table with coefficients × λ^k — and agree with the general path."""
+    contact = ns.Contact(tip_model=tip_model, normal_stiffness=2e3, lateral_ratio=0.5, lateral_damping=1e-6)
+    bm = ns.BeamModel(multi75, contact, model)
+    grid = np.unique(np.concatenate([np.linspace(0.0, 1.0, 601), [bm.layout.contact]]))
+    amps = np.stack([ALL_CHANNELS, unit_amplitudes("d1", 3e-12), unit_amplitudes("electrostatic", 3.0)])
+    for omega in (2 * np.pi * np.array([2.5e5, 3e4]), 2 * np.pi * np.geomspace(1e3, 0.9 * bm.max_frequency(), 4)):
+        _check(bm, omega, grid, amps)
+
+
+@pytest.mark.parametrize(("model", "tip_model"), list(itertools.product(solver.MODELS, ("rigid", "cone-scalar",
+                                                                                            "cone-full"))))
+def test_determinant_matches_the_assembled_system(multi75, model, tip_model):
+    """BeamModel.determinant (Laplace expansion of the 4×4 system from its blocks) against LAPACK's
+    determinant of the assembled, row-equilibrated system: real and complex ω, analytic and scaled,
+    one contact and a batch, and the undamped system. Both are rounding-level evaluations of one
+    determinant: they agree to 1e-12 of the product of the system's row maxima (measured ≤ 3e-14)."""
+    for k in (1.0, 1e4, 1e12):
+        contact = ns.Contact(tip_model=tip_model, normal_stiffness=k, lateral_ratio=0.5, lateral_damping=1e-6)
+        bm = ns.BeamModel(multi75, contact, model)
+        f = np.geomspace(1e3, 0.99 * bm.max_frequency(), 97)
+        for omega in (2 * np.pi * f, 2 * np.pi * f * (1 + 0.02j)):
+            system = bm.assemble(omega)
+            ref = np.linalg.det(system.matrix)
+            assert np.all(np.abs(bm.determinant(omega) - ref) < 1e-12)
+            assert np.all(np.abs(bm.determinant(omega, analytic=True) / system.row_scale - ref) < 1e-12)
+        undamped = bm.undamped().assemble(2 * np.pi * f)
+        assert np.all(np.abs(bm._determinant(2 * np.pi * f, damped=False) - np.linalg.det(undamped.matrix)) < 1e-12)
+    ks = np.geomspace(1.0, 1e12, 7)
+    batch = ns.BeamModel(multi75, ns.Contact.isotropic(1e4, tip_model=tip_model), model, normal_stiffness=ks,
+                         lateral_stiffness=0.5 * ks, normal_damping=np.linspace(0.0, 1e-4, ks.size))
+    omega = 2 * np.pi * np.geomspace(1e3, 1e6, 31)[None, :] * np.ones((ks.size, 1))
+    system = batch.assemble(omega)
+    got = batch.determinant(omega, analytic=True)
+    assert got.shape == omega.shape
+    assert np.all(np.abs(got / system.row_scale - np.linalg.det(system.matrix)) < 1e-12)
+
+
+@pytest.mark.parametrize("model", solver.MODELS)
+def test_local_fields_carry_the_exact_state(multi75, model):
+    """BeamModel.local_fields (the initial-value solution of Eq. S1 from z..z‴ at a grid sample across
+    ≤ one grid step) against the general path at the same positions: agreement to 1e-11 of each
+    derivative's scale over the lever (rounding, plus the general path's ε·e^{|α|L} at 1 MHz)."""
+    bm = ns.BeamModel(multi75, ns.Contact.isotropic(1e4), model)
+    xc = bm.layout.contact
+    grid = np.unique(np.concatenate([np.linspace(0.0, 1.0, 601), [xc]]))
+    rng = np.random.default_rng(7)
+    for f, amps in ((2.5e5, unit_amplitudes("d1")), (3e4, unit_amplitudes("electrostatic")),
+                    (1e6, unit_amplitudes("d1") + unit_amplitudes("electrostatic", 2.0))):
+        omega = 2 * np.pi * f
+        g = bm.fields(np.array([omega]), grid, amps[None], (0, 1, 2, 3))
+        state = np.stack([g[j][0, 0] for j in range(4)])
+        i = rng.integers(1, grid.size - 1, 300)
+        x0 = grid[i]
+        x = x0 + rng.uniform(-1.0, 1.0, i.size) / 600
+        seg2 = x0 > xc * (1 + 1e-15)
+        x = np.where(seg2, np.clip(x, xc * (1 + 1e-14), 1.0), np.clip(x, 0.0, xc))  # stay on the anchor's segment
+        got = bm.local_fields(np.full(i.size, omega), np.full(i.size, amps[3]), x0, state[:, i], x)
+        ref = bm.solution(np.array([omega]), amps[None]).fields(x, (0, 1, 2, 3))
+        for j in range(4):
+            err = np.max(np.abs(got[j] - ref[j][0, 0])) / np.max(np.abs(state[j]))
+            assert err < 1e-11, (f, j, err)

@@ -131,7 +131,8 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     f_lo = 0.05 * tip_mass_lower_bound(bm.probe)
     # 5 % steps: contact modes of a cantilever are never that close (f2/f1 > 2.5)
     grid = _scan_grid(f_lo, f_hi)
-    det = bm._determinant(2 * np.pi * np.broadcast_to(grid, (nb, grid.size)), damped=False).real
+    # the analytic determinant: its sign is that of the scaled one (a positive factor apart)
+    det = bm._determinant(2 * np.pi * np.broadcast_to(grid, (nb, grid.size)), analytic=True, damped=False).real
     sgn = np.sign(det)
     change = sgn[:, 1:] * sgn[:, :-1] < 0
     out = np.full((nb, n_modes), np.nan)
@@ -163,7 +164,7 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
             sub = bm.undamped().subset(rows[bad])
 
             def fun(f, sub=sub):
-                return sub.determinant(2 * np.pi * f).real
+                return sub.determinant(2 * np.pi * f, analytic=True).real
 
             out[rows[bad], m] = _illinois(fun, a[bad], b[bad], da[bad], db[bad])
     return out

@@ -181,6 +181,7 @@ class BeamModel:
         L = probe.length
         ei = probe.flexural_rigidity
         self.stiffness_unit = ei / L**3  # N/m
+        self._per_length = (L ** np.arange(4.0))[:, None]  # L^j: d^j/dx^j (SI) → d^j/d(x/L)^j
         self.lam_scale = probe.lever_mass * L**3 / ei  # λ = lam_scale (ω² − i g ω)
         self.g = probe.air_damping
         self.h = probe.tip_height / L
@@ -210,7 +211,10 @@ class BeamModel:
         def load2(xi):  # overhang, ξ = x − x_c in units of L
             return load_scale * electrostatic_line_load(probe, xc_load + xi * L, xc_load, width_ratio)
 
-        self._load1, self._load2 = load1, load2
+        def load_at(x, width):  # either segment at x (units of L), overhang width ratio ``width``
+            return load_scale * electrostatic_line_load(probe, x * L, xc_load, width)
+
+        self._load1, self._load2, self._load_at = load1, load2, load_at
         self._one_contact = all(np.ndim(a) == 0 for a in (self.k1, self.k2, self.c1, self.c2))
         self._flat_batch = all(np.ndim(a) <= 1 for a in (self.k1, self.k2, self.c1, self.c2))
         self.n_max = ser.n_terms(ser.MAX_ALPHA_L)
@@ -546,7 +550,7 @@ class BeamModel:
             gm = (pw[:, :tab_d.shape[0]] @ tab_d).reshape(n, 2, 4)  # z″, z‴ of S₁..S₄ at the overhang's end
             top = np.concatenate([m0, np.broadcast_to(-cp.pr, (n, 2, 2))], axis=2)  # [M₀, −P R]
             bottom = np.concatenate([gm[:, :, 0:2] @ phi, gm[:, :, 2:4]], axis=2)  # [G₂₁ Φ, G₂₂]
-            det = np.einsum("nij,ijkl,nkl->n", _wedge(top), _LEVI_CIVITA, _wedge(bottom), optimize=False)
+            det = np.sum((_wedge(top).reshape(n, 16) @ _LEVI_CIVITA) * _wedge(bottom).reshape(n, 16), axis=1)
         else:  # m1, m2: the free-end rows are z″⁺ = z‴⁺ = 0
             top, bottom = m0, None
             det = m0[:, 0, 0] * m0[:, 1, 1] - m0[:, 0, 1] * m0[:, 1, 0]
@@ -764,24 +768,20 @@ class BeamModel:
             lam = np.where(seg2, 0.0, lam)
             load = np.where(seg2, 0.0, load)
         h = x - x0
-        scale = L ** np.arange(4.0)[:, None]
-        s = np.asarray(state0) * scale  # z^(i) per (x/L)^i
-
-        def basis(v, lam_v):  # S₁..S₄ at v, (4,) + v.shape
-            mu = lam_v * v**4
-            inv = _LOCAL_INV.reshape((4, 3) + (1,) * v.ndim)
-            return (inv[:, 0] + mu * (inv[:, 1] + mu * inv[:, 2])) * v ** _LOCAL_POW.reshape((4,) + (1,) * v.ndim)
-
-        sv = basis(h, lam)
+        scale = self._per_length  # z^(i) (SI) · L^i = d^i z/d(x/L)^i
+        s = np.asarray(state0) * scale
+        # S₁..S₄ at h and at h − t = h (1 − u) for the Gauss nodes u: (4, m, 1 + G)
+        v = h[:, None] * _LOCAL_V
+        mu = lam[:, None] * (v * v) ** 2
+        inv = _LOCAL_INV[:, :, None, None]
+        basis = (inv[:, 0] + mu * (inv[:, 1] + mu * inv[:, 2])) * v ** _LOCAL_POW[:, None, None]
+        sv = basis[:, :, 0]
         ext = np.concatenate([lam * sv, sv])  # ext[4 + i − d] = d^d/dh^d S_(i+1)
         out = np.sum(s[None, :, :] * ext[_LOCAL_IDX], axis=1)
-        if np.any(load) and self._load_matrix is not None:
-            t = h[:, None] * _LOCAL_GL_U[None, :]  # (m, G)
-            pos = x0[:, None] + t
-            q = np.where(seg2[:, None], self._load2(pos - xc), self._load1(pos))
-            kern = basis(h[:, None] - t, lam[:, None])  # S₁..S₄ (h − t), (4, m, G)
-            part = (kern * (q * _LOCAL_GL_W)).sum(axis=-1) * h  # ∫ S_k(h − t) q dt, k = 1..4
-            out = out + load * part[::-1]  # d-th derivative uses S_(4−d)
+        if self._load_matrix is not None and load.any():
+            q = self._load_at(x0[:, None] + h[:, None] * _LOCAL_GL_U, np.where(seg2, self.overhang_width_ratio, 1.0)[:, None])
+            part = (basis[:, :, 1:] * (q * _LOCAL_GL_W)).sum(axis=-1) * h  # ∫₀ʰ S_k(h − t) q dt, k = 1..4
+            out += load * part[::-1]  # the d-th derivative takes S_(4−d)
         return out / scale
 
     # -- fused few-position kernel -------------------------------------------------------------
@@ -1029,6 +1029,7 @@ _LOCAL_POW = np.arange(4.0)
 _LOCAL_IDX = 4 + np.arange(4)[None, :] - np.arange(4)[:, None]  # (d, i)
 _LOCAL_GL_U = (1.0 + np.polynomial.legendre.leggauss(6)[0]) / 2.0
 _LOCAL_GL_W = np.polynomial.legendre.leggauss(6)[1] / 2.0
+_LOCAL_V = np.concatenate([[1.0], 1.0 - _LOCAL_GL_U])  # h and h − t over h
 #: Signs of the adjugate of a stack of 2×2 matrices laid out (2, 2, n), and where its entries sit
 #: in the overhang's (2, 4, n) block G (G₂₂ = columns 2, 3).
 _ADJ_SIGN = np.array([[1.0, -1.0], [-1.0, 1.0]])[:, :, None]
@@ -1043,7 +1044,7 @@ def _levi_civita4() -> np.ndarray:
     return eps
 
 
-_LEVI_CIVITA = _levi_civita4()
+_LEVI_CIVITA = _levi_civita4().reshape(16, 16) + 0j  # (ij, kl), complex for one BLAS product
 
 
 def _wedge(rows: np.ndarray) -> np.ndarray:

@@ -49,6 +49,23 @@ import nullspot as ns  # noqa: E402
 import nullspot.solver as current  # noqa: E402
 
 
+class _FrozenModel(frozen.BeamModel):
+    """The frozen solver with the two keywords today's callers pass (``damped=False``: the undamped
+    system), answered the frozen way, through :meth:`undamped`."""
+
+    def determinant(self, omega, analytic=False, damped=True):
+        return (super() if damped else self.undamped()).determinant(omega, analytic)
+
+    def max_frequency(self, damped=True):
+        return (super() if damped else self.undamped()).max_frequency()
+
+
+class _Frozen:
+    """The frozen module with :class:`_FrozenModel` as its BeamModel."""
+
+    BeamModel = _FrozenModel
+
+
 def cpu_best(fn, repeat=5, min_time=0.05):
     """Best CPU time of one call over ``repeat`` rounds (each round loops until ``min_time``)."""
     best = math.inf
@@ -142,7 +159,7 @@ def main(quick: bool = False) -> None:
     print("operating points (f_CR + D-NS, S-NS, D-ESBS, S-ESBS), m4:")
     ks = np.geomspace(1e2, 1e6, 200)
     t = {}
-    for key, mod in (("new", current), ("old", frozen)):
+    for key, mod in (("new", current), ("old", _Frozen)):
         bm = mod.BeamModel(probe, ns.Contact.isotropic(1e4), "m4", normal_stiffness=ks, lateral_stiffness=ks)
         t[key] = cpu_best(lambda bm=bm: ns.operating_points_batch(bm), repeat=2, min_time=0) / ks.size
     line("batched over 200 k*, per stiffness", t["new"], t["old"], "ms", 1e3)

@@ -132,7 +132,7 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     # 5 % steps: contact modes of a cantilever are never that close (f2/f1 > 2.5)
     grid = _scan_grid(f_lo, f_hi)
     # the analytic determinant: its sign is that of the scaled one (a positive factor apart)
-    det = bm._determinant(2 * np.pi * np.broadcast_to(grid, (nb, grid.size)), analytic=True, damped=False).real
+    det = bm.determinant(2 * np.pi * np.broadcast_to(grid, (nb, grid.size)), analytic=True, damped=False).real
     sgn = np.sign(det)
     change = sgn[:, 1:] * sgn[:, :-1] < 0
     out = np.full((nb, n_modes), np.nan)
@@ -154,7 +154,7 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     for m, rows, a, b, _, _ in brackets:
         lo[rows, m], hi[rows, m] = a, b
     nodes = lo[..., None] + (hi - lo)[..., None] * (1 + _CHEB_NODES) / 2  # (nb, n_modes, K)
-    vals = bm._determinant(2 * np.pi * nodes.reshape(nb, -1), analytic=True, damped=False).real.reshape(nodes.shape)
+    vals = bm.determinant(2 * np.pi * nodes.reshape(nb, -1), analytic=True, damped=False).real.reshape(nodes.shape)
     root, ok = _chebyshev_root(vals)
     f_root = lo + (hi - lo) * (1 + root) / 2
     for m, rows, a, b, da, db in brackets:

@@ -133,7 +133,10 @@ _LOAD_MATRICES: dict = {}
 _TABLES: "OrderedDict[tuple, _FewTable]" = OrderedDict()
 #: :class:`_ContactPlan` and :class:`_FewPlan` per geometry (and positions, orders, drives), shared by all contacts.
 _PLANS: dict = {}
-_TABLES_MAX = 32  # entries; a table on 16 positions is ≲ 0.1 MB, on a 601-point grid ≲ 3 MB
+#: Entries of _TABLES and of _PLANS (whose plans hold their tables): a table on ≤ 16 positions is
+#: ≲ 0.1 MB, one on a 601-point operating-point grid ~3 MB (with its wide form), so ≲ 150 MB if every
+#: entry is such a grid of a different geometry, a few MB in the usual one-probe use.
+_TABLES_MAX = 16
 
 
 def _few_table(bm: "BeamModel", x: np.ndarray, orders: tuple[int, ...]) -> "_FewTable":
@@ -461,15 +464,16 @@ class BeamModel:
         """Unknowns (a, b, z″(x_c⁺), z‴(x_c⁺)) per unit drive channel, shape (…,4,6)."""
         return self.assemble(omega).solve()
 
-    def determinant(self, omega: np.ndarray, analytic: bool = False) -> np.ndarray:
+    def determinant(self, omega: np.ndarray, analytic: bool = False, damped: bool = True) -> np.ndarray:
         """A determinant of the system that vanishes exactly at the eigenfrequencies.
 
         By default it is det(unscaled system) times a positive factor: continuous, and for real
         (undamped) problems real with a sign change at each simple eigenfrequency. With
         ``analytic=True`` the positive factor is removed so the result is analytic in complex ω
-        (for complex-eigenvalue iteration).
+        (for complex-eigenvalue iteration). ``damped=False``: that of :meth:`undamped` (without
+        building it). Evaluated by :meth:`_determinant`.
         """
-        return self._determinant(omega, analytic)
+        return self._determinant(omega, analytic, damped)
 
     def _geometry_key(self) -> tuple:
         """What the frequency-independent plans depend on: probe, model, overhang width and the
@@ -490,7 +494,7 @@ class BeamModel:
             if cp is None:
                 cp = _ContactPlan(self)
                 with _MOMENTS_LOCK:
-                    if len(_PLANS) >= 4 * _TABLES_MAX:
+                    if len(_PLANS) >= 2 * _TABLES_MAX:
                         _PLANS.clear()
                     _PLANS[key] = cp
             self._cplan = cp
@@ -756,8 +760,8 @@ class BeamModel:
         z^(d)(x0 + h) = Σ_i z^(i)(x0) S_(i+1)^(d)(h) + load · ∫₀ʰ S_(4−d)(h − t) q(x0 + t) dt, with
         S₁..S₄ as λ-series in λh⁴ (three terms: |λ h⁴| ≤ 1e-5 for |h| ≤ 2e-3 even at |α|L = 20, the
         first dropped term ~1e-5³/12! ≈ 2e-24) and the load's integral by a 6-point Gauss–Legendre
-        rule (its integrand is smooth on |h|; q's pole lies ≥ 0.1 L beyond the free end). ``m2``'s overhang is the cubic of
-        Eq. S11: λ = 0 and no load there. Meant for |h| up to a few grid steps (~1e-2); the error
+        rule (its integrand is smooth across |h| wherever the gap d(x) ≫ |h| L sin φ, as the load's moment tables
+        assume over the whole segment). ``m2``'s overhang is the cubic of Eq. S11: λ = 0 and no load there. Meant for |h| up to a few grid steps (~1e-2); the error
         grows like (|α| h)¹²/12! beyond. Used to refine minima next to grid samples.
         """
         omega, load, x0, x = (np.asarray(a, float) for a in (omega, load, x0, x))
@@ -795,7 +799,7 @@ class BeamModel:
         if plan is None:
             plan = _FewPlan(self, _few_table(self, x, tuple(orders)), x, amps)
             with _MOMENTS_LOCK:
-                if len(_PLANS) >= 4 * _TABLES_MAX:
+                if len(_PLANS) >= 2 * _TABLES_MAX:
                     _PLANS.clear()
                 _PLANS[key] = plan
         return plan
@@ -838,18 +842,22 @@ class BeamModel:
             k_im = np.stack(flat[2:4]) / self.stiffness_unit
             omega = np.broadcast_to(omega, sh).ravel()
         n = omega.size
-        table_c, table_d = plan.table.truncated(s_max)
+        chunk = _FEW_CHUNK
+        wide = tab.n1 + tab.n2 >= _FEW_WIDE and tab.n1 + tab.n2 > min(n, chunk)
+        if wide:  # the kernel needs only the rows at x_c and the overhang's end (views, no copies)
+            nt, nt_d = tab.terms(s_max)
+            table_c, table_d = tab.table_c[:tab.solve_c, :nt], tab.table_d[:tab.solve_d, :nt_d]
+        else:
+            table_c, table_d = tab.truncated(s_max)
         res = np.empty((len(tab.orders), n, plan.n_out, tab.n1 + tab.n2), complex)
         out = res.transpose(0, 2, 3, 1)  # (nj, n_out, nx, n) view the kernel writes into
-        chunk = _FEW_CHUNK
         ws = plan.workspace(min(n, chunk))
         for i in range(0, n, chunk):
             m = min(chunk, n - i)
             if m != ws.n:
                 ws = plan.workspace(m, keep=False)
             ki = contacts if k_re is None else (k_re[:, i:i + m], k_im[:, i:i + m])
-            self._few_kernel(omega[i:i + m], plan, ws, table_c, table_d, out[..., i:i + m], ki,
-                             wide=tab.n1 + tab.n2 >= _FEW_WIDE and tab.n1 + tab.n2 > m)
+            self._few_kernel(omega[i:i + m], plan, ws, table_c, table_d, out[..., i:i + m], ki, wide)
         res = res.reshape((len(tab.orders),) + sh + res.shape[2:])
         return {j: res[jj] for jj, j in enumerate(tab.orders)}
 
@@ -865,8 +873,8 @@ class BeamModel:
                     contacts=None, wide: bool = False) -> None:
         """One block of :meth:`_few_fields`: all temporaries live in the reused workspace ``ws``.
 
-        ``contacts`` = (k_re, k_im), each (2, n), for a batch of contacts (None: the model's one contact).
-        ``wide`` (many positions, few frequencies): the fields at the positions come from one real
+        ``contacts`` = (k_re, k_im): k1c, k2c = k_re + iω k_im, each (2, n) for a batch of contacts or
+        (2, 1) for the model's one contact. ``wide`` (many positions, few frequencies): the fields at the positions come from one real
         matrix product of the positions' table (rows (order, position), columns (basis, λ^k)) with
         the coefficients × λ^k, instead of basis values per frequency (:meth:`_FewTable.wide`).
         """
@@ -888,8 +896,8 @@ class BeamModel:
             have += m
         wf = ws.pw_f[:nt]
         tab, get, y = plan.table, plan.table.get, ws.y
-        if wide:  # the values at x_c (and the overhang's end) only
-            np.matmul(table_c[:tab.solve_c], wf[:nt_c], out=ws.y_f[:tab.solve_c])
+        if wide:  # the values at x_c (and the overhang's end) only: table_c holds just those rows
+            np.matmul(table_c, wf[:nt_c], out=ws.y_f[:tab.solve_c])
         else:
             np.matmul(table_c, wf[:nt_c], out=ws.y_f)  # every basis value of the clamped segment
         w = get(y, "w", n)  # (z..z‴ at x_c, [S₃, S₄], n)
@@ -910,7 +918,7 @@ class BeamModel:
         hn = hmat = yd = None
         if nt_d:
             if wide:
-                np.matmul(table_d[:tab.solve_d], wf[:nt_d], out=ws.yd_f[:tab.solve_d])
+                np.matmul(table_d, wf[:nt_d], out=ws.yd_f[:tab.solve_d])
             else:
                 np.matmul(table_d, wf[:nt_d], out=ws.yd_f)
             yd = ws.yd
@@ -968,7 +976,7 @@ class BeamModel:
             ab[0] /= mat[0, 0]
         # exactly at an undamped eigenfrequency the system is singular and the state infinite
         if wide:
-            w1, w2 = tab.wide(nt_c, nt_d)
+            w1, w2 = tab.wide()
         if tab.n1 and wide:
             cb = [ab[0], ab[1]] + ([plan.u_col] if has_u else []) + ([plan.e_col] if has_e else [])
             _wide_product(w1, cb, pw[:nt_c], out[:, :, tab.s1])
@@ -1010,15 +1018,15 @@ class BeamModel:
 
 
 def _wide_product(table: np.ndarray, coefs: list, pw: np.ndarray, out: np.ndarray) -> None:
-    """out (nj, n_out, nx, n) = Σ_(b,k) table[(j, x), (b, k)] · coefs[b] λ^k: the fields of one segment
+    """out (nj, n_out, nx, n) = Σ_(k,b) table[(j, x), (k, b)] · λ^k coefs[b]: the fields of one segment
     from its :meth:`_FewTable.wide` table, coefficients ``coefs`` (each broadcasting to (n_out, n))
     and λ-powers ``pw`` (nt, n), as one real matrix product."""
     nj, n_out, nx, n = out.shape
     cb = np.empty((len(coefs), n_out, n), complex)
     for b, c in enumerate(coefs):
         cb[b] = c
-    cmat = (cb[:, None] * pw[None, :, None, :]).reshape(-1, n_out * n)  # (basis·nt, n_out·n)
-    res = (table @ cmat.view(float)).view(complex)  # (nj·nx, n_out·n)
+    cmat = (pw[:, None, None, :] * cb[None]).reshape(-1, n_out * n)  # (nt·basis, n_out·n)
+    res = (table[:, :cmat.shape[0]] @ cmat.view(float)).view(complex)  # (nj·nx, n_out·n)
     out[...] = res.reshape(nj, nx, n_out, n).transpose(0, 2, 1, 3)
 
 
@@ -1171,37 +1179,38 @@ class _FewTable:
         self._selected[key] = out
         return out
 
-    def wide(self, nt_c: int, nt_d: int) -> tuple[np.ndarray, np.ndarray]:
-        """The position blocks rearranged for :func:`_wide_product` (cached): rows (order, position),
-        columns (basis, k) with the bases S₃, S₄ (, S₁, P₁) of the clamped segment and S₁..S₄ (, P₂)
-        of the overhang, truncated to ``nt_c`` and ``nt_d`` terms."""
-        cache = self.__dict__.setdefault("_wide", {})
-        hit = cache.get((nt_c, nt_d))
+    def wide(self) -> tuple[np.ndarray, np.ndarray]:
+        """The position blocks rearranged for :func:`_wide_product` (built once): rows (order, position),
+        columns (k, basis) with the bases S₃, S₄ (, S₁, P₁) of the clamped segment and S₁..S₄ (, P₂) of
+        the overhang, so that the first nt·(bases) columns are the table truncated to nt terms."""
+        hit = self.__dict__.get("_wide")
         if hit is not None:
             return hit
         nj = len(self.orders)
 
-        def block(src, name, nt, nx):
-            if name not in self.blocks:
-                return None
-            start, stop, shape = self.blocks[name]
-            rows = src[start:stop, :nt].reshape(shape[:1] + (-1, nx, nt))  # (nj, basis, nx, nt)
-            return rows.transpose(0, 2, 1, 3)
+        def part(src, names, nx):
+            blocks = []
+            for name in names:
+                if name in self.blocks:
+                    start, stop, shape = self.blocks[name]
+                    blocks.append(src[start:stop].reshape(shape[:1] + (-1, nx, self.nmax)))  # (nj, basis, nx, k)
+            if not blocks:
+                return np.zeros((0, 0))
+            return np.ascontiguousarray(np.concatenate(blocks, axis=1).transpose(0, 2, 3, 1).reshape(nj * nx, -1))
 
-        parts1 = [b for b in (block(self.table_c, k, nt_c, self.n1) for k in ("e1", "e1u", "e1e")) if b is not None]
-        parts2 = [b for b in (block(self.table_d, k, nt_d, self.n2) for k in ("e2", "e2e")) if b is not None]
-        w1 = (np.ascontiguousarray(np.concatenate(parts1, axis=2).reshape(nj * self.n1, -1)) if parts1
-              else np.zeros((0, 0)))
-        w2 = (np.ascontiguousarray(np.concatenate(parts2, axis=2).reshape(nj * self.n2, -1)) if parts2
-              else np.zeros((0, 0)))
-        hit = cache[(nt_c, nt_d)] = (w1, w2)
+        hit = self._wide = (part(self.table_c, ("e1", "e1u", "e1e"), self.n1),
+                            part(self.table_d, ("e2", "e2e"), self.n2))
         return hit
 
 
+    def terms(self, s_max: float) -> tuple[int, int]:
+        """λ-series terms of the clamped segment's and the overhang's tables for |α|L ≤ ``s_max``."""
+        nt = min(ser.n_terms(s_max * self.x_max), self.nmax)
+        return nt, (min(ser.n_terms(s_max * self.x_d), nt) if self.table_d.shape[0] else 0)
+
     def truncated(self, s_max: float) -> tuple[np.ndarray, np.ndarray]:
         """Contiguous (table_c, table_d) truncated to the terms needed for |α|L ≤ ``s_max`` (cached)."""
-        nt = min(ser.n_terms(s_max * self.x_max), self.nmax)
-        nt_d = min(ser.n_terms(s_max * self.x_d), nt) if self.table_d.shape[0] else 0
+        nt, nt_d = self.terms(s_max)
         cache = self.__dict__.setdefault("_truncated", {})
         hit = cache.get((nt, nt_d))
         if hit is None:

@@ -337,7 +337,7 @@ def damped_peak(bm: BeamModel, f_center: np.ndarray, half_width: np.ndarray, pol
 
     nodes = (fc - hw)[:, None] + hw[:, None] * (1 + _CHEB_NODES)[None, :]
     z = bm.fields(2 * np.pi * nodes if bm.batch_size > 1 else 2 * np.pi * nodes[0], np.array([float(x_over_l)]),
-                  np.asarray(amplitudes, float)[None])[0][..., 0, 0].reshape(nodes.shape)
+                  np.asarray(amplitudes, float)[None], (0,))[0][..., 0, 0].reshape(nodes.shape)
     c, ok = _chebyshev_fit(z * factor(nodes))
 
     # the maximum of A = |P|²/|u|² (P the interpolant of z·u, u = f − f* = u0 + hw t): first on

@@ -342,7 +342,11 @@ def damped_peak(bm: BeamModel, f_center: np.ndarray, half_width: np.ndarray, pol
 
     # the maximum of A = |P|²/|u|² (P the interpolant of z·u, u = f − f* = u0 + hw t): first on
     # the fine grid, then Newton on A′ ∝ Re(P̄ P′)|u|² − |P|² u1 Re u on P's Taylor polynomial
-    fine = np.abs(_on_fine_grid(c)) ** 2 / np.abs(factor(fc[:, None] + hw[:, None] * _FINE[None, :])) ** 2
+    values = _fine_tables()[1]
+    p_re, p_im = c.real @ values, c.imag @ values
+    u_re = (fc - np.where(has_pole[:, 0], pole[:, 0].real, 0.0))[:, None] + hw[:, None] * _FINE  # Re(f − f*)
+    u2 = np.where(has_pole, u_re * u_re + np.where(has_pole, pole.imag, 0.0) ** 2, 1.0)  # |f − f*|²
+    fine = (p_re * p_re + p_im * p_im) / u2
     j_max = np.argmax(np.fmax(fine, -1.0), axis=-1)  # NaN never wins
     j = np.clip(j_max, 1, _FINE.size - 2)
     u0 = factor((fc + hw * _FINE[j])[:, None])[:, 0]

@@ -1035,8 +1035,8 @@ def _wide_product(table: np.ndarray, coefs: list, pw: np.ndarray, out: np.ndarra
 _LOCAL_INV = np.array([[1.0 / math.factorial(4 * n + k) for n in range(3)] for k in range(4)])
 _LOCAL_POW = np.arange(4.0)
 _LOCAL_IDX = 4 + np.arange(4)[None, :] - np.arange(4)[:, None]  # (d, i)
-_LOCAL_GL_U = (1.0 + np.polynomial.legendre.leggauss(6)[0]) / 2.0
-_LOCAL_GL_W = np.polynomial.legendre.leggauss(6)[1] / 2.0
+_GL6 = np.polynomial.legendre.leggauss(6)
+_LOCAL_GL_U, _LOCAL_GL_W = (1.0 + _GL6[0]) / 2.0, _GL6[1] / 2.0
 _LOCAL_V = np.concatenate([[1.0], 1.0 - _LOCAL_GL_U])  # h and h − t over h
 #: Signs of the adjugate of a stack of 2×2 matrices laid out (2, 2, n), and where its entries sit
 #: in the overhang's (2, 4, n) block G (G₂₂ = columns 2, 3).

@@ -136,7 +136,9 @@ def test_few_kernel_wide_mode(multi75, model, tip_model):
     grid = np.unique(np.concatenate([np.linspace(0.0, 1.0, 601), [bm.layout.contact]]))
     amps = np.stack([ALL_CHANNELS, unit_amplitudes("d1", 3e-12), unit_amplitudes("electrostatic", 3.0)])
     for omega in (2 * np.pi * np.array([2.5e5, 3e4]), 2 * np.pi * np.geomspace(1e3, 0.9 * bm.max_frequency(), 4)):
-        _check(bm, omega, grid, amps)
+        bm.fields(omega, grid, amps)  # a first use of these positions takes the map path (nothing to build)
+        _check(bm, omega, grid, amps)  # a repeated one the kernel, building its table once
+        assert any(key[4] == grid.tobytes() for key in solver._TABLES)
 
 
 @pytest.mark.parametrize(("model", "tip_model"), list(itertools.product(solver.MODELS, ("rigid", "cone-scalar",

@@ -139,6 +139,26 @@ _PLANS: dict = {}
 _TABLES_MAX = 16
 
 
+_SEEN: "OrderedDict[tuple, None]" = OrderedDict()
+
+
+def _positions_repeat(bm: "BeamModel", x_over_l, orders) -> bool:
+    """Whether the fused kernel's table for these positions is built or asked for a second time.
+
+    A table on many positions costs a few map evaluations to build (its power and moment tables
+    over the full term range), so a set of positions used once (a one-off map) stays on the map
+    path and one that recurs (an operating-point grid) is built on its second use."""
+    x = np.asarray(x_over_l, float).ravel()
+    key = (bm.probe, bm.model, bm.overhang_width_ratio, x.shape, x.tobytes(), tuple(orders))
+    with _MOMENTS_LOCK:
+        if key in _TABLES or key in _SEEN:
+            return True
+        _SEEN[key] = None
+        while len(_SEEN) > 4 * _TABLES_MAX:
+            _SEEN.popitem(last=False)
+    return False
+
+
 def _few_table(bm: "BeamModel", x: np.ndarray, orders: tuple[int, ...]) -> "_FewTable":
     """The :class:`_FewTable` of ``bm``'s geometry at positions ``x``, memoised across models: like
     :func:`_load_moments` it depends on the probe, the model and the overhang's width only."""
@@ -716,7 +736,8 @@ class BeamModel:
         if (omega.dtype.kind in "fiu" and omega.size and np.ndim(amplitudes) == 2 and nx
                 and (omega.ndim == 1 if self._one_contact else self._flat_batch)
                 and (nx <= FEW_POSITIONS or (self._one_contact and omega.size <= FEW_FREQUENCIES
-                                             and nx <= FEW_FREQUENCIES_POSITIONS))):
+                                             and nx <= FEW_FREQUENCIES_POSITIONS
+                                             and _positions_repeat(self, x_over_l, orders)))):
             return self._few_fields(omega, x_over_l, amplitudes, orders)
         one_contact = self._one_contact
         if omega.ndim != 1 or omega.size <= FREQUENCY_CHUNK or not one_contact:
@@ -1116,8 +1137,13 @@ class _FewTable:
                             for idx in (self.i1, self.i2))
         self.x_max, self.x_d = lay.contact, lay.overhang
 
+        padded: dict = {}  # one power table per set of positions (x_c, overhang end, x1, x2)
+
         def power(xs, r, j):  # (nmax, nx)
-            return ser.series_rows(ser.pad_table(ser.power_table(xs, m_max)), r, j, nmax)
+            tab = padded.get(id(xs))
+            if tab is None:
+                tab = padded[id(xs)] = ser.pad_table(ser.power_table(xs, m_max))
+            return ser.series_rows(tab, r, j, nmax)
 
         def moment(load, xs, j):
             if not has_load:

@@ -28,8 +28,8 @@ def _general(bm, omega, x, amps, orders=(0, 1, 2, 3)):
     return bm.solution(omega, amps).fields(x, orders)
 
 
-def _check(bm, omega, x, amps, orders=(0, 1, 2, 3)):
-    got = bm.fields(omega, x, amps, orders)
+def _check(bm, omega, x, amps, orders=(0, 1, 2, 3), grid=False):
+    got = (bm.grid_fields if grid else bm.fields)(omega, x, amps, orders)
     ref = _general(bm, omega, x, amps, orders)
     # the field scale of each frequency: over the whole lever (one position may sit on a node)
     over = _general(bm, omega, np.linspace(0.0, 1.0, 41), amps, orders)
@@ -129,16 +129,18 @@ def test_few_kernel_contact_batches(multi75, model, tip_model):
 @pytest.mark.parametrize(("model", "tip_model"), list(itertools.product(solver.MODELS, ("rigid", "cone-scalar",
                                                                                             "cone-full"))))
 def test_few_kernel_wide_mode(multi75, model, tip_model):
-    """Many positions at ≤ FEW_FREQUENCIES frequencies (an operating-point grid) take the kernel's wide
-    mode — one product of the positions' table with coefficients × λ^k — and agree with the general path."""
+    """BeamModel.grid_fields (many positions at ≤ GRID_FREQUENCIES frequencies: an operating-point grid)
+    takes the kernel's wide mode — one product of the positions' table with coefficients × λ^k — and
+    agrees with the general path."""
     contact = ns.Contact(tip_model=tip_model, normal_stiffness=2e3, lateral_ratio=0.5, lateral_damping=1e-6)
     bm = ns.BeamModel(multi75, contact, model)
     grid = np.unique(np.concatenate([np.linspace(0.0, 1.0, 601), [bm.layout.contact]]))
     amps = np.stack([ALL_CHANNELS, unit_amplitudes("d1", 3e-12), unit_amplitudes("electrostatic", 3.0)])
     for omega in (2 * np.pi * np.array([2.5e5, 3e4]), 2 * np.pi * np.geomspace(1e3, 0.9 * bm.max_frequency(), 4)):
-        bm.fields(omega, grid, amps)  # a first use of these positions takes the map path (nothing to build)
-        _check(bm, omega, grid, amps)  # a repeated one the kernel, building its table once
+        _check(bm, omega, grid, amps, grid=True)
         assert any(key[4] == grid.tobytes() for key in solver._TABLES)
+    with pytest.raises(ns.ParameterError, match="grid_fields takes one contact"):
+        bm.grid_fields(2 * np.pi * np.linspace(1e4, 1e5, 5), grid, amps)
 
 
 @pytest.mark.parametrize(("model", "tip_model"), list(itertools.product(solver.MODELS, ("rigid", "cone-scalar",

@@ -108,8 +108,8 @@ def power_table(x: np.ndarray, m_max: int) -> np.ndarray:
     x = np.asarray(x, float)
     out = np.empty((m_max + 1, x.size))
     out[0] = 1.0
-    for m in range(1, m_max + 1):
-        out[m] = out[m - 1] * x / m
+    with np.errstate(under="ignore"):
+        np.cumprod(x[None, :] / np.arange(1.0, m_max + 1)[:, None], axis=0, out=out[1:])
     return out
 
 
@@ -121,24 +121,25 @@ def moment_table(f, x0: float, x: np.ndarray, m_max: int) -> np.ndarray:
     """
     x = np.asarray(x, float)
     h = x - x0  # (nx,)
-    hu = h[:, None] * _GL_U[None, :]  # x − s at the nodes, (nx, g)
-    fw = f(x0 + h[:, None] * (1.0 - _GL_U[None, :])) * (_GL_W[None, :] * h[:, None])
-    out = np.empty((m_max + 1, x.size))
-    out[0] = fw.sum(axis=1)
-    if x.size <= _FEW_POSITIONS:  # (x − s)^m/m! as running products in one call
-        inv_m = 1.0 / np.arange(1, m_max + 1)
-        terms = np.cumprod(hu[None, :, :] * inv_m[:, None, None], axis=0)
-        out[1:] = np.einsum("mxg,xg->mx", terms, fw)
-        return out
-    term = fw.copy()
-    for m in range(1, m_max + 1):  # many positions: one running product per order
-        term *= hu / m
-        out[m] = term.sum(axis=1)
-    return out
+    fw = f(x0 + h[:, None] * (1.0 - _GL_U[None, :])) * (_GL_W[None, :] * h[:, None])  # (nx, g)
+    # (x − s)^m/m! = h^m/m! · u^m: M_m = h^m/m! Σ_g fw_g u_g^m, one matrix product for every order
+    # (all terms of one sign: no cancellation)
+    scale = np.empty((m_max + 1, x.size))  # h^m/m!
+    scale[0] = 1.0
+    np.cumprod(h[None, :] / np.arange(1.0, m_max + 1)[:, None], axis=0, out=scale[1:])
+    with np.errstate(under="ignore"):
+        return (_gl_powers(m_max) @ fw.T) * scale
 
 
-#: Up to this many positions :func:`moment_table` builds all orders at once (less Python overhead).
-_FEW_POSITIONS = 16
+def _gl_powers(m_max: int, _cache: dict = {}) -> np.ndarray:  # noqa: B006 - a memo of constants
+    """u_g^m of the Gauss–Legendre nodes for m = 0..m_max, (m_max + 1, g) (memoised per m_max)."""
+    hit = _cache.get(m_max)
+    if hit is None:
+        with np.errstate(under="ignore"):
+            hit = _GL_U[None, :] ** np.arange(m_max + 1.0)[:, None]
+        hit[hit < 1e-290] = 0.0  # no subnormals (slow in the product); their share is below 1e-290 anyway
+        _cache[m_max] = hit
+    return hit
 
 
 #: Zero rows put in front of a table so that the index 4k + r − j (≥ −3) never needs a mask.

@@ -273,7 +273,7 @@ def operating_points_batch(
         solution = bm.solution(omega, both)
         f = solution.fields(grid, (0, 1))
     else:  # z..z‴ on the grid: the refinement carries them to its positions (_beam_field)
-        f = bm.fields(omega[0], grid, both, (0, 1, 2, 3))
+        f = bm.grid_fields(omega[0], grid, both, (0, 1, 2, 3))
         grid_fields = np.stack([np.stack([f[j][0, 0] for j in range(4)]), np.stack([f[j][1, 1] for j in range(4)])])
     fr = {j: f[j].reshape(nb, 2, 2, -1)[:, 0, 0] for j in (0, 1)}
     fq = {j: f[j].reshape(nb, 2, 2, -1)[:, 1, 1] for j in (0, 1)}

@@ -59,11 +59,9 @@ CLOSED_FORM_POSITIONS = 16
 #: Up to this many shared positions (one contact, real frequencies) :meth:`BeamModel.fields` runs
 #: the fused few-position kernel (:meth:`BeamModel._few_fields`).
 FEW_POSITIONS = 16
-#: Up to this many frequencies (one contact) the fused kernel also serves up to
-#: FEW_FREQUENCIES_POSITIONS positions (e.g. an operating-point grid at two frequencies): its
-#: position tables are memoised across models, the map path rebuilds them per call.
-FEW_FREQUENCIES = 4
-FEW_FREQUENCIES_POSITIONS = 1024
+#: :meth:`BeamModel.grid_fields` takes at most this many frequencies and positions.
+GRID_FREQUENCIES = 4
+GRID_POSITIONS = 1024
 #: Frequencies per block of the few-position kernel: its reused workspace is ~0.4 kB per frequency
 #: and position, so a block stays in cache and no call allocates (and page-faults) fresh temporaries.
 _FEW_CHUNK = 4096
@@ -137,26 +135,6 @@ _PLANS: dict = {}
 #: ≲ 0.1 MB, one on a 601-point operating-point grid ~3 MB (with its wide form), so ≲ 150 MB if every
 #: entry is such a grid of a different geometry, a few MB in the usual one-probe use.
 _TABLES_MAX = 16
-
-
-_SEEN: "OrderedDict[tuple, None]" = OrderedDict()
-
-
-def _positions_repeat(bm: "BeamModel", x_over_l, orders) -> bool:
-    """Whether the fused kernel's table for these positions is built or asked for a second time.
-
-    A table on many positions costs a few map evaluations to build (its power and moment tables
-    over the full term range), so a set of positions used once (a one-off map) stays on the map
-    path and one that recurs (an operating-point grid) is built on its second use."""
-    x = np.asarray(x_over_l, float).ravel()
-    key = (bm.probe, bm.model, bm.overhang_width_ratio, x.shape, x.tobytes(), tuple(orders))
-    with _MOMENTS_LOCK:
-        if key in _TABLES or key in _SEEN:
-            return True
-        _SEEN[key] = None
-        while len(_SEEN) > 4 * _TABLES_MAX:
-            _SEEN.popitem(last=False)
-    return False
 
 
 def _few_table(bm: "BeamModel", x: np.ndarray, orders: tuple[int, ...]) -> "_FewTable":
@@ -732,12 +710,9 @@ class BeamModel:
         written into the result, so temporaries stay the size of one chunk.
         """
         omega = np.asarray(omega)
-        nx = np.size(x_over_l)
-        if (omega.dtype.kind in "fiu" and omega.size and np.ndim(amplitudes) == 2 and nx
-                and (omega.ndim == 1 if self._one_contact else self._flat_batch)
-                and (nx <= FEW_POSITIONS or (self._one_contact and omega.size <= FEW_FREQUENCIES
-                                             and nx <= FEW_FREQUENCIES_POSITIONS
-                                             and _positions_repeat(self, x_over_l, orders)))):
+        if (omega.dtype.kind in "fiu" and omega.size and np.ndim(amplitudes) == 2
+                and 0 < np.size(x_over_l) <= FEW_POSITIONS
+                and (omega.ndim == 1 if self._one_contact else self._flat_batch)):
             return self._few_fields(omega, x_over_l, amplitudes, orders)
         one_contact = self._one_contact
         if omega.ndim != 1 or omega.size <= FREQUENCY_CHUNK or not one_contact:
@@ -750,6 +725,23 @@ class BeamModel:
                     out[j] = np.empty((omega.size,) + v.shape[1:], complex)
                 out[j][i:i + v.shape[0]] = v
         return out
+
+    def grid_fields(self, omega: np.ndarray, x_over_l: np.ndarray, amplitudes: np.ndarray,
+                    orders: tuple[int, ...] = (0, 1, 2, 3)) -> dict[int, np.ndarray]:
+        """:meth:`fields` of one contact at ≤ :data:`GRID_FREQUENCIES` frequencies on a grid of positions
+        that recurs (e.g. the operating-point search grid), through the fused kernel.
+
+        Same result layout as :meth:`fields`. The grid's table is built once per geometry and
+        positions (a few map evaluations' worth) and shared by every contact, so a repeated grid
+        costs a fraction of the map path; a one-off map should use :meth:`fields`.
+        """
+        omega = np.asarray(omega, float)
+        x = np.asarray(x_over_l, float).ravel()
+        if not (self._one_contact and omega.ndim == 1 and 0 < omega.size <= GRID_FREQUENCIES
+                and 0 < x.size <= GRID_POSITIONS):
+            raise ParameterError(f"grid_fields takes one contact, 1..{GRID_FREQUENCIES} frequencies and 1.."
+                                 f"{GRID_POSITIONS} positions, got {omega.shape} and {x.size}")
+        return self._few_fields(omega, x, np.atleast_2d(np.asarray(amplitudes, float)), tuple(orders))
 
     def state_basis(self, omega: np.ndarray, x_over_l: np.ndarray, orders: tuple[int, ...] = (0,)) -> dict[int, np.ndarray]:
         """Fields per unit entry of a solution's :meth:`BeamSolution.state`: {j: sh + (N_STATE, n_x)}.
@@ -811,7 +803,7 @@ class BeamModel:
 
     # -- fused few-position kernel -------------------------------------------------------------
     def _few_plan(self, x_over_l, orders, amplitudes) -> "_FewPlan":
-        """Everything of :meth:`_few_fields` that does not depend on the frequencies (cached per model)."""
+        """Everything of :meth:`_few_fields` that does not depend on the frequencies or the springs (memoised per geometry)."""
         x = np.asarray(x_over_l, float).ravel()
         amps = np.asarray(amplitudes, float)
         self._require_load(amps)
@@ -1107,7 +1099,7 @@ _JUMP = np.array([[0.0, -1.0], [1.0, 0.0]])
 
 
 class _FewTable:
-    """Series coefficients of every basis value :meth:`BeamModel._few_fields` needs (per model and positions).
+    """Series coefficients of every basis value :meth:`BeamModel._few_fields` needs (per geometry and positions).
 
     Named blocks of rows, each row the coefficients T[k] of one value Σ_k λ^k T[k] (built by
     :func:`nullspot._series.series_rows` from power and moment tables, the basis's one index):
@@ -1137,7 +1129,7 @@ class _FewTable:
                             for idx in (self.i1, self.i2))
         self.x_max, self.x_d = lay.contact, lay.overhang
 
-        padded: dict = {}  # one power table per set of positions (x_c, overhang end, x1, x2)
+        padded: dict = {}  # one power (and moment) table per set of positions (x_c, overhang end, x1, x2)
 
         def power(xs, r, j):  # (nmax, nx)
             tab = padded.get(id(xs))
@@ -1148,7 +1140,11 @@ class _FewTable:
         def moment(load, xs, j):
             if not has_load:
                 return np.zeros((nmax, xs.size))
-            return ser.series_rows(ser.pad_table(_load_moments(bm, 1 if load is bm._load1 else 2, xs, m_max)), 3, j, nmax)
+            segment = 1 if load is bm._load1 else 2
+            tab = padded.get((segment, id(xs)))
+            if tab is None:
+                tab = padded[(segment, id(xs))] = ser.pad_table(_load_moments(bm, segment, xs, m_max))
+            return ser.series_rows(tab, 3, j, nmax)
 
         xc, xd = np.array([lay.contact]), np.array([lay.overhang])
         c_blocks = {"w": np.stack([np.stack([power(xc, 2, j)[:, 0], power(xc, 3, j)[:, 0]]) for j in range(4)]),

@@ -190,7 +190,7 @@ def _beam_field(bm: BeamModel, solution, omega: np.ndarray, amps: np.ndarray, or
     One search row per (batch entry, field): row r is the field of ``group[r]`` (0: piezo at f_CR,
     1: electrostatic at the quasistatic frequency), i.e. the solution at ``omega[r]`` for drive
     ``amps[r]``, and samples derivative ``order[r]``; rows are ``entry + nb·field``. For one contact
-    the exact z..z‴ of each group on the ``grid`` (``grid_fields`` (group, 4, n), SI) are carried
+    (``grid_fields`` given) the exact z..z‴ of each group on the ``grid`` (``grid_fields`` (group, 4, n), SI) are carried
     to the positions asked for from the nearest grid sample on the same segment
     (:meth:`BeamModel.local_fields`); for a batch each group is solved once per entry (one
     position each), so the piezo rows never pay for the electrostatic load's particular solution.
@@ -202,7 +202,7 @@ def _beam_field(bm: BeamModel, solution, omega: np.ndarray, amps: np.ndarray, or
     def for_rows(rows):
         rows = np.asarray(rows)
         k = np.arange(3)[:, None]
-        if nb == 1:
+        if grid_fields is not None:  # one contact
             g, j = group[rows], order[rows][None, :] + k
             om, load = omega[rows], amps[rows, ES_CHANNEL]
             n1 = int(np.searchsorted(grid, bm.layout.contact * (1 + 1e-15), side="right"))  # segment-1 samples
@@ -269,8 +269,8 @@ def operating_points_batch(
     drives = {"piezo": PIEZO_UNIT, "electrostatic": ES_UNIT}
     both = np.stack([PIEZO_UNIT, ES_UNIT])
     solution = grid_fields = None
-    if nb > 1:
-        solution = bm.solution(omega, both)
+    if not bm._one_contact:  # a batch (even of one)
+        solution = bm.solution(omega if nb > 1 else omega[0], both)
         f = solution.fields(grid, (0, 1))
     else:  # z..z‴ on the grid: the refinement carries them to its positions (_beam_field)
         f = bm.grid_fields(omega[0], grid, both, (0, 1, 2, 3))

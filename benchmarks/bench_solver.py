@@ -51,7 +51,10 @@ import nullspot.solver as current  # noqa: E402
 
 class _FrozenModel(frozen.BeamModel):
     """The frozen solver with the two keywords today's callers pass (``damped=False``: the undamped
-    system), answered the frozen way, through :meth:`undamped`."""
+    system), answered the frozen way, through :meth:`undamped`; driven as a batch only (the
+    one-contact grid path, ``grid_fields``, is today's)."""
+
+    _one_contact = False
 
     def determinant(self, omega, analytic=False, damped=True):
         return (super() if damped else self.undamped()).determinant(omega, analytic)

@@ -195,3 +195,18 @@ def test_local_fields_carry_the_exact_state(multi75, model):
         for j in range(4):
             err = np.max(np.abs(got[j] - ref[j][0, 0])) / np.max(np.abs(state[j]))
             assert err < 1e-11, (f, j, err)
+
+
+@pytest.mark.parametrize("model", ["m1", "m2", "m3", "m4"])
+def test_operating_points_grid_independent(multi75, model):
+    """The one-contact search (grid from BeamModel.grid_fields, refinement by local_fields) and a
+    finer grid (> GRID_POSITIONS: the map path) find the same minima: each is refined with the exact
+    field, so the positions agree far below the grid step (1e-9 of L; measured ≲ 1e-15)."""
+    bm = ns.BeamModel(multi75, ns.Contact.isotropic(1e4), model)
+    coarse = ns.operating_points_batch(bm)[0]
+    fine = ns.operating_points_batch(bm, grid_points=2 * solver.GRID_POSITIONS)[0]
+    for key in ("d_ns", "s_ns", "d_esbs", "s_esbs"):
+        a, b = getattr(coarse, key), getattr(fine, key)
+        assert a.kind == b.kind
+        if a.kind == "interior":
+            assert abs(a.x_over_l - b.x_over_l) < 1e-9, (key, a, b)

@@ -30,7 +30,7 @@ from .errors import ParameterError
 from .minima import find_minima
 from .probe import Probe
 from .resonance import PIEZO_UNIT, Resonance, resonances
-from .solver import BeamModel
+from .solver import GRID_POSITIONS, BeamModel
 
 #: Grid points over the lever (Table S1, Npts = 600).
 GRID_POINTS = 600
@@ -273,7 +273,8 @@ def operating_points_batch(
         solution = bm.solution(omega if nb > 1 else omega[0], both)
         f = solution.fields(grid, (0, 1))
     else:  # z..z‴ on the grid: the refinement carries them to its positions (_beam_field)
-        f = bm.grid_fields(omega[0], grid, both, (0, 1, 2, 3))
+        fields = bm.grid_fields if grid.size <= GRID_POSITIONS else bm.fields  # (a finer grid: the map path)
+        f = fields(omega[0], grid, both, (0, 1, 2, 3))
         grid_fields = np.stack([np.stack([f[j][0, 0] for j in range(4)]), np.stack([f[j][1, 1] for j in range(4)])])
     fr = {j: f[j].reshape(nb, 2, 2, -1)[:, 0, 0] for j in (0, 1)}
     fq = {j: f[j].reshape(nb, 2, 2, -1)[:, 1, 1] for j in (0, 1)}

@@ -26,6 +26,7 @@ with a compliant cone (full 2×2 balance by default).
 
 from __future__ import annotations
 
+import itertools
 import math
 import threading
 from collections import OrderedDict
@@ -58,6 +59,9 @@ CLOSED_FORM_POSITIONS = 16
 #: Up to this many shared positions (one contact, real frequencies) :meth:`BeamModel.fields` runs
 #: the fused few-position kernel (:meth:`BeamModel._few_fields`).
 FEW_POSITIONS = 16
+#: :meth:`BeamModel.grid_fields` takes at most this many frequencies and positions.
+GRID_FREQUENCIES = 4
+GRID_POSITIONS = 1024
 #: Frequencies per block of the few-position kernel: its reused workspace is ~0.4 kB per frequency
 #: and position, so a block stays in cache and no call allocates (and page-faults) fresh temporaries.
 _FEW_CHUNK = 4096
@@ -122,6 +126,34 @@ def _load_moments(bm: "BeamModel", segment: int, xs: np.ndarray, m_max: int) -> 
     return tab
 
 
+#: The load's particular solutions at x_c and the free end as λ-series (BeamModel._load_matrix), per geometry.
+_LOAD_MATRICES: dict = {}
+_TABLES: "OrderedDict[tuple, _FewTable]" = OrderedDict()
+#: :class:`_ContactPlan` and :class:`_FewPlan` per geometry (and positions, orders, drives), shared by all contacts.
+_PLANS: dict = {}
+#: Entries of _TABLES and of _PLANS (whose plans hold their tables): a table on ≤ 16 positions is
+#: ≲ 0.1 MB, one on a 601-point operating-point grid ~3 MB (with its wide form), so ≲ 150 MB if every
+#: entry is such a grid of a different geometry, a few MB in the usual one-probe use.
+_TABLES_MAX = 16
+
+
+def _few_table(bm: "BeamModel", x: np.ndarray, orders: tuple[int, ...]) -> "_FewTable":
+    """The :class:`_FewTable` of ``bm``'s geometry at positions ``x``, memoised across models: like
+    :func:`_load_moments` it depends on the probe, the model and the overhang's width only."""
+    key = (bm.probe, bm.model, bm.overhang_width_ratio, x.shape, x.tobytes(), orders)
+    with _MOMENTS_LOCK:
+        tab = _TABLES.get(key)
+        if tab is not None:
+            _TABLES.move_to_end(key)
+            return tab
+    tab = _FewTable(bm, x, orders)
+    with _MOMENTS_LOCK:
+        _TABLES[key] = tab
+        while len(_TABLES) > _TABLES_MAX:
+            _TABLES.popitem(last=False)
+    return tab
+
+
 class BeamModel:
     """The linear system of one probe, one model and a contact (or a batch of contact stiffnesses).
 
@@ -150,6 +182,7 @@ class BeamModel:
         L = probe.length
         ei = probe.flexural_rigidity
         self.stiffness_unit = ei / L**3  # N/m
+        self._per_length = (L ** np.arange(4.0))[:, None]  # L^j: d^j/dx^j (SI) → d^j/d(x/L)^j
         self.lam_scale = probe.lever_mass * L**3 / ei  # λ = lam_scale (ω² − i g ω)
         self.g = probe.air_damping
         self.h = probe.tip_height / L
@@ -179,20 +212,30 @@ class BeamModel:
         def load2(xi):  # overhang, ξ = x − x_c in units of L
             return load_scale * electrostatic_line_load(probe, xc_load + xi * L, xc_load, width_ratio)
 
-        self._load1, self._load2 = load1, load2
+        def load_at(x, width):  # either segment at x (units of L), overhang width ratio ``width``
+            return load_scale * electrostatic_line_load(probe, x * L, xc_load, width)
+
+        self._load1, self._load2, self._load_at = load1, load2, load_at
         self._one_contact = all(np.ndim(a) == 0 for a in (self.k1, self.k2, self.c1, self.c2))
         self._flat_batch = all(np.ndim(a) <= 1 for a in (self.k1, self.k2, self.c1, self.c2))
-        self._few_cache: dict = {}
         self.n_max = ser.n_terms(ser.MAX_ALPHA_L)
         # the load's particular solutions at x_c (j = 0..3) and at the free end (j = 2, 3) are
         # Σ_k λ^k B[k, col]: one small matrix product per call (None without a load)
         self._load_matrix = None
         if self.min_gap >= MIN_GAP:
-            m_max = 4 * self.n_max + 3
-            mom_c = ser.pad_table(_load_moments(self, 1, np.array([self.layout.contact]), m_max))
-            mom_d = ser.pad_table(_load_moments(self, 2, np.array([self.layout.overhang]), m_max))
-            cols = [(mom_c, j) for j in range(4)] + [(mom_d, j) for j in (2, 3)]
-            self._load_matrix = np.stack([ser.series_rows(tab, 3, j, self.n_max)[:, 0] for tab, j in cols], axis=1)
+            key = (probe, model, self.overhang_width_ratio)
+            self._load_matrix = _LOAD_MATRICES.get(key)
+            if self._load_matrix is None:
+                m_max = 4 * self.n_max + 3
+                mom_c = ser.pad_table(_load_moments(self, 1, np.array([self.layout.contact]), m_max))
+                mom_d = ser.pad_table(_load_moments(self, 2, np.array([self.layout.overhang]), m_max))
+                cols = [(mom_c, j) for j in range(4)] + [(mom_d, j) for j in (2, 3)]
+                mat = np.stack([ser.series_rows(tab, 3, j, self.n_max)[:, 0] for tab, j in cols], axis=1)
+                mat.setflags(write=False)
+                with _MOMENTS_LOCK:
+                    if len(_LOAD_MATRICES) >= _MOMENTS_MAX:
+                        _LOAD_MATRICES.clear()
+                    self._load_matrix = _LOAD_MATRICES[key] = mat
 
     # -- batches -----------------------------------------------------------------------------
     @property
@@ -243,11 +286,12 @@ class BeamModel:
                 f"of the closed-form solver for this probe (≤ {f_max:.6g} Hz, |α|L ≤ {ser.MAX_ALPHA_L:g})"
             )
 
-    def max_frequency(self) -> float:
-        """Highest frequency (Hz) accepted, where |α|L = MAX_ALPHA_L."""
+    def max_frequency(self, damped: bool = True) -> float:
+        """Highest frequency (Hz) accepted, where |α|L = MAX_ALPHA_L (of :meth:`undamped` if not ``damped``)."""
         lam_max = ser.MAX_ALPHA_L**4 / self.lam_scale
+        g = self.g if damped else 0.0
         # |ω² − i g ω| = lam_max  ->  ω⁴ + g² ω² − lam_max² = 0
-        w2 = (-self.g**2 + math.sqrt(self.g**4 + 4 * lam_max**2)) / 2
+        w2 = (-g**2 + math.sqrt(g**4 + 4 * lam_max**2)) / 2
         return math.sqrt(w2) / (2 * math.pi)
 
     def _require_load(self, amplitudes: np.ndarray) -> None:
@@ -418,17 +462,108 @@ class BeamModel:
         """Unknowns (a, b, z″(x_c⁺), z‴(x_c⁺)) per unit drive channel, shape (…,4,6)."""
         return self.assemble(omega).solve()
 
-    def determinant(self, omega: np.ndarray, analytic: bool = False) -> np.ndarray:
+    def determinant(self, omega: np.ndarray, analytic: bool = False, damped: bool = True) -> np.ndarray:
         """A determinant of the system that vanishes exactly at the eigenfrequencies.
 
         By default it is det(unscaled system) times a positive factor: continuous, and for real
         (undamped) problems real with a sign change at each simple eigenfrequency. With
         ``analytic=True`` the positive factor is removed so the result is analytic in complex ω
-        (for complex-eigenvalue iteration).
+        (for complex-eigenvalue iteration). ``damped=False``: that of :meth:`undamped` (without
+        building it). Evaluated by :meth:`_determinant`.
         """
-        system = self.assemble(omega)
-        d = np.linalg.det(system.matrix)
-        return d * system.row_scale if analytic else d
+        return self._determinant(omega, analytic, damped)
+
+    def _geometry_key(self) -> tuple:
+        """What the frequency-independent plans depend on: probe, model, overhang width and the
+        contact's tip (not its springs or dashpots, which enter per call)."""
+        key = self.__dict__.get("_gkey")
+        if key is None:
+            c = self.contact
+            key = self._gkey = (self.probe, self.model, self.overhang_width_ratio, self.tip_model,
+                                c.sample_slope, c.cone_lateral_stiffness, c.cone_axial_stiffness)
+        return key
+
+    def _contact_plan(self) -> "_ContactPlan":
+        """The contact rows reduced to constants (:class:`_ContactPlan`), memoised per geometry."""
+        cp = self.__dict__.get("_cplan")
+        if cp is None:
+            key = self._geometry_key()
+            cp = _PLANS.get(key)
+            if cp is None:
+                cp = _ContactPlan(self)
+                with _MOMENTS_LOCK:
+                    if len(_PLANS) >= 2 * _TABLES_MAX:
+                        _PLANS.clear()
+                    _PLANS[key] = cp
+            self._cplan = cp
+        return cp
+
+    def _springs(self) -> tuple[np.ndarray, np.ndarray]:
+        """(k_re, k_im), each (2, 1): k1c, k2c = k_re + iω k_im of the model's one contact, in EI/L³."""
+        ks = self.__dict__.get("_ks")
+        if ks is None:
+            su = self.stiffness_unit
+            ks = self._ks = (np.array([[float(self.k1)], [float(self.k2)]]) / su,
+                             np.array([[float(self.c1)], [float(self.c2)]]) / su)
+        return ks
+
+    def _determinant(self, omega: np.ndarray, analytic: bool = False, damped: bool = True) -> np.ndarray:
+        """:meth:`determinant` (of :meth:`undamped` when ``damped`` is False) without assembling the 4×4 system.
+
+        With the contact rows A₁ = [M₀, −P R] (M₀ = P R Φ″‴ + Kq Φ, Φ = z..z‴ of S₃, S₄ at x_c) and
+        the free-end rows A₂ = [G₂₁ Φ, G₂₂] (z″, z‴ of S₁..S₄ at the overhang's end), det A is the
+        Laplace expansion along A₁: Σ over column pairs S of ± det A₁[:, S] · det A₂[:, S̄] — products
+        of entire functions, no division, so analytic in ω. Φ and G are λ-series from the model's
+        table (:class:`_FewTable`), Kq from :class:`_ContactPlan`; ω may be complex. Not analytic:
+        divided by the product of the 4×4 system's row maxima, as :meth:`assemble` scales it.
+        """
+        omega = np.asarray(omega)
+        cp = self._contact_plan()
+        if cp.kind == "general" or not self._flat_batch or omega.size == 0:
+            bm = self if damped else self.undamped()
+            system = bm.assemble(omega)
+            d = np.linalg.det(system.matrix)
+            return d * system.row_scale if analytic else d
+        g = self.g if damped else 0.0
+        if self._one_contact:
+            sh = omega.shape
+            k_re, k_im = self._springs()
+            if not damped:
+                k_im = 0.0
+        else:
+            ks = [self._batch(np.asarray(a, float), omega) for a in (self.k1, self.k2, self.c1, self.c2)]
+            sh = np.broadcast_shapes(omega.shape, *(k.shape for k in ks))
+            su = self.stiffness_unit
+            k_re = np.stack([np.broadcast_to(k, sh).ravel() for k in ks[0:2]]) / su
+            k_im = np.stack([np.broadcast_to(k, sh).ravel() for k in ks[2:4]]) / su if damped else 0.0
+        om = (omega if omega.shape == sh else np.broadcast_to(omega, sh)).ravel()
+        n = om.size
+        lam = self.lam_scale * (om * om - 1j * g * om)
+        w_max = float(np.abs(om).max())  # |λ| ≤ m L³/EI |ω| (|ω| + g): a bound on |α|L for the terms
+        s_max = (self.lam_scale * w_max * (w_max + g)) ** 0.25 if math.isfinite(w_max) else ser.MAX_ALPHA_L
+        if cp.det_table is None:
+            cp.det_table = _few_table(self, np.zeros(0), ()).select(False, False)
+        tab_c, tab_d = cp.det_table.complex_t(s_max)
+        pw = ser.lambda_powers(lam, max(tab_c.shape[0], tab_d.shape[0], 2))  # (n, nt)
+        w = (pw[:, :tab_c.shape[0]] @ tab_c).reshape(n, 4, 2)  # z..z‴ of S₃, S₄ at x_c
+        phi = w[:, 0:2]
+        m0 = cp.pr @ w[:, 2:4] + cp.kq(om, lam, k_re, k_im) @ phi
+        if tab_d.shape[1]:  # Laplace expansion along the contact rows: Σ ± minor(top) · complementary minor(bottom)
+            gm = (pw[:, :tab_d.shape[0]] @ tab_d).reshape(n, 2, 4)  # z″, z‴ of S₁..S₄ at the overhang's end
+            top = np.concatenate([m0, np.broadcast_to(-cp.pr, (n, 2, 2))], axis=2)  # [M₀, −P R]
+            bottom = np.concatenate([gm[:, :, 0:2] @ phi, gm[:, :, 2:4]], axis=2)  # [G₂₁ Φ, G₂₂]
+            det = np.sum((_wedge(top).reshape(n, 16) @ _LEVI_CIVITA) * _wedge(bottom).reshape(n, 16), axis=1)
+        else:  # m1, m2: the free-end rows are z″⁺ = z‴⁺ = 0
+            top, bottom = m0, None
+            det = m0[:, 0, 0] * m0[:, 1, 1] - m0[:, 0, 1] * m0[:, 1, 0]
+        if not analytic:  # divided by the row maxima of the 4×4 system
+            if bottom is None:
+                top = np.concatenate([m0, np.broadcast_to(-cp.pr, (n, 2, 2))], axis=2)
+            scale = np.prod(np.abs(top).max(axis=2), axis=1)
+            if bottom is not None:
+                scale *= np.prod(np.abs(bottom).max(axis=2), axis=1)
+            det = det / scale
+        return det.reshape(sh)
 
     # -- fields ------------------------------------------------------------------------------
     def _solve_drives(self, omega: np.ndarray, amps: np.ndarray):
@@ -591,6 +726,23 @@ class BeamModel:
                 out[j][i:i + v.shape[0]] = v
         return out
 
+    def grid_fields(self, omega: np.ndarray, x_over_l: np.ndarray, amplitudes: np.ndarray,
+                    orders: tuple[int, ...] = (0, 1, 2, 3)) -> dict[int, np.ndarray]:
+        """:meth:`fields` of one contact at ≤ :data:`GRID_FREQUENCIES` frequencies on a grid of positions
+        that recurs (e.g. the operating-point search grid), through the fused kernel.
+
+        Same result layout as :meth:`fields`. The grid's table is built once per geometry and
+        positions (a few map evaluations' worth) and shared by every contact, so a repeated grid
+        costs a fraction of the map path; a one-off map should use :meth:`fields`.
+        """
+        omega = np.asarray(omega, float)
+        x = np.asarray(x_over_l, float).ravel()
+        if not (self._one_contact and omega.ndim == 1 and 0 < omega.size <= GRID_FREQUENCIES
+                and 0 < x.size <= GRID_POSITIONS):
+            raise ParameterError(f"grid_fields takes one contact, 1..{GRID_FREQUENCIES} frequencies and 1.."
+                                 f"{GRID_POSITIONS} positions, got {omega.shape} and {x.size}")
+        return self._few_fields(omega, x, np.atleast_2d(np.asarray(amplitudes, float)), tuple(orders))
+
     def state_basis(self, omega: np.ndarray, x_over_l: np.ndarray, orders: tuple[int, ...] = (0,)) -> dict[int, np.ndarray]:
         """Fields per unit entry of a solution's :meth:`BeamSolution.state`: {j: sh + (N_STATE, n_x)}.
 
@@ -611,23 +763,58 @@ class BeamModel:
         amps[9, _U0] = 1.0
         return BeamSolution(self, lam, c, left, amps).fields(x_over_l, orders)
 
+    def local_fields(self, omega: np.ndarray, load: np.ndarray, x0: np.ndarray, state0: np.ndarray,
+                     x: np.ndarray) -> np.ndarray:
+        """z, z′, z″, z‴ (SI), (4, m), at positions x/L from the exact z..z‴ (SI) ``state0`` (4, m) at
+        nearby positions ``x0`` on the same segment: the initial-value solution of Eq. S1 across h = x − x0.
+
+        One entry per (ω, x0, x), arrays (m,); ``load`` (m,) is the electrostatic amplitude
+        (channel ``electrostatic``) of each entry's drive (the only drive acting inside a segment).
+        z^(d)(x0 + h) = Σ_i z^(i)(x0) S_(i+1)^(d)(h) + load · ∫₀ʰ S_(4−d)(h − t) q(x0 + t) dt, with
+        S₁..S₄ as λ-series in λh⁴ (three terms: |λ h⁴| ≤ 1e-5 for |h| ≤ 2e-3 even at |α|L = 20, the
+        first dropped term ~1e-5³/12! ≈ 2e-24) and the load's integral by a 6-point Gauss–Legendre
+        rule (its integrand is smooth across |h| wherever the gap d(x) ≫ |h| L sin φ, as the load's moment tables
+        assume over the whole segment). ``m2``'s overhang is the cubic of Eq. S11: λ = 0 and no load there. Meant for |h| up to a few grid steps (~1e-2); the error
+        grows like (|α| h)¹²/12! beyond. Used to refine minima next to grid samples.
+        """
+        omega, load, x0, x = (np.asarray(a, float) for a in (omega, load, x0, x))
+        L, xc = self.probe.length, self.layout.contact
+        lam = self.lam(omega)
+        seg2 = x0 > xc * (1 + 1e-15)
+        if self.layout.cubic:
+            lam = np.where(seg2, 0.0, lam)
+            load = np.where(seg2, 0.0, load)
+        h = x - x0
+        scale = self._per_length  # z^(i) (SI) · L^i = d^i z/d(x/L)^i
+        s = np.asarray(state0) * scale
+        # S₁..S₄ at h and at h − t = h (1 − u) for the Gauss nodes u: (4, m, 1 + G)
+        v = h[:, None] * _LOCAL_V
+        mu = lam[:, None] * (v * v) ** 2
+        inv = _LOCAL_INV[:, :, None, None]
+        basis = (inv[:, 0] + mu * (inv[:, 1] + mu * inv[:, 2])) * v ** _LOCAL_POW[:, None, None]
+        sv = basis[:, :, 0]
+        ext = np.concatenate([lam * sv, sv])  # ext[4 + i − d] = d^d/dh^d S_(i+1)
+        out = np.sum(s[None, :, :] * ext[_LOCAL_IDX], axis=1)
+        if self._load_matrix is not None and load.any():
+            q = self._load_at(x0[:, None] + h[:, None] * _LOCAL_GL_U, np.where(seg2, self.overhang_width_ratio, 1.0)[:, None])
+            part = (basis[:, :, 1:] * (q * _LOCAL_GL_W)).sum(axis=-1) * h  # ∫₀ʰ S_k(h − t) q dt, k = 1..4
+            out += load * part[::-1]  # the d-th derivative takes S_(4−d)
+        return out / scale
+
     # -- fused few-position kernel -------------------------------------------------------------
     def _few_plan(self, x_over_l, orders, amplitudes) -> "_FewPlan":
-        """Everything of :meth:`_few_fields` that does not depend on the frequencies (cached per model)."""
+        """Everything of :meth:`_few_fields` that does not depend on the frequencies or the springs (memoised per geometry)."""
         x = np.asarray(x_over_l, float).ravel()
         amps = np.asarray(amplitudes, float)
-        key = (x.tobytes(), tuple(orders), amps.tobytes(), amps.shape)
-        plan = self._few_cache.get(key)
+        self._require_load(amps)
+        key = (self._geometry_key(), x.tobytes(), tuple(orders), amps.tobytes(), amps.shape)
+        plan = _PLANS.get(key)
         if plan is None:
-            self._require_load(amps)
-            tkey = (x.tobytes(), tuple(orders))
-            table = self._few_cache.get(tkey)
-            if table is None:
-                table = self._few_cache[tkey] = _FewTable(self, x, tuple(orders))
-            plan = _FewPlan(self, table, x, amps)
-            if len(self._few_cache) > 64:
-                self._few_cache.clear()
-            self._few_cache[key] = plan
+            plan = _FewPlan(self, _few_table(self, x, tuple(orders)), x, amps)
+            with _MOMENTS_LOCK:
+                if len(_PLANS) >= 2 * _TABLES_MAX:
+                    _PLANS.clear()
+                _PLANS[key] = plan
         return plan
 
     def _few_fields(self, omega: np.ndarray, x_over_l, amplitudes, orders) -> dict[int, np.ndarray]:
@@ -658,7 +845,9 @@ class BeamModel:
             return self.solution(omega, plan.amps).fields(plan.x, orders)
         sh = omega.shape
         k_re = k_im = None
-        if not self._one_contact:  # a batch of contacts: one entry per (contact, frequency), flattened
+        if self._one_contact:
+            contacts = self._springs()
+        else:  # a batch of contacts: one entry per (contact, frequency), flattened
             ks = [self._batch(np.asarray(a, float), omega) for a in (self.k1, self.k2, self.c1, self.c2)]
             sh = np.broadcast_shapes(sh, *(k.shape for k in ks))
             flat = [np.broadcast_to(k, sh).ravel() for k in ks]
@@ -666,17 +855,22 @@ class BeamModel:
             k_im = np.stack(flat[2:4]) / self.stiffness_unit
             omega = np.broadcast_to(omega, sh).ravel()
         n = omega.size
-        table_c, table_d = plan.tables(s_max)
+        chunk = _FEW_CHUNK
+        wide = tab.n1 + tab.n2 >= _FEW_WIDE and tab.n1 + tab.n2 > min(n, chunk)
+        if wide:  # the kernel needs only the rows at x_c and the overhang's end (views, no copies)
+            nt, nt_d = tab.terms(s_max)
+            table_c, table_d = tab.table_c[:tab.solve_c, :nt], tab.table_d[:tab.solve_d, :nt_d]
+        else:
+            table_c, table_d = tab.truncated(s_max)
         res = np.empty((len(tab.orders), n, plan.n_out, tab.n1 + tab.n2), complex)
         out = res.transpose(0, 2, 3, 1)  # (nj, n_out, nx, n) view the kernel writes into
-        chunk = _FEW_CHUNK
         ws = plan.workspace(min(n, chunk))
         for i in range(0, n, chunk):
             m = min(chunk, n - i)
             if m != ws.n:
                 ws = plan.workspace(m, keep=False)
-            ki = None if k_re is None else (k_re[:, i:i + m], k_im[:, i:i + m])
-            self._few_kernel(omega[i:i + m], plan, ws, table_c, table_d, out[..., i:i + m], ki)
+            ki = contacts if k_re is None else (k_re[:, i:i + m], k_im[:, i:i + m])
+            self._few_kernel(omega[i:i + m], plan, ws, table_c, table_d, out[..., i:i + m], ki, wide)
         res = res.reshape((len(tab.orders),) + sh + res.shape[2:])
         return {j: res[jj] for jj, j in enumerate(tab.orders)}
 
@@ -689,10 +883,13 @@ class BeamModel:
         return not bool(np.all(np.abs(det) >= 1e-6 * (np.abs(d1) ** 2 + np.abs(d2 * d4))))
 
     def _few_kernel(self, omega, plan: "_FewPlan", ws: "_FewWorkspace", table_c, table_d, out,
-                    contacts=None) -> None:
+                    contacts=None, wide: bool = False) -> None:
         """One block of :meth:`_few_fields`: all temporaries live in the reused workspace ``ws``.
 
-        ``contacts`` = (k_re, k_im), each (2, n), for a batch of contacts (None: the model's one contact).
+        ``contacts`` = (k_re, k_im): k1c, k2c = k_re + iω k_im, each (2, n) for a batch of contacts or
+        (2, 1) for the model's one contact. ``wide`` (many positions, few frequencies): the fields at the positions come from one real
+        matrix product of the positions' table (rows (order, position), columns (basis, λ^k)) with
+        the coefficients × λ^k, instead of basis values per frequency (:meth:`_FewTable.wide`).
         """
         mul, sub = np.multiply, np.subtract
         n = omega.size
@@ -711,13 +908,16 @@ class BeamModel:
             mul(pw[1:1 + m], pw[have - 1], out=pw[have:have + m])
             have += m
         wf = ws.pw_f[:nt]
-        np.matmul(table_c, wf[:nt_c], out=ws.y_f)  # every basis value of the clamped segment
         tab, get, y = plan.table, plan.table.get, ws.y
+        if wide:  # the values at x_c (and the overhang's end) only: table_c holds just those rows
+            np.matmul(table_c, wf[:nt_c], out=ws.y_f[:tab.solve_c])
+        else:
+            np.matmul(table_c, wf[:nt_c], out=ws.y_f)  # every basis value of the clamped segment
         w = get(y, "w", n)  # (z..z‴ at x_c, [S₃, S₄], n)
         has_u, has_e = plan.has_u, plan.has_e
-        pvec = None  # particular state at x_c⁻ (base motion, load), (4, n_out, n)
+        pvec = None  # particular state at x_c⁻ (base motion, load), (4, n_out, n), next to w in ws.wx
         if has_u or has_e:
-            pvec = ws.pvec
+            pvec = ws.wx[:, 2:]
             if has_u:
                 mul(get(y, "wu", n)[:, None, :], plan.u_col, out=pvec)
             if has_e:
@@ -725,12 +925,15 @@ class BeamModel:
                     pvec += get(y, "we", n)[:, None, :] * plan.e_col
                 else:
                     mul(get(y, "we", n)[:, None, :], plan.e_col, out=pvec)
-        kq, drive = plan.contact(omega, lam, ws, contacts)
+        kq, drive = plan.contact(omega, lam, ws, contacts, self)
         pr = plan.pr_c
         qmat, t22 = ws.qmat, ws.t22
         hn = hmat = yd = None
         if nt_d:
-            np.matmul(table_d, wf[:nt_d], out=ws.yd_f)
+            if wide:
+                np.matmul(table_d, wf[:nt_d], out=ws.yd_f[:tab.solve_d])
+            else:
+                np.matmul(table_d, wf[:nt_d], out=ws.yd_f)
             yd = ws.yd
             gm = get(yd, "g", n)  # z″, z‴ of S₁..S₄ at the overhang's end, (2, 4, n)
             g00, g01, g10, g11 = gm[0, 2], gm[0, 3], gm[1, 2], gm[1, 3]
@@ -750,24 +953,25 @@ class BeamModel:
             _contract(gi, gm[:, 0:2], hmat, t22, small)
             if has_e:
                 hn = ws.hn
-                _contract(gi, get(yd, "ge", n)[:, None, :] * plan.e_col, hn, ws.t2n, small)
+                _contract(gi, mul(get(yd, "ge", n)[:, None, :], plan.e_col, out=ws.t2n_b), hn, ws.t2n, small)
             q2 = qmat[:, 0:2]
             _contract(pr[:, :, None], hmat, q2, t22, small)
             q2 += kq
         else:
             qmat[:, 0:2] = kq
-        # contact rows P R (y⁻ − y⁺) + Kq q = D: [Kq + P R hmat, P R] (z, z′, z″, z‴)⁻ = D − P R hn
-        mat = ws.mat
-        _contract(qmat, w, mat, t22, small)
-        rhs, tn = ws.rhs, ws.t2n
-        if hn is None and pvec is None:
-            rhs = drive
+        # contact rows P R (y⁻ − y⁺) + Kq q = D: [Kq + P R hmat, P R] (z, z′, z″, z‴)⁻ = D − P R hn,
+        # y⁻ = w (a, b) + pvec: one product of qmat with [w, pvec + (0, hn)]
+        tn = ws.t2n
+        if pvec is None:
+            mat, rhs = ws.mat, drive
+            _contract(qmat, w, mat, t22, small)
         else:
-            rhs[...] = drive
-            if hn is not None:
-                rhs -= _contract(pr[:, :, None], hn, tn, ws.t2n_b, small)
-            if pvec is not None:
-                rhs -= _contract(qmat, pvec, tn, ws.t2n_b, small)
+            wx, mx = ws.wx, ws.mx
+            wx[:, 0:2] = w
+            if hn is not None:  # (rows 2, 3 of wx[:, 2:] are not used below: the overhang starts from z, z′)
+                pvec[2:4] += hn
+            _contract(qmat, wx, mx, ws.t2x, small)
+            mat, rhs = mx[:, 0:2], sub(drive, mx[:, 2:], out=ws.rhs)
         with np.errstate(divide="ignore", invalid="ignore"):  # scaled partial pivoting
             mag, scale = ws.mag, ws.scale
             np.abs(mat, out=mag)
@@ -784,7 +988,12 @@ class BeamModel:
             sub(rhs[0], mul(mat[0, 1], ab[1], out=ab[0]), out=ab[0])
             ab[0] /= mat[0, 0]
         # exactly at an undamped eigenfrequency the system is singular and the state infinite
-        if tab.n1:
+        if wide:
+            w1, w2 = tab.wide()
+        if tab.n1 and wide:
+            cb = [ab[0], ab[1]] + ([plan.u_col] if has_u else []) + ([plan.e_col] if has_e else [])
+            _wide_product(w1, cb, pw[:nt_c], out[:, :, tab.s1])
+        elif tab.n1:
             e1 = get(y, "e1", n)  # (nj, 2, n1, n)
             o1 = out[:, :, tab.s1]
             t1 = ws.t_e1
@@ -795,9 +1004,10 @@ class BeamModel:
             if has_e:
                 o1 += mul(get(y, "e1e", n)[:, None], plan.e_eval, out=t1)
         if tab.n2:
-            state = _contract(w, ab, ws.state, ws.t4n, small)  # z..z‴ at x_c⁻, (4, n_out, n)
+            rows = 4 if tab.cubic is not None else 2  # z..z‴ (m2) or z, z′ at x_c⁻, (rows, n_out, n)
+            state = _contract(w[:rows], ab, ws.state[:rows], ws.t4n[:rows], small)
             if pvec is not None:
-                state += pvec
+                state += pvec[:rows]
             o2 = out[:, :, tab.s2]
             if tab.cubic is not None:  # m2: Eq. S11 from the state at x_c⁻
                 o2[...] = (tab.cubic[:, :, None, :, None] * state[None, :, :, None, :]).sum(1)
@@ -808,6 +1018,9 @@ class BeamModel:
                 if hn is not None:
                     coef[2:4] += hn
                 np.negative(coef[2:4], out=coef[2:4])
+                if wide:
+                    _wide_product(w2, list(coef) + ([plan.e_col] if has_e else []), pw[:nt_d], o2)
+                    return
                 e2 = get(yd, "e2", n)
                 t2 = ws.t_e2
                 mul(e2[:, 0, None], coef[0, None, :, None], out=o2)
@@ -817,10 +1030,51 @@ class BeamModel:
                     o2 += mul(get(yd, "e2e", n)[:, None], plan.e_eval, out=t2)
 
 
+def _wide_product(table: np.ndarray, coefs: list, pw: np.ndarray, out: np.ndarray) -> None:
+    """out (nj, n_out, nx, n) = Σ_(k,b) table[(j, x), (k, b)] · λ^k coefs[b]: the fields of one segment
+    from its :meth:`_FewTable.wide` table, coefficients ``coefs`` (each broadcasting to (n_out, n))
+    and λ-powers ``pw`` (nt, n), as one real matrix product."""
+    nj, n_out, nx, n = out.shape
+    cb = np.empty((len(coefs), n_out, n), complex)
+    for b, c in enumerate(coefs):
+        cb[b] = c
+    cmat = (pw[:, None, None, :] * cb[None]).reshape(-1, n_out * n)  # (nt·basis, n_out·n)
+    res = (table[:, :cmat.shape[0]] @ cmat.view(float)).view(complex)  # (nj·nx, n_out·n)
+    out[...] = res.reshape(nj, nx, n_out, n).transpose(0, 2, 1, 3)
+
+
+#: :meth:`BeamModel.local_fields`: 1/(4n+k)! (k = 0..3 for S₁..S₄, n = 0..2), the powers of h of
+#: S₁..S₄, the index of d^d S_(i+1)/dh^d in [λ S, S] and the 6-point Gauss–Legendre rule on [0, 1].
+_LOCAL_INV = np.array([[1.0 / math.factorial(4 * n + k) for n in range(3)] for k in range(4)])
+_LOCAL_POW = np.arange(4.0)
+_LOCAL_IDX = 4 + np.arange(4)[None, :] - np.arange(4)[:, None]  # (d, i)
+_GL6 = np.polynomial.legendre.leggauss(6)
+_LOCAL_GL_U, _LOCAL_GL_W = (1.0 + _GL6[0]) / 2.0, _GL6[1] / 2.0
+_LOCAL_V = np.concatenate([[1.0], 1.0 - _LOCAL_GL_U])  # h and h − t over h
 #: Signs of the adjugate of a stack of 2×2 matrices laid out (2, 2, n), and where its entries sit
 #: in the overhang's (2, 4, n) block G (G₂₂ = columns 2, 3).
 _ADJ_SIGN = np.array([[1.0, -1.0], [-1.0, 1.0]])[:, :, None]
 _ADJ_ROWS, _ADJ_COLS = np.array([[1, 0], [1, 0]]), np.array([[3, 3], [2, 2]])
+def _levi_civita4() -> np.ndarray:
+    """ε_ijkl / 4: Σ ε/4 W(top)_ij W(bottom)_kl is the Laplace expansion of a 4×4 determinant along its
+    first two rows (each 2×2 minor appears in W twice, each pair of them four times)."""
+    eps = np.zeros((4, 4, 4, 4))
+    for perm in itertools.permutations(range(4)):
+        inv = sum(1 for a in range(4) for b in range(a + 1, 4) if perm[a] > perm[b])
+        eps[perm] = (-1.0) ** inv / 4.0
+    return eps
+
+
+_LEVI_CIVITA = _levi_civita4().reshape(16, 16) + 0j  # (ij, kl), complex for one BLAS product
+
+
+def _wedge(rows: np.ndarray) -> np.ndarray:
+    """The 2×2 minors of a stack of 2×4 blocks (n, 2, 4) as antisymmetric (n, 4, 4): W_ij = a_i b_j − a_j b_i."""
+    outer = rows[:, 0, :, None] * rows[:, 1, None, :]
+    return outer - outer.transpose(0, 2, 1)
+#: From this many positions (and more positions than frequencies) the kernel evaluates the fields
+#: as one matrix product with the positions' table (``wide``).
+_FEW_WIDE = 32
 #: Up to this many frequencies per block the kernel prefers fewer, larger numpy operations.
 _FEW_SMALL = 256
 #: Workspaces of the few-position kernel kept for reuse (process-wide, least recently used dropped).
@@ -845,7 +1099,7 @@ _JUMP = np.array([[0.0, -1.0], [1.0, 0.0]])
 
 
 class _FewTable:
-    """Series coefficients of every basis value :meth:`BeamModel._few_fields` needs (per model and positions).
+    """Series coefficients of every basis value :meth:`BeamModel._few_fields` needs (per geometry and positions).
 
     Named blocks of rows, each row the coefficients T[k] of one value Σ_k λ^k T[k] (built by
     :func:`nullspot._series.series_rows` from power and moment tables, the basis's one index):
@@ -875,13 +1129,22 @@ class _FewTable:
                             for idx in (self.i1, self.i2))
         self.x_max, self.x_d = lay.contact, lay.overhang
 
+        padded: dict = {}  # one power (and moment) table per set of positions (x_c, overhang end, x1, x2)
+
         def power(xs, r, j):  # (nmax, nx)
-            return ser.series_rows(ser.pad_table(ser.power_table(xs, m_max)), r, j, nmax)
+            tab = padded.get(id(xs))
+            if tab is None:
+                tab = padded[id(xs)] = ser.pad_table(ser.power_table(xs, m_max))
+            return ser.series_rows(tab, r, j, nmax)
 
         def moment(load, xs, j):
             if not has_load:
                 return np.zeros((nmax, xs.size))
-            return ser.series_rows(ser.pad_table(_load_moments(bm, 1 if load is bm._load1 else 2, xs, m_max)), 3, j, nmax)
+            segment = 1 if load is bm._load1 else 2
+            tab = padded.get((segment, id(xs)))
+            if tab is None:
+                tab = padded[(segment, id(xs))] = ser.pad_table(_load_moments(bm, segment, xs, m_max))
+            return ser.series_rows(tab, 3, j, nmax)
 
         xc, xd = np.array([lay.contact]), np.array([lay.overhang])
         c_blocks = {"w": np.stack([np.stack([power(xc, 2, j)[:, 0], power(xc, 3, j)[:, 0]]) for j in range(4)]),
@@ -918,7 +1181,7 @@ class _FewTable:
         if not has_e:
             skip |= {"we", "e1e", "ge", "e2e"}
         out = object.__new__(_FewTable)
-        out.__dict__.update({k: v for k, v in self.__dict__.items() if k not in ("_all", "_selected")})
+        out.__dict__.update({k: v for k, v in self.__dict__.items() if k not in ("_all", "_selected", "_truncated", "_complex_t", "_complex_last", "_wide")})
         out.blocks = {}
         tables = []
         for src in self._all:
@@ -932,8 +1195,64 @@ class _FewTable:
                 start += flat.shape[0]
             tables.append(np.ascontiguousarray(np.concatenate(rows)) if rows else np.zeros((0, self.nmax)))
         out.table_c, out.table_d = tables
+        # the rows of the values at x_c and at the overhang's end come first in each table
+        out.solve_c = sum(v[1] - v[0] for k, v in out.blocks.items() if k in ("w", "wu", "we"))
+        out.solve_d = sum(v[1] - v[0] for k, v in out.blocks.items() if k in ("g", "ge"))
         self._selected[key] = out
         return out
+
+    def wide(self) -> tuple[np.ndarray, np.ndarray]:
+        """The position blocks rearranged for :func:`_wide_product` (built once): rows (order, position),
+        columns (k, basis) with the bases S₃, S₄ (, S₁, P₁) of the clamped segment and S₁..S₄ (, P₂) of
+        the overhang, so that the first nt·(bases) columns are the table truncated to nt terms."""
+        hit = self.__dict__.get("_wide")
+        if hit is not None:
+            return hit
+        nj = len(self.orders)
+
+        def part(src, names, nx):
+            blocks = []
+            for name in names:
+                if name in self.blocks:
+                    start, stop, shape = self.blocks[name]
+                    blocks.append(src[start:stop].reshape(shape[:1] + (-1, nx, self.nmax)))  # (nj, basis, nx, k)
+            if not blocks:
+                return np.zeros((0, 0))
+            return np.ascontiguousarray(np.concatenate(blocks, axis=1).transpose(0, 2, 3, 1).reshape(nj * nx, -1))
+
+        hit = self._wide = (part(self.table_c, ("e1", "e1u", "e1e"), self.n1),
+                            part(self.table_d, ("e2", "e2e"), self.n2))
+        return hit
+
+
+    def terms(self, s_max: float) -> tuple[int, int]:
+        """λ-series terms of the clamped segment's and the overhang's tables for |α|L ≤ ``s_max``."""
+        nt = min(ser.n_terms(s_max * self.x_max), self.nmax)
+        return nt, (min(ser.n_terms(s_max * self.x_d), nt) if self.table_d.shape[0] else 0)
+
+    def truncated(self, s_max: float) -> tuple[np.ndarray, np.ndarray]:
+        """Contiguous (table_c, table_d) truncated to the terms needed for |α|L ≤ ``s_max`` (cached)."""
+        nt, nt_d = self.terms(s_max)
+        cache = self.__dict__.setdefault("_truncated", {})
+        hit = cache.get((nt, nt_d))
+        if hit is None:
+            hit = cache[(nt, nt_d)] = (np.ascontiguousarray(self.table_c[:, :nt]),
+                                       np.ascontiguousarray(self.table_d[:, :nt_d]))
+        return hit
+
+    def complex_t(self, s_max: float) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`truncated` transposed to (terms, rows) and complex, for λ-powers laid out (n, terms) (cached)."""
+        last = self.__dict__.get("_complex_last")
+        if last is not None and last[0] == s_max:
+            return last[1]
+        c, d = self.truncated(s_max)
+        cache = self.__dict__.setdefault("_complex_t", {})
+        key = (c.shape[1], d.shape[1])
+        hit = cache.get(key)
+        if hit is None:
+            hit = cache[key] = (np.ascontiguousarray(c.T) + 0j, np.ascontiguousarray(d.T) + 0j)
+        self._complex_last = (s_max, hit)
+        return hit
 
     def get(self, y: np.ndarray, name: str, n: int) -> np.ndarray:
         """Block ``name`` of the values ``y`` (rows of one table), shaped (block shape…, n)."""
@@ -942,54 +1261,35 @@ class _FewTable:
 
 
 
-class _FewPlan:
-    """The frequency-independent part of one :meth:`BeamModel._few_fields` call (positions, orders, drives).
+class _ContactPlan:
+    """The contact rows of :meth:`BeamModel.contact_terms` reduced to constants (one per model).
 
-    Holds the table blocks of the drives in use, the drive amplitudes shaped for the kernel,
-    and the contact rows of :meth:`BeamModel.contact_terms` reduced to constants: for one contact
-    the impedances are k + iωc (Eq. S3), so a rigid tip's rows are constant + iω·constant, a
-    cone-scalar tip's are linear in (k1c, k2c_eff) (Eq. S18) and a cone-full tip's (Eq. S16) are
-    N(β)/den(β) with numerators and denominator linear in β = (1, k1c, k2c, k1c k2c). The frames
-    are those of :meth:`BeamModel.contact_terms` (spring frame for rigid and cone-scalar tips,
-    lever frame for cone-full); a tip height ≈ 0 uses :meth:`BeamModel.contact_terms` itself.
+    For one contact the impedances are k + iωc (Eq. S3), so a rigid tip's rows are linear in
+    (k1c, k2c), a cone-scalar tip's in (k1c, k2c_eff) (Eq. S18) and a cone-full tip's (Eq. S16)
+    are N(β)/den(β) with numerators and denominator linear in β = (1, k1c, k2c, k1c k2c). The
+    frames are those of :meth:`BeamModel.contact_terms` (spring frame for rigid and cone-scalar
+    tips, lever frame for cone-full); a tip height ≈ 0 (``kind`` ``general``) uses
+    :meth:`BeamModel.contact_terms` itself. It depends on the probe, model and tip only (the springs
+    and dashpots enter per call), so it is shared by every contact stiffness.
     """
 
-    def __init__(self, bm: BeamModel, table: _FewTable, x: np.ndarray, amps: np.ndarray) -> None:
-        self.bm, self.x, self.amps = bm, x, amps
-        self.n_out = amps.shape[0]
-        u, e = amps[:, _U0], amps[:, _ES]
-        self.has_u, self.has_e = bool(u.any()), bm._load_matrix is not None and bool(e.any())
-        self.table = table.select(self.has_u, self.has_e)
-        self.u_col, self.e_col = u[:, None] + 0j, e[:, None] + 0j
-        self.u_eval, self.e_eval = u[None, :, None, None] + 0j, e[None, :, None, None] + 0j
-        self._tables: dict = {}
-        c, h, su, fu = bm.contact, bm.h, bm.stiffness_unit, bm.force_unit
+    def __init__(self, bm: BeamModel) -> None:
+        c, h, su = bm.contact, bm.h, bm.stiffness_unit
         tip = bm.tip_model
         if tip == "cone-full" and math.isinf(c.cone_lateral_stiffness) and math.isinf(c.cone_axial_stiffness):
             tip = "rigid"
         n, t = apex_frame(bm.theta)
-        one = bm._one_contact  # else k_re, k_im come per entry with each call
-        self.k_re = np.array([float(bm.k1), float(bm.k2)]) / su if one else None  # k1c, k2c = k_re + iω k_im
-        self.k_im = np.array([float(bm.c1), float(bm.c2)]) / su if one else None
-        ad, af = amps[:, (0, 1)].T, amps[:, (2, _FT)].T * fu  # (2, n_out): sample and tip-force drives
+        self.n, self.t = n, t
+        self.det_table = None  # the values at x_c and the overhang's end (BeamModel._determinant)
         p_mat = None
         if h < 1e-6:
             self.kind = "general"
         elif tip != "cone-full":  # spring frame: rows k1c (Aᵀn)ᵀ, k2c (Aᵀt)ᵀ
             p_mat = np.stack([n, t]) @ np.array([[0.0, 1.0 / h], [1.0, 0.0]])
-            ck = np.array([[n[1], h * n[0]], [t[1], h * t[0]]])
-            if tip == "rigid":
-                self.kind = "rigid"
-                self.ck_rigid, self.ad_rigid, self.af_rigid = ck, ad, af
-                if one:
-                    self.kq_re = (self.k_re[:, None] * ck)[:, :, None]
-                    self.kq_im = (self.k_im[:, None] * ck)[:, :, None]
-                    self.dr_re = (self.k_re[:, None] * ad + af)[:, :, None]
-                    self.dr_im = (self.k_im[:, None] * ad)[:, :, None]
-            else:
-                self.kind = "cone-scalar"
+            self.ck = np.array([[n[1], h * n[0]], [t[1], h * t[0]]])
+            self.kind = "rigid" if tip == "rigid" else "cone-scalar"
+            if tip != "rigid":
                 self.cone = c.cone_lateral_stiffness / su
-                self.ck, self.ad, self.af = ck[:, :, None], ad[:, :, None], af[:, :, None]
         else:  # cone-full, lever frame: K_eff = (K_c + det K_c adj C)/den, S likewise (Eq. S16)
             self.kind = "cone-full"
             cl, ca = su / c.cone_lateral_stiffness, su / c.cone_axial_stiffness
@@ -997,36 +1297,69 @@ class _FewPlan:
             nn, tt = np.outer(n, n), np.outer(t, t)
             kc = nn[:, :, None] * k1 + tt[:, :, None] * k2  # K_c on β, (2, 2, 4)
             self.den = (one + cl * kc[0, 0] + ca * kc[1, 1] + cl * ca * dk)[None, :]
-            keff = kc + np.array([[ca, 0.0], [0.0, cl]])[:, :, None] * dk
-            s_op = np.array([[one + ca * kc[1, 1], -ca * kc[0, 1]], [-cl * kc[1, 0], one + cl * kc[0, 0]]])
+            self.keff = kc + np.array([[ca, 0.0], [0.0, cl]])[:, :, None] * dk
+            self.s_op = np.array([[one + ca * kc[1, 1], -ca * kc[0, 1]], [-cl * kc[1, 0], one + cl * kc[0, 0]]])
             p_mat = np.array([[0.0, 1.0 / h], [1.0, 0.0]])
-            self.ck = np.stack([keff[:, 1], h * keff[:, 0]], axis=1).reshape(4, 4)  # Kq·den on β
-            dq = (np.einsum("rib,i,o->rob", keff, n, ad[0]) + np.einsum("rib,i,o->rob", keff, t, ad[1])
-                  + np.einsum("rib,i,o->rob", s_op, n, af[0]) + np.einsum("rib,i,o->rob", s_op, t, af[1]))
-            self.nd = dq.reshape(-1, 4)  # Dq·amplitudes·den on β, (2·n_out, 4)
+            self.ck = np.stack([self.keff[:, 1], h * self.keff[:, 0]], axis=1).reshape(4, 4)  # Kq·den on β
         if p_mat is None:
             p_mat = np.asarray(bm.contact_terms(np.array([1.0]))[0]).reshape(-1, 2, 2)[0]
         self.p_mat, self.pr = p_mat, p_mat @ _JUMP  # P and P R (R of _JUMP)
         self.pr_c = self.pr + 0j
-        self._last: tuple = (None, None)  # (s_max, tables) of the previous call
         self.mass = None
         if bm.tip_mass_ratio:  # Kq += P diag(−m_T/m λ, −(H/4)² m_T/m λ) (Eqs. S6, S8)
             mvec = np.array([-bm.tip_mass_ratio, -(h / 4.0) ** 2 * bm.tip_mass_ratio])
             self.mass = (p_mat * mvec)[:, :, None] + 0j
 
-    def tables(self, s_max: float) -> tuple[np.ndarray, np.ndarray]:
-        """Contiguous tables of the clamped segment and the overhang, truncated for |α|L ≤ ``s_max``."""
-        if s_max == self._last[0]:
-            return self._last[1]
-        bm, tab = self.bm, self.table
-        nt = min(ser.n_terms(s_max * tab.x_max), bm.n_max)
-        nt_d = min(ser.n_terms(s_max * tab.x_d), nt) if tab.table_d.shape[0] else 0
-        hit = self._tables.get((nt, nt_d))
-        if hit is None:
-            hit = self._tables[(nt, nt_d)] = (np.ascontiguousarray(tab.table_c[:, :nt]),
-                                              np.ascontiguousarray(tab.table_d[:, :nt_d]))
-        self._last = (s_max, hit)
-        return hit
+    def kq(self, omega: np.ndarray, lam: np.ndarray, k_re: np.ndarray, k_im: np.ndarray) -> np.ndarray:
+        """Kq (N, 2, 2) at ``omega`` (N,), real or complex, with λ = ``lam`` and k1c, k2c = k_re + iω k_im ((2, 1|N))."""
+        kk = (k_re + 1j * omega * k_im).T  # (N, 2)
+        if self.kind == "cone-full":
+            beta = np.empty((omega.size, 4), complex)
+            beta[:, 0] = 1.0
+            beta[:, 1:3] = kk
+            np.multiply(kk[:, 0], kk[:, 1], out=beta[:, 3])
+            kq = ((beta @ self.ck.T) / (beta @ self.den.T)).reshape(-1, 2, 2)
+        else:
+            if self.kind == "cone-scalar":  # k2 in series with the cone (Eq. S18)
+                kk = np.stack([kk[:, 0], series_stiffness(kk[:, 1], self.cone)], axis=1)
+            kq = kk[:, :, None] * self.ck
+        if self.mass is not None:
+            kq = kq + self.mass[:, :, 0] * lam[:, None, None]
+        return kq
+
+
+class _FewPlan:
+    """The frequency-independent part of one :meth:`BeamModel._few_fields` call (positions, orders, drives).
+
+    Holds the table blocks of the drives in use, the drive amplitudes shaped for the kernel,
+    and the contact rows of the model's :class:`_ContactPlan` with the drives' columns
+    (D·amplitudes) reduced to constants the same way.
+    """
+
+    def __init__(self, bm: BeamModel, table: _FewTable, x: np.ndarray, amps: np.ndarray) -> None:
+        self.x, self.amps, self.n_max = x, amps, bm.n_max
+        self.n_out = amps.shape[0]
+        u, e = amps[:, _U0], amps[:, _ES]
+        self.has_u, self.has_e = bool(u.any()), bm._load_matrix is not None and bool(e.any())
+        self.table = table.select(self.has_u, self.has_e)
+        self.u_col, self.e_col = u[:, None] + 0j, e[:, None] + 0j
+        self.u_eval, self.e_eval = u[None, :, None, None] + 0j, e[None, :, None, None] + 0j
+        cp = bm._contact_plan()
+        self.kind, self.mass = cp.kind, cp.mass
+        self.p_mat, self.pr, self.pr_c = cp.p_mat, cp.pr, cp.pr_c
+        ad, af = amps[:, (0, 1)].T, amps[:, (2, _FT)].T * bm.force_unit  # (2, n_out): sample and tip-force drives
+        if cp.kind == "rigid":
+            ck = cp.ck
+            self.ck_rigid, self.ad_rigid, self.af_rigid = ck, ad, af
+        elif cp.kind == "cone-scalar":
+            self.cone = cp.cone
+            self.ck, self.ad, self.af = cp.ck[:, :, None], ad[:, :, None], af[:, :, None]
+        elif cp.kind == "cone-full":
+            n, t, keff, s_op = cp.n, cp.t, cp.keff, cp.s_op
+            self.den, self.ck = cp.den, cp.ck
+            dq = (np.einsum("rib,i,o->rob", keff, n, ad[0]) + np.einsum("rib,i,o->rob", keff, t, ad[1])
+                  + np.einsum("rib,i,o->rob", s_op, n, af[0]) + np.einsum("rib,i,o->rob", s_op, t, af[1]))
+            self.nd = dq.reshape(-1, 4)  # Dq·amplitudes·den on β, (2·n_out, 4)
 
     def workspace(self, n: int, keep: bool = True) -> "_FewWorkspace":
         """The temporaries of :meth:`BeamModel._few_kernel` for blocks of ``n`` frequencies.
@@ -1036,7 +1369,7 @@ class _FewPlan:
         """
         tab = self.table
         key = (threading.get_ident(), n, tab.table_c.shape[0], tab.table_d.shape[0], self.n_out,
-               len(tab.orders), tab.n1, tab.n2, self.bm.n_max)
+               len(tab.orders), tab.n1, tab.n2, self.n_max)
         ws = _WORKSPACES.pop(key, None)
         if ws is None:
             ws = _FewWorkspace(self, n)
@@ -1048,32 +1381,30 @@ class _FewPlan:
         return ws
 
     def contact(self, omega: np.ndarray, lam: np.ndarray, ws: "_FewWorkspace",
-                contacts=None) -> tuple[np.ndarray, np.ndarray]:
+                contacts, bm: BeamModel) -> tuple[np.ndarray, np.ndarray]:
         """Kq (2, 2, n) and Dq·amplitudes (2, n_out, n) at the frequencies ``omega`` (λ = ``lam``).
 
-        ``contacts`` = (k_re, k_im), each (2, n): one contact per entry (k1c, k2c = k_re + iω k_im).
+        ``contacts`` = (k_re, k_im), each (2, n) (one contact per entry) or (2, 1) (one contact for
+        all): k1c, k2c = k_re + iω k_im; ``bm`` the model (for a tip height ≈ 0, kind ``general``).
         """
         n = omega.size
         kind = self.kind
-        k_re, k_im = (self.k_re[:, None], self.k_im[:, None]) if contacts is None else contacts
-        if kind == "rigid" and contacts is not None:
+        k_re, k_im = contacts
+        if kind == "rigid":
             kq, drive, ck, ad = ws.kq, ws.drive, self.ck_rigid, self.ad_rigid
             np.multiply(ck[:, :, None], k_re[:, None, :], out=kq.real)
-            np.multiply(ck[:, :, None], k_im[:, None, :], out=kq.imag)
-            kq.imag *= omega
             np.multiply(ad[:, :, None], k_re[:, None, :], out=drive.real)
             drive.real += self.af_rigid[:, :, None]
-            np.multiply(ad[:, :, None], k_im[:, None, :], out=drive.imag)
-            drive.imag *= omega
-        elif kind == "rigid":
-            kq = ws.kq
-            kq.real[...] = self.kq_re
-            np.multiply(self.kq_im, omega, out=kq.imag)
-            drive = ws.drive
-            drive.real[...] = self.dr_re
-            np.multiply(self.dr_im, omega, out=drive.imag)
+            if k_im.shape[1] == 1:  # one contact: constant · ω
+                np.multiply(ck[:, :, None] * k_im[:, None, :], omega, out=kq.imag)
+                np.multiply(ad[:, :, None] * k_im[:, None, :], omega, out=drive.imag)
+            else:
+                np.multiply(ck[:, :, None], k_im[:, None, :], out=kq.imag)
+                kq.imag *= omega
+                np.multiply(ad[:, :, None], k_im[:, None, :], out=drive.imag)
+                drive.imag *= omega
         elif kind == "general":
-            _, kq, dq = self.bm.contact_terms(omega)
+            _, kq, dq = bm.contact_terms(omega)
             kq, drive = kq.transpose(1, 2, 0), (dq @ self.amps.T).transpose(1, 2, 0)
         else:
             kk = np.empty((2, n), complex)
@@ -1098,7 +1429,7 @@ class _FewPlan:
                 kq *= inv
                 drive *= inv
         if self.mass is not None:
-            kq = kq + self.mass * lam
+            kq += np.multiply(self.mass, lam, out=ws.t22)
         return kq, drive
 
 
@@ -1109,7 +1440,7 @@ class _FewWorkspace:
         tab, no = plan.table, plan.n_out
         nj = len(tab.orders)
         self.n = n
-        self.pw = np.empty((plan.bm.n_max, n), complex)
+        self.pw = np.empty((plan.n_max, n), complex)
         self.pw[0] = 1.0
         self.pw_f = self.pw.view(float)
         self.y_f = np.empty((tab.table_c.shape[0], 2 * n))
@@ -1118,7 +1449,9 @@ class _FewWorkspace:
         c = complex
         self.kq, self.gi, self.hmat, self.t22, self.mat = (np.empty((2, 2, n), c) for _ in range(5))
         self.drive, self.hn, self.t2n, self.t2n_b, self.rhs, self.ab = (np.empty((2, no, n), c) for _ in range(6))
-        self.pvec, self.state, self.t4n, self.coef = (np.empty((4, no, n), c) for _ in range(4))
+        self.state, self.t4n, self.coef = (np.empty((4, no, n), c) for _ in range(3))
+        self.wx = np.empty((4, 2 + no, n), c)  # [w, particular state] at x_c⁻
+        self.mx, self.t2x = np.empty((2, 2 + no, n), c), np.empty((2, 2 + no, n), c)
         self.qmat = np.empty((2, 4, n), c)
         self.v1, self.v2 = np.empty(n, c), np.empty(n, c)
         self.mag, self.scale = np.empty((2, 2, n)), np.empty((2, n))

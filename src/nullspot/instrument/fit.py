@@ -18,13 +18,13 @@ the measured null (the D-NS, paper Fig. 2a). Unless the probe is calibrated thes
 shallow valley of models, ln k* ↦ (ln f_free, ln c1, origin), that keep the resonance, its Q and
 the null in place (:func:`_valley`: exact scalings of Eqs. S1–S2 give every point of it from one
 batched solve at the probe's own f_free); candidates along it at f_free ±20 % around the probe's
-(the Multi75E-G tolerance) are scored on a subset of tunes, the best is refined with
+(the Multi75E-G tolerance) are scored on a subset of tunes, the best three are refined with
 Levenberg–Marquardt on the variable-projection residual in offsets from the valley (it crosses the
 valley instead of crawling along it), on the subset and then on every tune, at the tunes' full
 frequency resolution in ±``window_line_widths`` line widths (f_CR/Q) around the resonance. With a
 calibrated probe file k*, c1 come from :func:`nullspot.instrument.calibrate.estimate_contact`. A
-contact drifting along the sweep (per-tune peaks differing by more than their errors,
-:data:`DRIFT_CHI2`) gets one k* per tune. Weights: the measured noise of every tune
+contact drifting along the sweep (the shared pole's drift along it significant, :data:`DRIFT_Z`)
+gets one k* per tune. Weights: the measured noise of every tune
 (:func:`nullspot.experiment.noise.tune_noise`), σ = √(σ0² + ε²|H|²) per point — a white floor σ0 from
 second differences outside that window and a signal-proportional part ε from a free oscillator's
 residual inside it (real tunes carry ε ≈ 0.65 %, 5–12 σ0 at the peak). Covariance (Jᵀ J)⁻¹ from the
@@ -66,9 +66,15 @@ __all__ = ["CHI2_MAX", "FitError", "SweepFit", "fit_sweep", "plot_fit"]
 #: misses structure well above what noise (χ²ᵣ = 1 ± √(2/dof), dof ≳ 200) can explain.
 CHI2_MAX = 2.0
 Z95 = 1.959963984540054
-#: per-tune peaks whose scatter about their weighted mean exceeds this reduced χ² (they differ by
-#: more than ~2 standard errors) mark a contact drifting along the sweep: one k* per tune is fitted
 N_REFINED_STARTS = 3  # starts refined on the subset before the whole-sweep refinement
+#: a contact drifting along the sweep (one k* per tune is then fitted): the shared pole's drift
+#: (:func:`nullspot.experiment.branches.contact_resonance`) differs from zero by more than this
+#: many standard errors. Without drift the realistic virtual sweeps give |z| ≤ 2.5 (12 sweeps),
+#: with the preset's drift 310–640, the real sample 414.
+DRIFT_Z = 4.0
+#: fallback when the shared pole is not available: per-tune peaks whose scatter about their
+#: weighted mean exceeds this reduced χ². Per-tune peaks scatter ~4× their own errors without
+#: drift (their background bias, see ``contact_resonance``), so this rule fires on most sweeps.
 DRIFT_CHI2 = 4.0
 POINTS = ("d_ns", "s_ns", "d_esbs", "s_esbs")
 #: the fitted contact dashpot's range (N·s/m)
@@ -579,11 +585,15 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
     f_pos = br["model_hz"].values.astype(float)
     f_pos = np.where(np.isfinite(f_pos), f_pos, f0)
     n_pos = pos.size
-    # a contact drifting along the sweep (per-tune peaks differing by more than their errors) gets one
-    # k* per tune; otherwise one k* for the sweep
-    fv, sv = f_meas[valid], br["resonance_hz_se"].values[valid]
-    spread = float(np.sum((fv - np.average(fv, weights=sv**-2)) ** 2 / sv**2) / max(fv.size - 1, 1)) if fv.size > 1 else 0.0
-    drift = spread > DRIFT_CHI2
+    # a contact drifting along the sweep (the shared pole's drift significant, DRIFT_Z) gets one k* per
+    # tune; otherwise one k* for the sweep
+    slope, slope_se = br.attrs.get("f_cr_drift_hz_per_um", math.nan), br.attrs.get("f_cr_drift_se_hz_per_um", math.nan)
+    if math.isfinite(slope) and math.isfinite(slope_se) and slope_se > 0:
+        drift = abs(slope) > DRIFT_Z * slope_se
+    else:
+        fv, sv = f_meas[valid], br["resonance_hz_se"].values[valid]
+        spread = float(np.sum((fv - np.average(fv, weights=sv**-2)) ** 2 / sv**2) / max(fv.size - 1, 1)) if fv.size > 1 else 0.0
+        drift = spread > DRIFT_CHI2
     n_k = n_pos if drift else 1
     names = [f"ln_k_{i}" for i in range(n_k)] + ["ln_c1", "origin_um"] + ([] if calibrated else ["ln_f_free"])
     ff0 = probe.free_resonance_hz

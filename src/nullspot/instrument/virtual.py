@@ -169,6 +169,15 @@ class VirtualInstrument:
         if drift:
             k *= 1 + c.stiffness_drift_per_hour * self.clock_s / 3600
             k *= 1 + c.stiffness_drift_per_um * (self.position_um or 0.0)
+        return self._contact(k)
+
+    def contact_at(self, load_nn: float, position_um: float) -> Contact:
+        """The contact the instrument has with its laser at stage position ``position_um`` (the
+        drift along the sweep, ``stiffness_drift_per_um``; no drift with time)."""
+        return self._contact(self.stiffness(load_nn) * (1 + self.config.stiffness_drift_per_um * float(position_um)))
+
+    def _contact(self, k: float) -> Contact:
+        c = self.config
         return Contact(normal_stiffness=k, lateral_ratio=c.k2_ratio, normal_damping=c.contact_damping,
                        tip_model=c.tip_model, cone_lateral_stiffness=c.cone_lateral_stiffness)
 
@@ -302,45 +311,96 @@ class VirtualInstrument:
         the domain contrast, i.e. of Re((E ± F)·e^{−i arg P}) for trace (+) and retrace (−), and
         of Re(E·e^{−i arg P}) for their average (friction cancels). Positions in the stage
         coordinate; searched over ``span_um`` widened by 10 µm on each side.
+
+        A contact that drifts along the sweep (``stiffness_drift_per_um`` ≠ 0, e.g. the realistic
+        preset ``virtual:real``) differs at every laser position, and a tune or image at position x
+        sees the contact state at x. Every point (``ns_um``, ``esbs_um``, ``model_point_*``) is then
+        the drift-consistent fixed point: the position x at which the point of the contact state at
+        x is x itself — iterated from the point of the undrifted contact (the map contracts by
+        ~|∂x/∂ln k*|·drift ≈ 1 % per step for the realistic preset) until it moves < 1e-4 µm. The
+        undrifted point can be far off (realistic preset, 1000 nN: NS 28.585 µm, fixed point
+        28.283 µm). ``k_star_n_per_m``, ``f_cr_hz`` and ``q_factor`` stay those of the undrifted
+        contact (the stage position 0, where the preset is calibrated); ``k_star_at_ns_n_per_m``
+        and ``f_cr_at_ns_hz`` are those of the contact at the null. The drift with time
+        (``stiffness_drift_per_hour``) is not part of the truth.
         """
         c = self.config
         contact = self.contact(load_nn, drift=False)
         res = resonances(BeamModel(c.probe, contact, c.model))[0]
         lo, hi = span_um[0] - 10.0, span_um[1] + 10.0
-        x_lo, x_hi = max(self.x_of(lo), 0.0), min(self.x_of(hi), c.probe.length)
+        pts = self._points(contact, lo, hi)
+        if c.stiffness_drift_per_um:
+            for name, (value, flag) in list(pts.items()):
+                if value is not None and flag is not False and flag not in ("none", "boundary"):
+                    pts[name] = (self._fixed_point(load_nn, name, value, lo, hi), flag)
+        ns_pos, inside = pts["ns"]
+        at_ns = self.contact_at(load_nn, ns_pos) if c.stiffness_drift_per_um else contact
+        return {"load_nN": load_nn, "k_star_n_per_m": contact.normal_stiffness, "f_cr_hz": res.frequency,
+                "q_factor": res.q_factor, "detection": c.detection,
+                "k_star_at_ns_n_per_m": at_ns.normal_stiffness,
+                "f_cr_at_ns_hz": res.frequency if at_ns is contact
+                else resonances(BeamModel(c.probe, at_ns, c.model))[0].frequency,
+                "ns_um": ns_pos, "ns_inside_search": inside,
+                "esbs_um": {k: pts[k][0] for k in ("trace", "retrace", "average")},
+                "model_point_ns_um": pts["model_ns"][0], "model_point_ns_kind": pts["model_ns"][1],
+                "model_point_esbs_um": pts["model_esbs"][0], "model_point_esbs_kind": pts["model_esbs"][1]}
+
+    def _fixed_point(self, load_nn: float, name: str, x: float, lo: float, hi: float) -> float:
+        """The position x with ``_points(contact at x)[name]`` = x (see :meth:`truth`), from ``x``
+        (the same search window every step); raises when it does not settle within 20 steps."""
+        for _ in range(20):
+            new = self._points(self.contact_at(load_nn, x), lo, hi, only=name)[name][0]
+            if new is None:
+                raise InstrumentError(f"truth: the {name} point vanishes with the drifted contact at {x:g} µm")
+            if abs(new - x) < 1e-4:
+                return float(new)
+            x = new
+        raise InstrumentError(f"truth: the drift-consistent {name} point does not settle (last {x:g} µm)")
+
+    def _points(self, contact: Contact, lo_um: float, hi_um: float, *, only: str | None = None) -> dict[str, tuple]:
+        """The truth's points of one contact state, searched over stage positions lo_um…hi_um
+        (1201 grid points, then polished): ``{"ns": (µm, inside the search),
+        "trace"/"retrace"/"average": (µm or None, None), "model_ns"/"model_esbs": (µm or None,
+        kind)}``; ``only``: just that one."""
+        c = self.config
+        x_lo, x_hi = max(self.x_of(lo_um), 0.0), min(self.x_of(hi_um), c.probe.length)
         xs = np.linspace(x_lo, x_hi, 1201)
         pos = (xs - self.x_of(0.0)) * 1e6
         drives = self._drives()
+        out: dict[str, tuple] = {}
 
         def at(p_um, f):
             return detect(c.probe, contact, c.model, c.detection, c.spot_diameter_um, [f], [self.x_of(p_um)], drives)
 
-        on = self.detected(contact, [res.natural_frequency], xs)  # |ω*|/2π if overdamped (no peak)
-        tune = np.abs(on["piezo"][0] + on["es"][0])
-        i = int(np.argmin(tune))
-        ns_pos = refined_min(lambda p_: float(np.abs(sum(v[0, 0] for k, v in at(p_, res.natural_frequency).items()
-                                                            if k in ("piezo", "es")))), pos, tune)
-        q = self.detected(contact, [c.image_frequency_hz], xs)
-        ref = np.exp(-1j * np.angle(np.mean(q["piezo"][0])))
+        if only in (None, "ns"):
+            f_nat = resonances(BeamModel(c.probe, contact, c.model))[0].natural_frequency  # |ω*|/2π if overdamped
+            on = self.detected(contact, [f_nat], xs)
+            tune = np.abs(on["piezo"][0] + on["es"][0])
+            i = int(np.argmin(tune))
+            ns = refined_min(lambda p_: float(np.abs(sum(v[0, 0] for k, v in at(p_, f_nat).items()
+                                                         if k in ("piezo", "es")))), pos, tune)
+            out["ns"] = (ns, bool(0 < i < xs.size - 1))
+        if only in (None, "trace", "retrace", "average"):
+            q = self.detected(contact, [c.image_frequency_hz], xs)
+            ref = np.exp(-1j * np.angle(np.mean(q["piezo"][0])))
 
-        def contrast(sign):
-            def g(p_):
-                d = at(p_, c.image_frequency_hz)
-                return float(((d["es"][0, 0] + sign * d["friction"][0, 0]) * ref).real)
-            return g
+            def contrast(sign):
+                def g(p_):
+                    d = at(p_, c.image_frequency_hz)
+                    return float(((d["es"][0, 0] + sign * d["friction"][0, 0]) * ref).real)
+                return g
 
-        esbs = {name: refined_zero(contrast(sgn), pos, ((q["es"][0] + sgn * q["friction"][0]) * ref).real)
-                for name, sgn in (("trace", 1.0), ("retrace", -1.0), ("average", 0.0))}
-        ops = operating_points(c.probe, contact, c.model, quasistatic_hz=c.image_frequency_hz)
-        point_ns, point_esbs = (ops.d_ns, ops.d_esbs) if c.detection == "displacement" else (ops.s_ns, ops.s_esbs)
-        return {"load_nN": load_nn, "k_star_n_per_m": contact.normal_stiffness, "f_cr_hz": res.frequency,
-                "q_factor": res.q_factor, "detection": c.detection,
-                "ns_um": ns_pos, "ns_inside_search": bool(0 < i < xs.size - 1),
-                "esbs_um": esbs,
-                "model_point_ns_um": self.position_of(point_ns.x_over_l * c.probe.length) if point_ns.kind != "none" else None,
-                "model_point_ns_kind": point_ns.kind,
-                "model_point_esbs_um": self.position_of(point_esbs.x_over_l * c.probe.length) if point_esbs.kind != "none" else None,
-                "model_point_esbs_kind": point_esbs.kind}
+            for name, sgn in (("trace", 1.0), ("retrace", -1.0), ("average", 0.0)):
+                if only in (None, name):
+                    out[name] = (refined_zero(contrast(sgn), pos, ((q["es"][0] + sgn * q["friction"][0]) * ref).real),
+                                 None)
+        if only in (None, "model_ns", "model_esbs"):
+            ops = operating_points(c.probe, contact, c.model, quasistatic_hz=c.image_frequency_hz)
+            points = {"model_ns": ops.d_ns if c.detection == "displacement" else ops.s_ns,
+                      "model_esbs": ops.d_esbs if c.detection == "displacement" else ops.s_esbs}
+            for name, pt in points.items():
+                out[name] = (self.position_of(pt.x_over_l * c.probe.length) if pt.kind != "none" else None, pt.kind)
+        return out
 
     def sweep_spectrogram(self, load_nn: float, positions_um, window_hz: tuple[float, float] | None = None,
                           points: int | None = None):

@@ -1,0 +1,72 @@
+"""truth.json of a virtual instrument whose contact drifts along the sweep (issue #10).
+
+With ``stiffness_drift_per_um`` ≠ 0 (the realistic preset ``virtual:real``: k* +3.3e-3 per µm) the
+tune at stage position x sees the contact state k*(x). The point a sweep measures is therefore the
+drift-consistent fixed point x = NS(k*(x)), not the NS of the undrifted contact (at 1000 nN they
+are 0.30 µm apart: 28.283 against 28.585 µm, while the D-NS intervals are nm wide).
+"""
+
+import numpy as np
+import pytest
+
+from nullspot.instrument.virtual import VirtualConfig, VirtualInstrument, realistic_config
+
+
+def _frozen(vi: VirtualInstrument, load_nn: float, position_um: float) -> VirtualInstrument:
+    """The same instrument with its contact frozen at the state it has at ``position_um``."""
+    k = vi.contact_at(load_nn, position_um).normal_stiffness
+    return vi.with_config(stiffness_table=((1.0, k), (1e6, k)), stiffness_drift_per_um=0.0)
+
+
+@pytest.mark.parametrize("detection", ["displacement", "slope"])
+def test_drifting_truth_is_the_drift_consistent_fixed_point(detection):
+    vi = VirtualInstrument(realistic_config(detection=detection))
+    span = (0.0, 29.0)
+    t = vi.truth(1000.0, span)
+    # the contact frozen at the reported NS has its own NS there (the fixed point's definition,
+    # computed independently by the undrifted code path); 1e-3 µm = 10× the iteration's stop
+    # tolerance, 100× below the stage resolution
+    frozen = _frozen(vi, 1000.0, t["ns_um"]).truth(1000.0, span)
+    assert abs(frozen["ns_um"] - t["ns_um"]) < 1e-3, (frozen["ns_um"], t["ns_um"])
+    assert frozen["k_star_n_per_m"] == pytest.approx(t["k_star_at_ns_n_per_m"], rel=1e-12)
+    assert frozen["f_cr_hz"] == pytest.approx(t["f_cr_at_ns_hz"], rel=1e-12)
+    # the blind spots too, each at its own position
+    for name, x in t["esbs_um"].items():
+        if x is not None:
+            assert abs(_frozen(vi, 1000.0, x).truth(1000.0, span)["esbs_um"][name] - x) < 1e-3, name
+    # the undrifted NS (the old truth) is far from it: 0.3 µm (displacement), ≥ 0.05 µm (slope)
+    undrifted = _frozen(vi, 1000.0, 0.0).truth(1000.0, span)
+    assert abs(undrifted["ns_um"] - t["ns_um"]) > 0.05
+    # ... and it is the calibration point's contact that k_star/f_cr/q still report
+    assert undrifted["f_cr_hz"] == pytest.approx(t["f_cr_hz"], rel=1e-12)
+
+
+def test_drifting_truth_is_where_the_sweep_sees_the_minimum():
+    """Independent of the fixed-point iteration: the minimum over x of the noiseless tune signal at
+    x, taken with the contact at x and at that contact's own natural frequency (what a sweep's
+    resonant peaks show), lies at the reported NS. Tolerance 1 nm: the minimum of |z(x, k*(x))| and the
+    fixed point differ only at second order in the drift (measured: 2e-6 µm), and the parabola
+    through |z|² at three samples 20 nm apart places the minimum to well below that."""
+    from nullspot.resonance import resonances
+    from nullspot.solver import BeamModel
+
+    vi = VirtualInstrument(realistic_config())
+    t = vi.truth(1000.0, (0.0, 29.0))
+    c = vi.config
+    ps = np.linspace(t["ns_um"] - 0.6, t["ns_um"] + 0.6, 61)
+    amp = []
+    for p in ps:
+        contact = vi.contact_at(1000.0, p)
+        f = resonances(BeamModel(c.probe, contact, c.model))[0].natural_frequency
+        d = vi.detected(contact, [f], [vi.x_of(p)])
+        amp.append(abs(d["piezo"][0, 0] + d["es"][0, 0]))
+    i = int(np.argmin(amp))
+    assert 0 < i < ps.size - 1
+    a, b, cc = np.polyfit(ps[i - 1:i + 2], np.array(amp[i - 1:i + 2]) ** 2, 2)  # |z|² is smooth at its minimum
+    assert abs(-b / (2 * a) - t["ns_um"]) < 1e-3, (-b / (2 * a), t["ns_um"])
+
+
+def test_undrifted_truth_is_unchanged():
+    vi = VirtualInstrument(VirtualConfig())
+    t = vi.truth(1000.0, (0.0, 29.0))
+    assert t["k_star_at_ns_n_per_m"] == t["k_star_n_per_m"] and t["f_cr_at_ns_hz"] == t["f_cr_hz"]

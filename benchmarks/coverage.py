@@ -6,9 +6,10 @@ For every case, N seeded virtual runs (default 200). A case is one interval the 
 × detection (displacement, slope) × load (250, 1000, 1750 nN) × noise level (the instrument's
 default noise floor and 4× it):
 
-* ``d_ns``        — analyze-sweep's D-NS (S-NS with slope detection), truth the modal zero
-  (:func:`modal_null_um`); ``d_ns_vs_truth_json`` scores the same intervals against
-  ``truth.json``'s ``ns_um`` (minimum of |z| at f_CR, background included);
+* ``d_ns``        — analyze-sweep's D-NS (S-NS with slope detection), truth ``truth.json``'s
+  ``ns_um``: the modal zero (:meth:`VirtualInstrument.modal_null_um`, the minimum of the
+  residue's |R|; the minimum of |z| at f_CR, ``ns_tune_min_um``, includes the background and is
+  4.6 nm off at 250 nN);
 * ``f_cr``        — analyze-load's contact resonance, ``sweep_mean`` ± 1.96 se, truth the model's
   natural frequency |f*| (what the oscillator fit's f0 measures);
 * ``d_esbs_trace``, ``d_esbs_retrace``, ``d_esbs_average`` — analyze-contrast's D-ESBS with the free
@@ -121,48 +122,8 @@ def _truth(detection: str, load: float, positions) -> dict:
         res = resonances(BeamModel(c.probe, inst.contact(load, drift=False), c.model))[0]
         t["f_natural_hz"] = abs(res.complex_frequency)
         t["free_end_um"] = inst.position_of(c.probe.length)
-        t["ns_modal_um"] = modal_null_um(inst, load, t["ns_um"])
         _TRUTH[key] = t
     return _TRUTH[key]
-
-
-def modal_null_um(inst, load: float, guess_um: float) -> float:
-    """The modal zero: the position of the minimum of |R(x)|, R the residue of the spot-averaged
-    detected response (piezo + body ES, as in a tune) at the damped eigenfrequency f*.
-
-    R = (1/2πi)∮ z df on a circle of radius 0.3·Im f* around f* (16-point trapezoid, spectrally
-    accurate); the background of the other modes and of the drive has no pole there and drops out.
-    ``truth.json``'s ``ns_um`` is the minimum of |z| at the peak frequency instead, which includes
-    that background: 4 nm off at 250 nN (Q ≈ 90), < 1 nm at 1750 nN. The detection (Gaussian spot
-    truncated at the free end, slope via the optical-lever calibration) follows
-    :func:`nullspot.instrument.detection.detect`, which takes real frequencies only.
-    """
-    from scipy.interpolate import CubicSpline
-
-    from nullspot.resonance import resonances
-    from nullspot.solver import BeamModel
-    from nullspot.studies.sensitivity import obd_calibration
-
-    c = inst.config
-    probe, contact = c.probe, inst.contact(load, drift=False)
-    fs = resonances(BeamModel(probe, contact, c.model))[0].complex_frequency
-    ring = 0.3 * abs(fs.imag) * np.exp(2j * np.pi * np.arange(16) / 16)
-    pos = np.linspace(guess_um - 1.5, guess_um + 1.5, 121)
-    xc = inst.x_of(pos)
-    sigma = c.spot_diameter_um * 1e-6 / 4.0
-    offs = np.linspace(-2.5, 2.5, 21) * sigma
-    pts = xc[:, None] + offs[None, :]
-    w = np.where((pts >= 0) & (pts <= probe.length), np.exp(-0.5 * (offs[None, :] / sigma) ** 2), 0.0)
-    w /= w.sum(axis=1, keepdims=True)
-    drives = inst._drives()
-    amps = np.array([drives["piezo"].amplitudes(), drives["es"].amplitudes()])
-    fld = BeamModel(probe, contact, c.model, 1.0).fields(2 * np.pi * (fs + ring), np.clip(pts, 0, probe.length).ravel()
-                                                         / probe.length, amps, orders=(0, 1))
-    sig = fld[1] * obd_calibration(probe, xc).repeat(offs.size)[None, None, :] if c.detection == "slope" else fld[0]
-    z = np.einsum("fcxo,xo->fx", sig.reshape(ring.size, 2, xc.size, offs.size), w)
-    R = (z * ring[:, None]).mean(axis=0)
-    fine = np.linspace(pos[0], pos[-1], 30001)
-    return float(fine[np.argmin(np.abs(CubicSpline(pos, R.real)(fine) + 1j * CubicSpline(pos, R.imag)(fine)))])
 
 
 _POSITIONS: dict = {}
@@ -213,11 +174,10 @@ def _sweep_run(detection: str, load: float, noise: str, seed: int, step_um: floa
     br = fit_branches(spectrogram(tunes, pos))
     out = {}
     res = d_ns(br)
-    for name, t in (("d_ns", truth["ns_modal_um"]), ("d_ns_vs_truth_json", truth["ns_um"])):
-        if res.position_um is not None and res.ci_um is not None:
-            out[name] = (res.ci_um[0], res.ci_um[1], t, res.position_um)
-        else:
-            out[name] = (math.nan, math.nan, t, math.nan)
+    if res.position_um is not None and res.ci_um is not None:
+        out["d_ns"] = (res.ci_um[0], res.ci_um[1], truth["ns_um"], res.position_um)
+    else:
+        out["d_ns"] = (math.nan, math.nan, truth["ns_um"], math.nan)
     f, se = sweep_mean(br, "resonance_hz")
     out["f_cr"] = (f - LEVEL_Z * se, f + LEVEL_Z * se, truth["f_natural_hz"], f)
     return out
@@ -264,8 +224,8 @@ def _adaptive_run(detection: str, load: float, noise: str, seed: int) -> dict:
     r = adaptive_d_ns(inst, load, (float(pos.min()), float(pos.max())), tol_um=0.05, max_points=len(pos))
     ci = r["d_ns_ci_um"]
     if ci is None:
-        return {"adaptive": (math.nan, math.nan, truth["ns_modal_um"], math.nan)}
-    return {"adaptive": (ci[0], ci[1], truth["ns_modal_um"], r["d_ns_um"])}
+        return {"adaptive": (math.nan, math.nan, truth["ns_um"], math.nan)}
+    return {"adaptive": (ci[0], ci[1], truth["ns_um"], r["d_ns_um"])}
 
 
 RUNS = {"sweep": _sweep_run, "contrast": _contrast_run, "adaptive": _adaptive_run}

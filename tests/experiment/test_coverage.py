@@ -38,10 +38,7 @@ def study(coverage_module):
 
 
 def test_every_interval_holds_its_coverage(study):
-    # d_ns_vs_truth_json scores the D-NS against truth.json's ns_um (min |z| at f_CR, background
-    # included), 4.6 nm (displacement) / 1.2 nm (slope) from the modal zero at 250 nN: a diagnostic
-    scored = {k: v for k, v in study.items() if v["coverage"] is not None
-              and not k.startswith("d_ns_vs_truth_json")}
+    scored = {k: v for k, v in study.items() if v["coverage"] is not None}
     assert len(scored) >= 16  # d_ns, f_cr × 2 detections × 2 loads + the D-ESBS on the lever
     low = {k: v["coverage"] for k, v in scored.items() if v["coverage"] < 0.8}
     assert not low, f"intervals below 80 % coverage: {low}"

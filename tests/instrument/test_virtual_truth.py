@@ -30,6 +30,7 @@ def test_drifting_truth_is_the_drift_consistent_fixed_point(detection):
     assert abs(frozen["ns_um"] - t["ns_um"]) < 1e-3, (frozen["ns_um"], t["ns_um"])
     assert frozen["k_star_n_per_m"] == pytest.approx(t["k_star_at_ns_n_per_m"], rel=1e-12)
     assert frozen["f_cr_hz"] == pytest.approx(t["f_cr_at_ns_hz"], rel=1e-12)
+    assert abs(frozen["ns_tune_min_um"] - t["ns_tune_min_um"]) < 1e-3
     # the blind spots too, each at its own position
     for name, x in t["esbs_um"].items():
         if x is not None:
@@ -43,8 +44,8 @@ def test_drifting_truth_is_the_drift_consistent_fixed_point(detection):
 
 def test_drifting_truth_is_where_the_sweep_sees_the_minimum():
     """Independent of the fixed-point iteration: the minimum over x of the noiseless tune signal at
-    x, taken with the contact at x and at that contact's own natural frequency (what a sweep's
-    resonant peaks show), lies at the reported NS. Tolerance 1 nm: the minimum of |z(x, k*(x))| and the
+    x, taken with the contact at x and at that contact's own natural frequency, lies at the
+    reported ``ns_tune_min_um`` (same definition; the modal ``ns_um`` is 0.4 nm from it here). Tolerance 1 nm: the minimum of |z(x, k*(x))| and the
     fixed point differ only at second order in the drift (measured: 2e-6 µm), and the parabola
     through |z|² at three samples 20 nm apart places the minimum to well below that."""
     from nullspot.resonance import resonances
@@ -53,7 +54,7 @@ def test_drifting_truth_is_where_the_sweep_sees_the_minimum():
     vi = VirtualInstrument(realistic_config())
     t = vi.truth(1000.0, (0.0, 29.0))
     c = vi.config
-    ps = np.linspace(t["ns_um"] - 0.6, t["ns_um"] + 0.6, 61)
+    ps = np.linspace(t["ns_tune_min_um"] - 0.6, t["ns_tune_min_um"] + 0.6, 61)
     amp = []
     for p in ps:
         contact = vi.contact_at(1000.0, p)
@@ -63,10 +64,41 @@ def test_drifting_truth_is_where_the_sweep_sees_the_minimum():
     i = int(np.argmin(amp))
     assert 0 < i < ps.size - 1
     a, b, cc = np.polyfit(ps[i - 1:i + 2], np.array(amp[i - 1:i + 2]) ** 2, 2)  # |z|² is smooth at its minimum
-    assert abs(-b / (2 * a) - t["ns_um"]) < 1e-3, (-b / (2 * a), t["ns_um"])
+    assert abs(-b / (2 * a) - t["ns_tune_min_um"]) < 1e-3, (-b / (2 * a), t["ns_tune_min_um"])
 
 
 def test_undrifted_truth_is_unchanged():
     vi = VirtualInstrument(VirtualConfig())
     t = vi.truth(1000.0, (0.0, 29.0))
     assert t["k_star_at_ns_n_per_m"] == t["k_star_n_per_m"] and t["f_cr_at_ns_hz"] == t["f_cr_hz"]
+
+
+def test_ns_is_the_modal_zero_not_the_tune_minimum():
+    """``ns_um`` is the modal zero, what the resonance fits of a sweep measure; the minimum of |z| at
+    f_CR (``ns_tune_min_um``) includes the non-resonant background. Independent route: near-noiseless
+    tunes (noise floor / 100) 0.1 µm apart round the null, the package's oscillator fits, and the
+    minimum of the fitted peaks' |R|² (a parabola through the three lowest) — at 250 nN (Q ≈ 90,
+    where the two definitions differ most) it lies at ``ns_um`` within 0.3 nm (the fitted peak is
+    ∝ the residue to 1e-5), not at the tune minimum (> 3 nm away)."""
+    import xarray as xr
+
+    from nullspot.experiment.branches import fit_branches
+    from nullspot.experiment.spectrogram import spectrogram
+
+    vi = VirtualInstrument(VirtualConfig(noise_pm_per_rthz=VirtualConfig().noise_pm_per_rthz / 100))
+    t = vi.truth(250.0, (0.0, 29.0))
+    assert abs(t["ns_tune_min_um"] - t["ns_um"]) > 3e-3
+    pos = np.round(t["ns_um"] + np.arange(-0.5, 0.51, 0.1), 4)
+    vi.set_load(250.0)
+    tunes = []
+    for p in pos:
+        vi.move_laser(float(p))
+        tn = vi.acquire_tune(t["f_cr_hz"] - 60e3, t["f_cr_hz"] + 60e3, 1000)
+        tunes.append(xr.Dataset({"amplitude": ("frequency", tn.amplitude_v), "phase": ("frequency", tn.phase_deg)},
+                                coords={"frequency": tn.frequency_hz}))
+    br = fit_branches(spectrogram(tunes, pos))
+    r2 = br["peak_re"].values ** 2 + br["peak_im"].values ** 2
+    i = int(np.argmin(r2))
+    assert 0 < i < pos.size - 1
+    a, b, _ = np.polyfit(pos[i - 1:i + 2], r2[i - 1:i + 2], 2)  # |R|² is a parabola near its minimum
+    assert abs(-b / (2 * a) - t["ns_um"]) < 3e-4, (-b / (2 * a), t["ns_um"], t["ns_tune_min_um"])

@@ -11,6 +11,15 @@ Two estimates, both from smooth fits versus position so the answer does not sit 
   load (Q ≈ 90) is 0.05 µm from the minimum of |R|. On the axis of A it vanishes at the
   minimum of |R| itself (d|R|²/dx = 2 Re(R* dR/dx) = 0), the modal zero the paper calls the NS. Uses every position, including those where the
   resonance has vanished, and extrapolates beyond the span when the null lies outside it.
+  With ≥ 12 positions the zero comes from a local quadratic over the positions nearest the null:
+  the widest window (max(8, n/3) positions, down to 5) that the quadratic describes — χ² of the
+  fit against the peaks' own errors not rejected at 5 % (:func:`_local_zero`). The lever's
+  response is not a polynomial across the tip: the contact force bends the beam there (a jump of
+  the shear), smoothed by the spot over ~±2 µm, and the displacement null lies 2–4 µm beyond the
+  tip (in the overhang). A fixed 10-position window straddles that kink: on noiseless tunes its
+  quadratic misses the modal zero by −1.3…−2.8 nm (1750–250 nN; the per-position peaks agree with
+  the mode's residue to 1e-5 and a spline through them finds the zero to 0.1 nm), and at the
+  default noise its χ²ᵣ of 20–30 inflated the interval to ~10× the spread of the estimates.
 * **branch crossing**: where a smooth fit of the antiresonance branch meets the one of the
   resonance branch (their difference is fitted, so the interval includes both).
 """
@@ -49,20 +58,49 @@ def signed_response(branches: xr.Dataset, axis_rad: float | None = None) -> tupl
     return s, se, float(np.degrees(theta))
 
 
-def _near_null(pos: np.ndarray, x0: float) -> np.ndarray:
-    """Indices of the positions nearest to ``x0``, as many as the local zero fit uses."""
-    m = max(8, pos.size // 3) if pos.size >= 12 else pos.size
+GOF_LEVEL = 0.05  # the local quadratic describes the signed response unless its χ² is rejected at this level
+MIN_LOCAL = 5  # fewest positions of the local window (a quadratic with 2 residual degrees of freedom)
+
+
+def _local_zero(pos: np.ndarray, s: np.ndarray, se: np.ndarray, *, degree, **kw) -> tuple[ZeroCrossing, PolyFit, int]:
+    """Zero of the signed response and the number of positions its fit used.
+
+    Fewer than 12 positions: one fit over all of them (:func:`zero_crossing`'s own rule). Else
+    the local fit over the positions nearest the null — a quadratic (``degree`` if given as a
+    number) over the widest window of m = max(8, n/3) … :data:`MIN_LOCAL` positions whose χ² against the
+    stated errors is not rejected at :data:`GOF_LEVEL` (module doc: a window straddling the tip's
+    kink is biased, and its χ²ᵣ inflates the interval); when none passes, the widest one (its
+    covariance inflated by χ²ᵣ as :func:`fit_poly` does)."""
+    from scipy import stats
+
+    if pos.size < 12:
+        zc, fit = zero_crossing(pos, s, se, degree=degree, **kw)
+        return zc, fit, pos.size
+    widest = None
+    for m in range(max(8, pos.size // 3), MIN_LOCAL - 1, -1):
+        zc, fit = zero_crossing(pos, s, se, degree=degree, local=m, local_degree=2 if degree == "auto" else degree, **kw)
+        if widest is None:
+            widest = (zc, fit, m)
+        if zc.position is None:
+            break
+        if fit.dof > 0 and stats.chi2.sf(fit.red_chi2 * fit.dof, fit.dof) >= GOF_LEVEL:
+            return zc, fit, m
+    return widest
+
+
+def _near_null(pos: np.ndarray, x0: float, m: int) -> np.ndarray:
+    """Indices of the ``m`` positions nearest to ``x0`` (those of the local zero fit)."""
     return np.sort(np.argsort(np.abs(pos - min(max(x0, pos.min()), pos.max())), kind="stable")[:m])
 
 
-def _null_axis(branches: xr.Dataset, x0: float | None, se: np.ndarray) -> float | None:
-    """arg dR/dx at ``x0`` from weighted fits of Re R and Im R over the positions nearest to it
-    (as many as the local zero fit uses), or None when there is no zero or too few positions."""
+def _null_axis(branches: xr.Dataset, x0: float | None, se: np.ndarray, m: int) -> float | None:
+    """arg dR/dx at ``x0`` from weighted fits of Re R and Im R over the ``m`` positions nearest to
+    it (those of the local zero fit), or None when there is no zero or too few positions."""
     pos = branches["position"].values.astype(float)
     if x0 is None or pos.size < 4:
         return None
     R = branches["peak_re"].values + 1j * branches["peak_im"].values
-    near = _near_null(pos, x0)
+    near = _near_null(pos, x0, max(m, 4))
     try:
         d = [fit_poly(pos[near], part[near], se[near], degree="auto", max_degree=2).derivative(x0)
              for part in (R.real, R.imag)]
@@ -72,15 +110,16 @@ def _null_axis(branches: xr.Dataset, x0: float | None, se: np.ndarray) -> float 
     return float(np.angle(slope)) if np.isfinite(slope) and slope != 0 else None
 
 
-def _axis_error_um(branches: xr.Dataset, zc: ZeroCrossing, theta_deg: float) -> float | None:
+def _axis_error_um(branches: xr.Dataset, zc: ZeroCrossing, theta_deg: float, m: int) -> float | None:
     """Standard error (µm) the estimated projection axis adds to the zero of the signed response.
 
     The axis θ = arg dR/dx is fitted from the same positions as the zero. Near the null
     R ≈ A·(x − x_n) + iB, so turning the axis by δθ moves the zero of Re(R e^{−iθ}) by
     δx = −q(x₀)·δθ / s'(x₀), with q = Im(R e^{−iθ}) the quadrature part (≈ B) and s' the slope of
     the signed response; δθ = δq'(x₀)/|s'(x₀)|, the error of the quadrature part's slope along
-    the positions that fix the axis. Where those positions span a short stretch (an adaptive
-    search's cluster round the null) δθ is large and this term dominates the interval.
+    the positions that fix the axis (the ``m`` of the local zero fit). Where those positions span
+    a short stretch (an adaptive search's cluster round the null) δθ is large and this term
+    dominates the interval.
     """
     pos = branches["position"].values.astype(float)
     if zc.position is None or not zc.slope or pos.size < 4:
@@ -90,7 +129,7 @@ def _axis_error_um(branches: xr.Dataset, zc: ZeroCrossing, theta_deg: float) -> 
     q = (R * np.exp(-1j * theta)).imag
     u = np.array([-np.sin(theta), np.cos(theta)])
     q_se = np.sqrt(np.maximum(np.einsum("i,kij,j->k", u, branches["peak_cov"].values, u), 0.0))
-    near = _near_null(pos, zc.position)
+    near = _near_null(pos, zc.position, max(m, 4))
     try:
         fit = fit_poly(pos[near], q[near], q_se[near], degree="auto", max_degree=2)
     except AnalysisError:
@@ -155,18 +194,18 @@ def d_ns(
     if pos.size < 2:
         raise AnalysisError(f"the D-NS needs at least 2 positions, have {pos.size}")
     s, se, theta = signed_response(branches)
-    zc, sfit = zero_crossing(pos, s, se, degree=degree, max_degree=max_degree, level=level,
-                             extrapolate=extrapolate, bootstrap=bootstrap)
+    opts = {"degree": degree, "max_degree": max_degree, "level": level, "extrapolate": extrapolate,
+            "bootstrap": bootstrap}
+    zc, sfit, m = _local_zero(pos, s, se, **opts)
     on_null_axis = False
     for _ in range(2):  # re-project on the direction of dR/dx at the null (module doc)
-        axis = _null_axis(branches, zc.position, se)
+        axis = _null_axis(branches, zc.position, se, m)
         if axis is None:
             break
         s, se, theta = signed_response(branches, axis)
-        zc, sfit = zero_crossing(pos, s, se, degree=degree, max_degree=max_degree, level=level,
-                                 extrapolate=extrapolate, bootstrap=bootstrap)
+        zc, sfit, m = _local_zero(pos, s, se, **opts)
         on_null_axis = True
-    axis_se = _axis_error_um(branches, zc, theta) if on_null_axis else None
+    axis_se = _axis_error_um(branches, zc, theta, m) if on_null_axis else None
     if axis_se and zc.ci is not None and zc.stderr:  # the axis was estimated too: widen by its share
         total = math.hypot(zc.stderr, axis_se)
         grow = total / zc.stderr

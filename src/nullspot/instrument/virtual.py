@@ -307,14 +307,21 @@ class VirtualInstrument:
     def truth(self, load_nn: float, span_um: tuple[float, float]) -> dict[str, Any]:
         """The model's own null spot and blind spots (noiseless, spot-averaged) at a load.
 
-        NS: minimum of |detected| at f_CR under the tune drive (piezo + body ES); ESBS: zeros of
+        NS (``ns_um``): the modal zero, the minimum over position of |R|, R the residue of the
+        spot-averaged detected response (tune drive: piezo + body ES) at the damped
+        eigenfrequency f* (:meth:`modal_null_um`) — what a sweep's resonant peaks measure and
+        ``analyze-sweep`` estimates. ``ns_tune_min_um``: the minimum of |detected| at the natural
+        frequency instead, which includes the background of the other modes and of the drive
+        (4.6 nm from the modal zero at 250 nN, Q ≈ 90; < 1 nm above 1000 nN): no resonance fit
+        measures it. ESBS: zeros of
         the domain contrast, i.e. of Re((E ± F)·e^{−i arg P}) for trace (+) and retrace (−), and
         of Re(E·e^{−i arg P}) for their average (friction cancels). Positions in the stage
         coordinate; searched over ``span_um`` widened by 10 µm on each side.
 
         A contact that drifts along the sweep (``stiffness_drift_per_um`` ≠ 0, e.g. the realistic
         preset ``virtual:real``) differs at every laser position, and a tune or image at position x
-        sees the contact state at x. Every point (``ns_um``, ``esbs_um``, ``model_point_*``) is then
+        sees the contact state at x. Every point (``ns_um``, ``ns_tune_min_um``, ``esbs_um``,
+        ``model_point_*``) is then
         the drift-consistent fixed point: the position x at which the point of the contact state at
         x is x itself — iterated from the point of the undrifted contact (the map contracts by
         ~|∂x/∂ln k*|·drift ≈ 1 % per step for the realistic preset) until it moves < 1e-4 µm. The
@@ -340,7 +347,7 @@ class VirtualInstrument:
                 "k_star_at_ns_n_per_m": at_ns.normal_stiffness,
                 "f_cr_at_ns_hz": res.frequency if at_ns is contact
                 else resonances(BeamModel(c.probe, at_ns, c.model))[0].frequency,
-                "ns_um": ns_pos, "ns_inside_search": inside,
+                "ns_um": ns_pos, "ns_inside_search": inside, "ns_tune_min_um": pts["ns_tune_min"][0],
                 "esbs_um": {k: pts[k][0] for k in ("trace", "retrace", "average")},
                 "model_point_ns_um": pts["model_ns"][0], "model_point_ns_kind": pts["model_ns"][1],
                 "model_point_esbs_um": pts["model_esbs"][0], "model_point_esbs_kind": pts["model_esbs"][1]}
@@ -349,7 +356,9 @@ class VirtualInstrument:
         """The position x with ``_points(contact at x)[name]`` = x (see :meth:`truth`), from ``x``
         (the same search window every step); raises when it does not settle within 20 steps."""
         for _ in range(20):
-            new = self._points(self.contact_at(load_nn, x), lo, hi, only=name)[name][0]
+            contact = self.contact_at(load_nn, x)
+            new = (self.modal_null_um(contact, x) if name == "ns" else
+                   self._points(contact, lo, hi, only="ns" if name == "ns_tune_min" else name)[name][0])
             if new is None:
                 raise InstrumentError(f"truth: the {name} point vanishes with the drifted contact at {x:g} µm")
             if abs(new - x) < 1e-4:
@@ -357,9 +366,49 @@ class VirtualInstrument:
             x = new
         raise InstrumentError(f"truth: the drift-consistent {name} point does not settle (last {x:g} µm)")
 
+    def modal_null_um(self, contact: Contact, guess_um: float) -> float:
+        """The modal zero (stage µm) of one contact state: the position of the minimum of |R(x)|, R
+        the residue of the spot-averaged detected response (piezo + body ES, as in a tune) at the
+        damped eigenfrequency f*, searched within ±1.5 µm of ``guess_um`` (re-centred when the
+        minimum sits on an end).
+
+        R = (1/2πi)∮ z df on a circle of radius 0.3·Im f* round f* (16-point trapezoid, spectrally
+        accurate); the background of the other modes and of the drive has no pole there and drops
+        out. The spot and the slope calibration are those of :func:`~.detection.detect` (which
+        takes real frequencies only); |R| on 121 positions, a cubic spline, its minimum on a
+        0.1 nm grid."""
+        from scipy.interpolate import CubicSpline
+
+        from ..studies.sensitivity import obd_calibration
+        from .detection import _spot_samples
+
+        c = self.config
+        fs = resonances(BeamModel(c.probe, contact, c.model))[0].complex_frequency
+        ring = 0.3 * abs(fs.imag) * np.exp(2j * np.pi * np.arange(16) / 16)
+        drives = self._drives()
+        amps = np.array([drives["piezo"].amplitudes(), drives["es"].amplitudes()])
+        bm = BeamModel(c.probe, contact, c.model, 1.0)
+        guess = float(guess_um)
+        for _ in range(4):
+            pos = np.linspace(guess - 1.5, guess + 1.5, 121)
+            xc = np.clip(self.x_of(pos), 0.0, c.probe.length)
+            offs, flat, w = _spot_samples(c.probe, c.spot_diameter_um, xc)
+            slope = c.detection == "slope"
+            fld = bm.fields(2 * np.pi * (fs + ring), flat, amps, orders=(0, 1) if slope else (0,))
+            sig = fld[1] * obd_calibration(c.probe, xc).repeat(offs.size)[None, None, :] if slope else fld[0]
+            z = np.einsum("fcxo,xo->fx", sig.reshape(ring.size, 2, xc.size, offs.size), w)
+            R = (z * ring[:, None]).mean(axis=0)
+            fine = np.linspace(pos[0], pos[-1], 30001)
+            k = int(np.argmin(np.abs(CubicSpline(pos, R.real)(fine) + 1j * CubicSpline(pos, R.imag)(fine))))
+            if 0 < k < fine.size - 1:
+                break
+            guess = float(fine[k])
+        return float(fine[k])
+
     def _points(self, contact: Contact, lo_um: float, hi_um: float, *, only: str | None = None) -> dict[str, tuple]:
         """The truth's points of one contact state, searched over stage positions lo_um…hi_um
-        (1201 grid points, then polished): ``{"ns": (µm, inside the search),
+        (1201 grid points, then polished): ``{"ns": (µm, inside the search), "ns_tune_min": (µm,
+        inside the search),
         "trace"/"retrace"/"average": (µm or None, None), "model_ns"/"model_esbs": (µm or None,
         kind)}``; ``only``: just that one."""
         c = self.config
@@ -379,7 +428,9 @@ class VirtualInstrument:
             i = int(np.argmin(tune))
             ns = refined_min(lambda p_: float(np.abs(sum(v[0, 0] for k, v in at(p_, f_nat).items()
                                                          if k in ("piezo", "es")))), pos, tune)
-            out["ns"] = (ns, bool(0 < i < xs.size - 1))
+            inside = bool(0 < i < xs.size - 1)
+            out["ns_tune_min"] = (ns, inside)
+            out["ns"] = (self.modal_null_um(contact, ns), inside)
         if only in (None, "trace", "retrace", "average"):
             q = self.detected(contact, [c.image_frequency_hz], xs)
             ref = np.exp(-1j * np.angle(np.mean(q["piezo"][0])))

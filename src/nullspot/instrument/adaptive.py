@@ -84,8 +84,9 @@ STALL_STEPS = 4  # local-fit steps without a 5 % narrower interval after which t
 
 def _stalled(history: list[dict]) -> bool:
     """The last :data:`STALL_STEPS` positions did not narrow the local fit's interval by 5 %: it is
-    noise-limited at d_ns's local window (the positions nearest the null, 8 of them while fewer
-    than 27 are measured), and positions farther out do not enter that window — stop, not converged."""
+    noise-limited at d_ns's local window (the positions nearest the null: at most 8 while fewer
+    than 27 are measured, fewer where a quadratic does not describe 8), and positions farther out
+    do not enter that window — stop, not converged."""
     local = [h["width_um"] for h in history if h["local_fit"] and h["width_um"] is not None]
     return len(local) > STALL_STEPS and min(local[-STALL_STEPS:]) > 0.95 * local[-STALL_STEPS - 1]
 

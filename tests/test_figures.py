@@ -62,6 +62,23 @@ def test_from_nc_redraws_the_same_pngs(rendered, tmp_path, capsys):
         assert a.shape == b.shape and np.array_equal(a, b), name
 
 
+@pytest.mark.parametrize("name", ["fig2a", "figS3", "figS17"])
+def test_tick_memo_keeps_the_pixels(rendered, name, tmp_path):
+    # the per-state tick memo of save_png (shared grid, colour bar, twin axes) changes no pixel
+    import matplotlib.image as mpimg
+
+    from nullspot.figures.render import lay_out, save_png
+
+    with xr.open_dataset(rendered[0] / f"{name}.nc") as ds:
+        ds.load()
+    plain = draw(name, ds)
+    lay_out(plain)
+    plain.savefig(tmp_path / "plain.png", format="png")
+    save_png(draw(name, ds), tmp_path / "memo.png")
+    a, b = mpimg.imread(tmp_path / "plain.png"), mpimg.imread(tmp_path / "memo.png")
+    assert a.shape == b.shape and np.array_equal(a, b)
+
+
 def _signature(fig) -> list:
     """What each axes shows: line data, collection offsets, image arrays, patches, texts, legend."""
     sig = []
@@ -207,3 +224,34 @@ def test_fem3d_cache_is_keyed_by_everything_the_result_depends_on(tmp_path):
     assert calls == [1.0, 3.0]
     assert again.f.values.tolist() == first.f.values.tolist() == [1.0, 2.0] and moved.f.values.tolist() == [3.0, 6.0]
     assert again.f.attrs["units"] == "Hz" and len(list(tmp_path.glob("t-*.nc"))) == 2
+
+
+def test_render_leaves_the_garbage_collector_as_it_found_it(tmp_path):
+    # render() freezes the collector and raises its young threshold for the run (forked pool), then restores both
+    import gc
+
+    from nullspot.figures.render import render
+
+    before = gc.get_threshold(), gc.get_freeze_count()
+    rows = render(tmp_path, ["fig2b", "figS2"], workers=2)
+    assert [r[0] for r in rows] == ["fig2b", "figS2"] and all((tmp_path / f"{n}.png").is_file() for n, _, _ in rows)
+    assert (gc.get_threshold(), gc.get_freeze_count()) == before
+
+
+def _parent_pid(_):
+    import os
+
+    return os.getppid()
+
+
+def test_progress_bar_keeps_the_fork_pool(monkeypatch):
+    # the progress bar (default `nullspot figures`) starts a tqdm monitor thread; created before the pool chose
+    # its start method, it turned fork into forkserver and every worker re-imported everything (~2 s CPU each)
+    import os
+    import threading
+
+    from nullspot.parallel import run_tasks
+
+    if threading.active_count() > 1:
+        pytest.skip("another thread runs in this process: the pool uses forkserver whatever the bar does")
+    assert run_tasks(_parent_pid, [0, 1], workers=2, progress=True) == [os.getpid()] * 2

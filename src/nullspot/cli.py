@@ -37,14 +37,7 @@ SUBCOMMAND_MODULES = (
     "nullspot.sem.cli",
 )
 
-app = typer.Typer(
-    cls=kit.CheckedGroup,
-    add_completion=False,
-    no_args_is_help=False,
-    pretty_exceptions_enable=False,
-    rich_markup_mode=None,
-    help="nullspot: where the null spots and electrostatic blind spots of a PFM probe sit.",
-)
+app = kit.new_app("nullspot: where the null spots and electrostatic blind spots of a PFM probe sit.")
 
 
 def build_contact(
@@ -252,8 +245,6 @@ def map_cmd(
                             DEFAULT_NORMAL_DAMPING, 0.0, 0.0)
     drives = {"piezo": Drive.piezo(), "electrostatic": Drive.body_electrostatic(),
               "combined": Drive.piezo() + Drive.body_electrostatic() + Drive(tip_force=1e-12)}
-    if drive not in drives:
-        raise ParameterError(f"--drive must be one of {', '.join(drives)}, got {drive!r}")
     fr = None
     if f_range_khz is not None:
         a, b = kit.parse_span(f_range_khz, "--f-range-khz", unit="kHz", positive=True)
@@ -493,8 +484,7 @@ def _app_for(args: list[str]) -> typer.Typer:
     chosen = [c for c in app.registered_commands if args and c.name == args[0]]
     if len(chosen) != 1:
         return app
-    one = typer.Typer(cls=kit.CheckedGroup, add_completion=False, no_args_is_help=False, pretty_exceptions_enable=False,
-                      rich_markup_mode=None, help=app.info.help)
+    one = kit.new_app(app.info.help)
     one.registered_commands = chosen
     one.registered_callback = app.registered_callback
     return one

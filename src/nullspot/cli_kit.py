@@ -310,6 +310,11 @@ OPTION_RULES: dict[str, Rule] = {
     "--q1": Rule(positive=True, high=1e7),
     "--q2": Rule(positive=True, high=1e7),
     "--qcr": Rule(positive=True, high=1e7),
+    "--f1-se-khz": Rule(low=0.0),  # standard errors: zero (none given) or positive
+    "--f2-se-khz": Rule(low=0.0),
+    "--fcr-se-khz": Rule(low=0.0),
+    "--q1-se": Rule(low=0.0),
+    "--qcr-se": Rule(low=0.0),
     "--tip-radius-nm": Rule(unit="nm", positive=True, high=1e6),
     "--reduced-modulus-gpa": Rule(unit="GPa", positive=True, high=1e4),
     "--friction-nn": Rule(unit="nN", low=0.0, high=1e6),
@@ -382,6 +387,15 @@ class CheckedGroup(TyperGroup):
         super().__init__(*args, **kwargs)
         for name, cmd in self.commands.items():
             _checked(name, cmd)
+
+
+def new_app(help: Optional[str] = None) -> typer.Typer:
+    """A ``nullspot`` typer app: options checked as they are parsed (:class:`CheckedGroup`), no
+    shell-completion options, no help for a bare call, plain tracebacks and plain help text. The
+    one home of these settings: the ``nullspot`` app and the one-command app that runs a single
+    command (:func:`nullspot.cli.main`) are both made here."""
+    return typer.Typer(cls=CheckedGroup, add_completion=False, no_args_is_help=False,
+                       pretty_exceptions_enable=False, rich_markup_mode=None, help=help)
 
 
 def reject_empty(command: str, params: list, args: list[str]) -> None:
@@ -642,7 +656,7 @@ __all__ = [
     "ModelOpt", "OutOpt", "PngOpt", "ProbeFileOpt", "ProbeOpt", "QuietOpt", "SchedulerOpt", "WorkersOpt",
     "check_number", "count", "default_k2_ratio", "echo_json", "echo_points", "fmt", "fraction", "json_clean",
     "json_dumps", "output_path", "parse_list", "parse_range", "parse_span", "positive", "select_probe",
-    "split_assignment",
+    "split_assignment", "new_app",
 ]
 
 

@@ -121,3 +121,27 @@ def test_cli_replay_errors(tmp_path, capsys):
     assert "replay needs the recorded folder" in capsys.readouterr().err
     assert main(["acquire", "--instrument", f"replay:{tmp_path / 'nothing'}", "--out", str(tmp_path / "x")]) != 0
     assert "not a folder" in capsys.readouterr().err
+
+
+def test_replay_reads_each_recorded_file_once(recorded, file_reads):
+    """Opening a replay parses each tune and the sweep log once; serving a tune (even twice) reads
+    nothing again, and hands out copies (a caller that changes them does not change the replay)."""
+    import nullspot.experiment.io as io
+    from nullspot.experiment.io import files
+
+    file_reads(files, "read_tune", "read_log")
+    reads = file_reads(io, "read_tune", "read_log")
+    r = ReplayInstrument(recorded)
+    r.set_load(1000.0)
+    for x in (*DENSE, *DENSE):
+        r.move_laser(float(x))
+        t = r.acquire_tune(0.0, 1e9, 100)
+        t.amplitude_v[:] = -1.0
+    tunes = sorted((recorded / "L1000nN").glob("Tune_*.txt"))
+    assert len(tunes) == len(DENSE)
+    assert {q.name: reads[q.name] for q in tunes} == {q.name: 1 for q in tunes}
+    logs = [n for n in reads if n.endswith(".csv")]
+    assert logs and all(reads[n] == 1 for n in logs), dict(reads)
+    r.move_laser(0.0)
+    np.testing.assert_array_equal(r.acquire_tune(0.0, 1e9, 100).amplitude_v,
+                                  read_tune(tunes[0])["amplitude"].values)

@@ -7,6 +7,7 @@ slow ones first so that two workers finish together; figures that share a comput
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from pathlib import Path
 
 from ..errors import ParameterError
@@ -14,11 +15,12 @@ from ..parallel import run_tasks
 from ..store import StoreError, write_netcdf
 from .registry import build, draw, groups, import_all, missing_extra, names
 
-#: Rough relative cost of each figure, ~CPU s × 10 to compute, draw and save it (longest first on
-#: the pool); the 3-D figures (fig5, S14, S15) come first because they take minutes when the fem3d
-#: cache is cold.
-COST = {"fig5": 100, "figS15": 90, "figS14": 80, "fig2a": 25, "figS9": 21, "figS10": 18, "figS11": 17,
-        "figS16": 16, "fig1": 15, "figS17": 13, "figS3": 12, "figS13": 12, "fig2c": 10, "figS2": 5, "fig2b": 4}
+#: Relative cost of each figure on the pool, ~CPU s × 10 to compute, draw and save it with a warm
+#: fem3d cache (measured 2026-12-18; the pool takes the costly ones first so that the two workers
+#: finish together). The 3-D figures (fig5, S14, S15) are placed first whatever they cost warm:
+#: with a cold cache they take minutes.
+COST = {"figS14": 100, "fig5": 95, "figS15": 90, "figS9": 17, "figS10": 16, "fig2a": 16, "figS11": 15,
+        "figS3": 10, "figS17": 9, "figS13": 9, "figS16": 7, "fig2c": 7, "fig1": 6, "figS2": 3, "fig2b": 3}
 SKIP_MESSAGE = {"fem3d": "skipped: the fem3d extra is not installed (pip install 'nullspot[fem3d]')"}
 
 
@@ -45,6 +47,51 @@ def lay_out(fig, dpi: float | None = None) -> None:
         fig.set_layout_engine(None)  # no engine at all: savefig then draws once
 
 
+@contextmanager
+def tick_memo():
+    """Within the block, each axis computes its ticks and their label boxes once per state.
+
+    Constrained layout and the draw ask every axis for its ticks (locator, formatter, one
+    ``Tick`` per location) and their label extents many times over: once per spine, once for
+    the axis, and once per sibling of a shared axis (n² for a grid of n shared axes), each time
+    recomputing the same thing. The result of ``Axis._update_ticks`` and
+    ``Axis._get_ticklabel_bboxes`` depends only on the axis, its view interval, its axes' box in
+    pixels and the figure's dpi (all part of the key), so inside a block where nothing else
+    changes — laying out and saving a finished figure — the first result is reused: the same
+    pixels (``tests/test_figures.py`` compares them), ~20 % less layout-and-save time.
+    Without those private methods (another matplotlib) the block is a no-op.
+    """
+    import matplotlib.axis as maxis
+
+    update, boxes = (getattr(maxis.Axis, n, None) for n in ("_update_ticks", "_get_ticklabel_bboxes"))
+    if update is None or boxes is None:
+        yield
+        return
+    memo: dict = {}
+
+    def state(axis) -> tuple:
+        ax = axis.axes
+        return id(axis), tuple(axis.get_view_interval()), tuple(ax.bbox.bounds), ax.figure.dpi
+
+    def update_ticks(axis):
+        key = ("ticks", *state(axis))
+        if key not in memo:
+            memo[key] = (axis, update(axis))  # the axis is kept so that its id stays its own
+        return list(memo[key][1])
+
+    def label_boxes(axis, ticks, renderer=None):
+        key = ("boxes", *state(axis), *map(id, ticks))
+        if key not in memo:
+            memo[key] = (axis, ticks, boxes(axis, ticks, renderer))
+        return tuple(list(b) for b in memo[key][2])
+
+    maxis.Axis._update_ticks, maxis.Axis._get_ticklabel_bboxes = update_ticks, label_boxes
+    try:
+        yield
+    finally:
+        maxis.Axis._update_ticks, maxis.Axis._get_ticklabel_bboxes = update, boxes
+
+
 def save_png(fig, path: Path) -> Path:
     """Save and close ``fig`` as ``path`` atomically."""
     import matplotlib.pyplot as plt
@@ -52,10 +99,11 @@ def save_png(fig, path: Path) -> Path:
     from ..atomic import write_with
 
     try:
-        lay_out(fig)
-        # zlib level 1: the same pixels (PNG is lossless), ~10 % less save time, ~25 % larger files
-        return write_with(path, lambda tmp: fig.savefig(tmp, format="png", pil_kwargs={"compress_level": 1}),
-                          option="--out")
+        with tick_memo():
+            lay_out(fig)
+            # zlib level 1: the same pixels (PNG is lossless), ~10 % less save time, ~25 % larger files
+            return write_with(path, lambda tmp: fig.savefig(tmp, format="png", pil_kwargs={"compress_level": 1}),
+                              option="--out")
     finally:
         plt.close(fig)
 
@@ -125,14 +173,39 @@ def warm_up() -> None:
     plt.close(fig)
 
 
+@contextmanager
+def quiet_gc(young: int = 50_000):
+    """Within the block, the cyclic garbage collector leaves the objects that exist at its start
+    alone (``gc.freeze``) and runs its youngest generation every ``young`` allocations instead of
+    every 700.
+
+    Drawing a figure allocates hundreds of thousands of small objects (ticks, texts, paths,
+    transforms); with the default thresholds the collector ran ~600 times over all figures,
+    including full passes over the ~170 000 objects of the imported modules, ~1.5 s of CPU
+    (~10 % of the run). Frozen before the pool forks, those objects are also left untouched in
+    the workers (no copy-on-write of their pages). Restored on exit.
+    """
+    import gc
+
+    threshold = gc.get_threshold()
+    gc.freeze()
+    gc.set_threshold(young, *threshold[1:])
+    try:
+        yield
+    finally:
+        gc.set_threshold(*threshold)
+        gc.unfreeze()
+
+
 def _run(func, tasks: list[tuple], workers, scheduler, progress) -> list[tuple[str, str, str]]:
     """Run figure tasks (each starts with its tuple of figure names), the costly ones first; the
     (name, png, nc) results in the order of ``tasks``."""
     order = sorted(range(len(tasks)), key=lambda i: -sum(COST.get(n, 1) for n in tasks[i][0]))
     if len(tasks) > 1 and workers != 1 and scheduler is None:
         warm_up()  # once here, inherited by the forked workers
-    res = run_tasks(func, [tasks[i] for i in order], workers=workers, scheduler=scheduler, progress=progress,
-                    desc="figures")
+    with quiet_gc():
+        res = run_tasks(func, [tasks[i] for i in order], workers=workers, scheduler=scheduler, progress=progress,
+                        desc="figures")
     back = [None] * len(tasks)
     for i, r in zip(order, res):
         back[i] = r

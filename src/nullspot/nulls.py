@@ -17,6 +17,7 @@ and z′ along the lever (e.g. the 3-D finite-element model) builds them with :f
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass, field
 
@@ -24,17 +25,18 @@ import numpy as np
 
 from .contact import Contact
 from .defaults import DISPLACEMENT_WINDOW, QUASISTATIC_HZ, SLOPE_WINDOW
-from .drive import unit_amplitudes
+from .drive import CHANNELS, unit_amplitudes
 from .errors import ParameterError
 from .minima import find_minima
 from .probe import Probe
 from .resonance import PIEZO_UNIT, Resonance, resonances
-from .solver import BeamModel
+from .solver import GRID_POSITIONS, BeamModel
 
 #: Grid points over the lever (Table S1, Npts = 600).
 GRID_POINTS = 600
 
 ES_UNIT = unit_amplitudes("electrostatic")
+ES_CHANNEL = CHANNELS.index("electrostatic")
 
 
 @dataclass(frozen=True)
@@ -168,21 +170,30 @@ def _check_window(name: str, w: tuple[float, float]) -> tuple[float, float]:
     return a, b
 
 
+@functools.lru_cache(maxsize=64)
+def _grid(grid_points: int, xc: float, dwin: tuple, swin: tuple) -> np.ndarray:
+    """The search grid (x/L): ``grid_points`` intervals plus x_c and the window edges (read-only, memoised)."""
+    grid = np.unique(np.concatenate([np.linspace(0.0, 1.0, grid_points + 1), [xc], dwin, swin]))
+    grid.setflags(write=False)
+    return grid
+
+
 #: The four operating points of Table 1: (key, drive, derivative order, searched in the slope window).
 _POINTS = (("d_ns", "piezo", 0, False), ("s_ns", "piezo", 1, True),
            ("d_esbs", "electrostatic", 0, False), ("s_esbs", "electrostatic", 1, True))
 
 
 def _beam_field(bm: BeamModel, solution, omega: np.ndarray, amps: np.ndarray, order: np.ndarray,
-                group: np.ndarray):
+                group: np.ndarray, grid: np.ndarray | None = None, grid_fields: np.ndarray | None = None):
     """:data:`~nullspot.minima.FieldFactory` of the beam: F = z^(order) and two x/L-derivatives, exact.
 
     One search row per (batch entry, field): row r is the field of ``group[r]`` (0: piezo at f_CR,
     1: electrostatic at the quasistatic frequency), i.e. the solution at ``omega[r]`` for drive
     ``amps[r]``, and samples derivative ``order[r]``; rows are ``entry + nb·field``. For one contact
-    the grid's ``solution`` (both frequencies × both drives) is evaluated at the rows' positions
-    as shared positions; for a batch each group is solved once per entry (one position each), so
-    the piezo rows never pay for the electrostatic load's particular solution.
+    (``grid_fields`` given) the exact z..z‴ of each group on the ``grid`` (``grid_fields`` (group, 4, n), SI) are carried
+    to the positions asked for from the nearest grid sample on the same segment
+    (:meth:`BeamModel.local_fields`); for a batch each group is solved once per entry (one
+    position each), so the piezo rows never pay for the electrostatic load's particular solution.
     """
     nb = bm.batch_size
     L = bm.probe.length
@@ -191,14 +202,19 @@ def _beam_field(bm: BeamModel, solution, omega: np.ndarray, amps: np.ndarray, or
     def for_rows(rows):
         rows = np.asarray(rows)
         k = np.arange(3)[:, None]
-        if nb == 1:
-            g, j = group[rows][None, :], order[rows][None, :] + k
+        if grid_fields is not None:  # one contact
+            g, j = group[rows], order[rows][None, :] + k
+            om, load = omega[rows], amps[rows, ES_CHANNEL]
+            n1 = int(np.searchsorted(grid, bm.layout.contact * (1 + 1e-15), side="right"))  # segment-1 samples
+            cols = np.arange(rows.size)[None, :]
 
             def evaluate(x):
-                xu, at = np.unique(x, return_inverse=True)
-                f = solution.fields(xu, (0, 1, 2, 3))
-                f = np.stack([f[i] for i in range(4)])  # (4, frequency, drive, position)
-                return f[j, g, g, at.reshape(1, -1)] * scale
+                i = np.clip(np.searchsorted(grid, x), 1, grid.size - 1)
+                i = np.where(x - grid[i - 1] <= grid[i] - x, i - 1, i)  # nearest sample
+                in1 = x <= bm.layout.contact * (1 + 1e-15)
+                i = np.where(in1, np.minimum(i, n1 - 1), np.maximum(i, n1))  # on the same segment
+                state = grid_fields[g, :, i].T  # (4, m)
+                return bm.local_fields(om, load, grid[i], state, x)[j, cols] * scale
 
             return evaluate
         parts = []
@@ -244,32 +260,37 @@ def operating_points_batch(
     nb = len(res)
     fcr = np.array([r.natural_frequency for r in res])  # |ω*|/2π where Q < 1/√2 (no peak)
     xc = bm.layout.contact
-    grid = np.unique(np.concatenate([np.linspace(0.0, 1.0, grid_points + 1), [xc], dwin, swin]))
+    grid = _grid(grid_points, xc, dwin, swin)
     om_r = 2 * np.pi * fcr
     om_q = np.full(nb, 2 * np.pi * qs)
     # fields on the grid in one call: (resonance, quasistatic) × (piezo, electrostatic), orders 0, 1;
     # the resonance is piezo-driven and the quasistatic point electrostatic
     omega = np.stack([om_r, om_q], axis=-1)  # (nb, 2)
     drives = {"piezo": PIEZO_UNIT, "electrostatic": ES_UNIT}
-    solution = bm.solution(omega if nb > 1 else omega[0], np.stack([PIEZO_UNIT, ES_UNIT]))
-    f = solution.fields(grid, (0, 1))
+    both = np.stack([PIEZO_UNIT, ES_UNIT])
+    solution = grid_fields = None
+    if not bm._one_contact:  # a batch (even of one)
+        solution = bm.solution(omega if nb > 1 else omega[0], both)
+        f = solution.fields(grid, (0, 1))
+    else:  # z..z‴ on the grid: the refinement carries them to its positions (_beam_field)
+        fields = bm.grid_fields if grid.size <= GRID_POSITIONS else bm.fields  # (a finer grid: the map path)
+        f = fields(omega[0], grid, both, (0, 1, 2, 3))
+        grid_fields = np.stack([np.stack([f[j][0, 0] for j in range(4)]), np.stack([f[j][1, 1] for j in range(4)])])
     fr = {j: f[j].reshape(nb, 2, 2, -1)[:, 0, 0] for j in (0, 1)}
     fq = {j: f[j].reshape(nb, 2, 2, -1)[:, 1, 1] for j in (0, 1)}
-    vals, om, amps, order, group, lo, hi, kink = [], [], [], [], [], [], [], []
-    for _, drive, j, slope in _POINTS:
-        piezo = drive == "piezo"
-        group.append(np.full(nb, 0 if piezo else 1))
-        vals.append((fr if piezo else fq)[j])
-        om.append(om_r if piezo else om_q)
-        amps.append(np.broadcast_to(drives[drive], (nb, len(PIEZO_UNIT))))
-        order.append(np.full(nb, j))
-        w = swin if slope else dwin
-        lo.append(np.full(nb, w[0]))
-        hi.append(np.full(nb, w[1]))
-        kink.append(np.full(nb, xc if slope else np.nan))
-    cat = np.concatenate
-    m = find_minima(grid, cat(vals), (cat(lo), cat(hi)), kink=cat(kink),
-                    field=_beam_field(bm, solution, cat(om), cat(amps), cat(order), cat(group)))
+    # the four searches of all entries as one: rows entry + nb·point, in the order of _POINTS
+    piezo = np.array([drive == "piezo" for _, drive, _, _ in _POINTS])
+    slope = np.array([s for *_, s in _POINTS])
+    order = np.repeat([j for _, _, j, _ in _POINTS], nb)
+    group = np.repeat(np.where(piezo, 0, 1), nb)
+    vals = np.concatenate([(fr if p else fq)[j] for p, (_, _, j, _) in zip(piezo, _POINTS)])
+    om = np.where(group == 0, np.tile(om_r, 4), om_q[0])
+    amps = np.stack([drives[drive] for _, drive, _, _ in _POINTS])[np.repeat(np.arange(4), nb)]
+    lo = np.repeat(np.where(slope, swin[0], dwin[0]), nb)
+    hi = np.repeat(np.where(slope, swin[1], dwin[1]), nb)
+    kink = np.repeat(np.where(slope, xc, np.nan), nb)
+    m = find_minima(grid, vals, (lo, hi), kink=kink,
+                    field=_beam_field(bm, solution, om, amps, order, group, grid, grid_fields))
     reb = rebound(np.abs(fr[0]))
     L = bm.probe.length
     return [

@@ -106,6 +106,14 @@ def tip_mass_lower_bound(probe) -> float:
     return 1.0 / (2 * math.pi * math.sqrt(inv_w2))
 
 
+@functools.lru_cache(maxsize=64)
+def _scan_grid(f_lo: float, f_hi: float) -> np.ndarray:
+    """Geometric scan grid from f_lo to f_hi in ≤ 5 % steps (read-only, memoised: it depends on the probe only)."""
+    grid = np.geomspace(f_lo, f_hi, int(math.log(f_hi / f_lo) / math.log(1.05)) + 2)
+    grid.setflags(write=False)
+    return grid
+
+
 def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     """Undamped eigenfrequencies (Hz) of the first ``n_modes`` modes, shape (batch, n_modes).
 
@@ -115,16 +123,16 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     """
     if not 1 <= n_modes <= len(_BETA_CC):
         raise ParameterError(f"n_modes must be in 1..{len(_BETA_CC)}, got {n_modes!r}")
-    bu = bm.undamped()
     nb = bm.batch_size
     f_free = bm.probe.free_resonance_hz
     span = bm.layout.contact
     f_hi = 1.3 * f_free * (_BETA_CC[n_modes - 1] / (BETA1_L * span)) ** 2
-    f_hi = min(f_hi, 0.999 * bu.max_frequency())
+    f_hi = min(f_hi, 0.999 * bm.max_frequency(damped=False))
     f_lo = 0.05 * tip_mass_lower_bound(bm.probe)
     # 5 % steps: contact modes of a cantilever are never that close (f2/f1 > 2.5)
-    grid = np.geomspace(f_lo, f_hi, int(math.log(f_hi / f_lo) / math.log(1.05)) + 2)
-    det = bu.determinant(2 * np.pi * np.broadcast_to(grid, (nb, grid.size))).real
+    grid = _scan_grid(f_lo, f_hi)
+    # the analytic determinant: its sign is that of the scaled one (a positive factor apart)
+    det = bm.determinant(2 * np.pi * np.broadcast_to(grid, (nb, grid.size)), analytic=True, damped=False).real
     sgn = np.sign(det)
     change = sgn[:, 1:] * sgn[:, :-1] < 0
     out = np.full((nb, n_modes), np.nan)
@@ -146,17 +154,17 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     for m, rows, a, b, _, _ in brackets:
         lo[rows, m], hi[rows, m] = a, b
     nodes = lo[..., None] + (hi - lo)[..., None] * (1 + _CHEB_NODES) / 2  # (nb, n_modes, K)
-    vals = bu.determinant(2 * np.pi * nodes.reshape(nb, -1), analytic=True).real.reshape(nodes.shape)
+    vals = bm.determinant(2 * np.pi * nodes.reshape(nb, -1), analytic=True, damped=False).real.reshape(nodes.shape)
     root, ok = _chebyshev_root(vals)
     f_root = lo + (hi - lo) * (1 + root) / 2
     for m, rows, a, b, da, db in brackets:
         out[rows, m] = f_root[rows, m]
         bad = ~ok[rows, m]
         if np.any(bad):  # the interpolant does not resolve the determinant: bracketed iteration
-            sub = bu.subset(rows[bad])
+            sub = bm.undamped().subset(rows[bad])
 
             def fun(f, sub=sub):
-                return sub.determinant(2 * np.pi * f).real
+                return sub.determinant(2 * np.pi * f, analytic=True).real
 
             out[rows[bad], m] = _illinois(fun, a[bad], b[bad], da[bad], db[bad])
     return out
@@ -209,14 +217,21 @@ def _taylor(c: np.ndarray, j: np.ndarray) -> np.ndarray:
     return np.einsum("...k,t...k->...t", c, _fine_tables()[0][:, j])
 
 
-def _horner(a: np.ndarray, tau: np.ndarray):
-    """P, P′, P″ of the polynomial Σ a[..., k] τ^k at τ."""
-    p = dp = d2p = 0.0
-    for k in range(a.shape[-1] - 1, -1, -1):
-        d2p = d2p * tau + 2 * dp
+def _horner(a: np.ndarray, tau: np.ndarray, derivatives: int = 2):
+    """P, P′ (and P″ for ``derivatives`` = 2) of the polynomial Σ a[..., k] τ^k at τ."""
+    top = a.shape[-1] - 1
+    p, dp, d2p = a[..., top], 0.0, 0.0
+    for k in range(top - 1, -1, -1):
+        if derivatives > 1:
+            d2p = d2p * tau + 2 * dp
         dp = dp * tau + p
         p = p * tau + a[..., k]
-    return p, dp, d2p
+    return (p, dp, d2p) if derivatives > 1 else (p, dp)
+
+
+def _clamp(v: np.ndarray, lo, hi) -> np.ndarray:
+    """v limited to [lo, hi], NaN → lo (an iteration's undefined step stays inside its interval)."""
+    return np.fmin(np.fmax(v, lo), hi)
 
 
 def _chebyshev_root(vals: np.ndarray, iters: int = 8):
@@ -234,17 +249,16 @@ def _chebyshev_root(vals: np.ndarray, iters: int = 8):
     step = _FINE[1] - _FINE[0]
     f_lo = np.take_along_axis(fine, j[..., None], -1)[..., 0]
     f_hi = np.take_along_axis(fine, j[..., None] + 1, -1)[..., 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tau = np.clip(np.nan_to_num(np.where(f_hi != f_lo, step * f_lo / (f_lo - f_hi), 0.0)), 0.0, step)
     a = _taylor(c, j)
-    for _ in range(iters):
-        p, dp, _ = _horner(a, tau)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            tn = np.clip(np.nan_to_num(tau - p / dp), 0.0, step)
-        done = np.abs(tn - tau) <= 1e-14
-        tau = tn
-        if np.all(done):
-            break
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau = _clamp(step * f_lo / (f_lo - f_hi), 0.0, step)
+        for _ in range(iters):
+            p, dp = _horner(a, tau, 1)
+            tn = _clamp(tau - p / dp, 0.0, step)
+            done = np.abs(tn - tau) <= 1e-14
+            tau = tn
+            if np.all(done):
+                break
     return _FINE[j] + tau, ok
 
 
@@ -266,19 +280,22 @@ def complex_eigenfrequency(bm: BeamModel, f_start: np.ndarray, maxiter: int = 60
     active = np.isfinite(w)
     for _ in range(maxiter):
         h = 1e-4 * np.abs(w)
-        d = bm.determinant(w[..., None] + h[..., None] * np.array([-1.0, 0.0, 1.0]), analytic=True)
+        d = bm.determinant(w[..., None] + h[..., None] * _PARABOLA, analytic=True)
         dm, d0, dp = d[..., 0], d[..., 1], d[..., 2]
         d1 = (dp - dm) / (2 * h)
         d2 = (dp - 2 * d0 + dm) / (2 * h * h)
         root = np.sqrt(d1 * d1 - 4 * d0 * d2)
         den = np.where(np.abs(d1 + root) >= np.abs(d1 - root), d1 + root, d1 - root)
         with np.errstate(divide="ignore", invalid="ignore"):
-            step = np.where(active & (den != 0), -2 * d0 / np.where(den != 0, den, 1), 0)
-        step = np.where(np.isfinite(step), step, 0)
+            step = -2 * d0 / den
+        step = np.where(active & np.isfinite(step), step, 0)  # den = 0: no step
         w = w + step
         if np.all(np.abs(step) <= 1e-7 * np.abs(w)):
             break
     return w / (2 * np.pi)
+
+
+_PARABOLA = np.array([-1.0, 0.0, 1.0])
 
 
 def _zoom_peak(point_abs, f_center, half_width, npts: int = 17, rounds: int = 5):
@@ -319,32 +336,36 @@ def damped_peak(bm: BeamModel, f_center: np.ndarray, half_width: np.ndarray, pol
         return np.where(has_pole, f - np.where(has_pole, pole, 0), 1.0)
 
     nodes = (fc - hw)[:, None] + hw[:, None] * (1 + _CHEB_NODES)[None, :]
-    z = bm.point_fields(2 * np.pi * nodes, x_over_l, amplitudes)[0]
+    z = bm.fields(2 * np.pi * nodes if bm.batch_size > 1 else 2 * np.pi * nodes[0], np.array([float(x_over_l)]),
+                  np.asarray(amplitudes, float)[None], (0,))[0][..., 0, 0].reshape(nodes.shape)
     c, ok = _chebyshev_fit(z * factor(nodes))
 
     # the maximum of A = |P|²/|u|² (P the interpolant of z·u, u = f − f* = u0 + hw t): first on
     # the fine grid, then Newton on A′ ∝ Re(P̄ P′)|u|² − |P|² u1 Re u on P's Taylor polynomial
-    fine = np.abs(_on_fine_grid(c)) ** 2 / np.abs(factor(fc[:, None] + hw[:, None] * _FINE[None, :])) ** 2
-    j_max = np.argmax(np.nan_to_num(fine, nan=-1.0), axis=-1)
+    values = _fine_tables()[1]
+    p_re, p_im = c.real @ values, c.imag @ values
+    u_re = (fc - np.where(has_pole[:, 0], pole[:, 0].real, 0.0))[:, None] + hw[:, None] * _FINE  # Re(f − f*)
+    u2 = np.where(has_pole, u_re * u_re + np.where(has_pole, pole.imag, 0.0) ** 2, 1.0)  # |f − f*|²
+    fine = (p_re * p_re + p_im * p_im) / u2
+    j_max = np.argmax(np.fmax(fine, -1.0), axis=-1)  # NaN never wins
     j = np.clip(j_max, 1, _FINE.size - 2)
     u0 = factor((fc + hw * _FINE[j])[:, None])[:, 0]
     u1 = np.where(has_pole[:, 0], hw, 0.0)
     a = _taylor(c, j)
     step = _FINE[1] - _FINE[0]
     tau = np.zeros(fc.shape)
-    for _ in range(8):
-        p, dp, d2p = _horner(a, tau)
-        u = u0 + u1 * tau
-        pp = np.real(np.conj(p) * dp)
-        n0 = pp * np.abs(u) ** 2 - np.abs(p) ** 2 * u1 * u.real
-        n1 = (np.abs(dp) ** 2 + np.real(np.conj(p) * d2p)) * np.abs(u) ** 2 - np.abs(p) ** 2 * u1 * u1
-        with np.errstate(divide="ignore", invalid="ignore"):
-            tn = np.clip(np.nan_to_num(tau - n0 / n1), -step, step)
-        tn = np.where(n1 < 0, tn, tau)  # a maximum only
-        done = np.abs(tn - tau) <= 1e-14
-        tau = tn
-        if np.all(done):
-            break
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for _ in range(8):
+            p, dp, d2p = _horner(a, tau)
+            u = u0 + u1 * tau
+            au2, ap2 = np.abs(u) ** 2, np.abs(p) ** 2
+            n0 = np.real(np.conj(p) * dp) * au2 - ap2 * u1 * u.real
+            n1 = (np.abs(dp) ** 2 + np.real(np.conj(p) * d2p)) * au2 - ap2 * u1 * u1
+            tn = np.where(n1 < 0, _clamp(tau - n0 / n1, -step, step), tau)  # a maximum only
+            done = np.abs(tn - tau) <= 1e-14
+            tau = tn
+            if np.all(done):
+                break
     # a maximum on the window's edge (the peak lies outside it, e.g. Q near 1/√2) stays there
     out = fc + hw * np.where(j_max == j, _FINE[j] + tau, _FINE[j_max])
     bad = np.nonzero(~ok)[0]

@@ -102,3 +102,17 @@ def test_ns_is_the_modal_zero_not_the_tune_minimum():
     assert 0 < i < pos.size - 1
     a, b, _ = np.polyfit(pos[i - 1:i + 2], r2[i - 1:i + 2], 2)  # |R|² is a parabola near its minimum
     assert abs(-b / (2 * a) - t["ns_um"]) < 3e-4, (-b / (2 * a), t["ns_um"], t["ns_tune_min_um"])
+
+
+@pytest.mark.parametrize("load_nn", [250.0, 1000.0])
+def test_truth_pole_is_what_the_measured_f_cr_estimates(load_nn):
+    """truth.json's ``f_cr_pole_hz`` (|f*|) is what analyze-load's shared-oscillator f_CR measures:
+    within 4 of its standard errors; the package's f_CR (``f_cr_hz``, the peak of |z(L/2)|, 1.3–5.4 Hz
+    lower) is tens of standard errors away (measured 35–47), so a report comparing the two must use the pole."""
+    from nullspot.experiment.branches import fit_branches
+
+    vi = VirtualInstrument(VirtualConfig(seed=3))
+    a = fit_branches(vi.sweep_spectrogram(load_nn, np.arange(0.0, 30.0, 1.0))).attrs
+    t = vi.truth(load_nn, (0.0, 29.0))
+    assert abs(a["f_cr_hz"] - t["f_cr_pole_hz"]) < 4 * a["f_cr_se_hz"]
+    assert abs(a["f_cr_hz"] - t["f_cr_hz"]) > 10 * a["f_cr_se_hz"]

@@ -326,7 +326,10 @@ class VirtualInstrument:
         x is x itself — iterated from the point of the undrifted contact (the map contracts by
         ~|∂x/∂ln k*|·drift ≈ 1 % per step for the realistic preset) until it moves < 1e-4 µm. The
         undrifted point can be far off (realistic preset, 1000 nN: NS 28.585 µm, fixed point
-        28.283 µm). ``k_star_n_per_m``, ``f_cr_hz`` and ``q_factor`` stay those of the undrifted
+        28.283 µm). ``f_cr_hz`` is the package's f_CR, the peak of |z(L/2)| under piezo drive
+        (:class:`nullspot.resonance.Resonance`); ``f_cr_pole_hz`` the damped pole's modulus |f*|,
+        which an oscillator fitted to the tunes measures (``analyze-load``'s f_CR, a few Hz above
+        the peak at Q ≈ 90–300). ``k_star_n_per_m``, ``f_cr_hz``, ``f_cr_pole_hz`` and ``q_factor`` stay those of the undrifted
         contact (the stage position 0, where the preset is calibrated); ``k_star_at_ns_n_per_m``
         and ``f_cr_at_ns_hz`` are those of the contact at the null. The drift with time
         (``stiffness_drift_per_hour``) is not part of the truth.
@@ -343,6 +346,7 @@ class VirtualInstrument:
         ns_pos, inside = pts["ns"]
         at_ns = self.contact_at(load_nn, ns_pos) if c.stiffness_drift_per_um else contact
         return {"load_nN": load_nn, "k_star_n_per_m": contact.normal_stiffness, "f_cr_hz": res.frequency,
+                "f_cr_pole_hz": abs(res.complex_frequency),
                 "q_factor": res.q_factor, "detection": c.detection,
                 "k_star_at_ns_n_per_m": at_ns.normal_stiffness,
                 "f_cr_at_ns_hz": res.frequency if at_ns is contact

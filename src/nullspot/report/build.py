@@ -372,10 +372,11 @@ def _truth(doc: dict) -> list[dict]:
         rows = []
         for t in doc.get("per_load", []):
             es = t.get("esbs_um") or {}
+            fcr = t.get("f_cr_pole_hz", t.get("f_cr_hz"))  # the pole, as the measured f_CR above (older runs: the peak)
             rows.append({"load": f"{t['load_nN']:g} nN",
                          "ns": "—" if t.get("ns_um") is None else f"{t['ns_um']:.2f}",
                          "esbs": "—" if es.get("average") is None else f"{es['average']:.2f}",
-                         "f_cr": "—" if t.get("f_cr_hz") is None else f"{t['f_cr_hz'] / 1e3:.3f}"})
+                         "f_cr": "—" if fcr is None else f"{fcr / 1e3:.3f}"})
         return rows
     except (ValueError, KeyError, TypeError, AttributeError):
         return []

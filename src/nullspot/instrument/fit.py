@@ -656,12 +656,11 @@ def fit_sweep(spec: xr.Dataset, probe: Probe, *, calibrated: bool = False, model
     ranked = sorted((scored(c, 0.0) + (c,) for c in candidates), key=lambda r: r[0])
     starts = [r[:2] for r in ranked]
     starts += [scored(c, do) for *_, c in ranked[:2] for do in (-6.0, -2.0, 2.0, 6.0)]
-    # the best start is refined on the subset, then on the whole sweep. Levenberg–Marquardt crosses
-    # the valley far better than a trust region with bounds; the bounds are checked on the result
-    # ("sits on its bound")
-    # The candidates sit ~6 % apart in f_free, so the basin of the truth is often the second or third
-    # best start, not the first (a 30-tune sweep at 1 µm steps went to k* 625 N/m against a true
-    # 1397 with χ²ᵣ 1.43): the best few starts are each refined on the subset, the lowest cost wins.
+    # The best few starts are each refined on the subset and the lowest cost wins, then refined on the
+    # whole sweep: the candidates sit ~6 % apart in f_free, so the basin of the truth is often the
+    # second or third best start, not the first (a 30-tune sweep at 1 µm steps went to k* 625 N/m
+    # against a true 1397 with χ²ᵣ 1.43). Levenberg–Marquardt crosses the valley far better than a
+    # trust region with bounds; the bounds are checked on the result ("sits on its bound").
     whole = sub.size == n_pos  # the subset is the sweep: the winner's refinement is the fit
     best = min((least_squares(pr_sub.residual, t0, jac=pr_sub.jacobian, method="lm", x_scale="jac",
                               xtol=1e-6, ftol=1e-8, max_nfev=20)

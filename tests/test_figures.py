@@ -255,3 +255,39 @@ def test_progress_bar_keeps_the_fork_pool(monkeypatch):
     if threading.active_count() > 1:
         pytest.skip("another thread runs in this process: the pool uses forkserver whatever the bar does")
     assert run_tasks(_parent_pid, [0, 1], workers=2, progress=True) == [os.getpid()] * 2
+
+
+def _blas_threads(_):
+    import ctypes
+
+    counts = []
+    for path in sorted({ln.split()[-1] for ln in open("/proc/self/maps") if "openblas" in ln.lower() and ".so" in ln}):
+        lib = ctypes.CDLL(path)
+        getter = next((getattr(lib, n) for n in ("openblas_get_num_threads", "scipy_openblas_get_num_threads64_",
+                                                 "scipy_openblas_get_num_threads") if hasattr(lib, n)), None)
+        if getter is not None:
+            counts.append(getter())
+    return counts
+
+
+def test_pool_workers_share_the_cpus_with_blas(monkeypatch):
+    # OpenBLAS's own threads in every worker oversubscribed the CPUs (and spin while waiting): the figures' data
+    # took ~3x the CPU; each of w workers gets cpus // w BLAS threads (at least one), the user's env choice wins
+    import sys
+    import threading
+
+    from nullspot.parallel import _BLAS_ENV, default_workers, run_tasks
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("/proc/self/maps is Linux's")
+    if threading.active_count() > 1:  # forkserver: its children take the server's environment, not this one's
+        pytest.skip("another thread runs in this process: the pool uses forkserver")
+    for v in _BLAS_ENV:
+        monkeypatch.delenv(v, raising=False)
+    np.ones((200, 200)) @ np.ones((200, 200))  # OpenBLAS loaded and its threads started in the parent
+    if not _blas_threads(0):
+        pytest.skip("numpy's BLAS is not OpenBLAS")
+    cpus = default_workers()
+    assert all(c == max(1, cpus // 2) for r in run_tasks(_blas_threads, [0, 1], workers=2) for c in r)
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", str(cpus))  # the user's choice (read when OpenBLAS loads): untouched
+    assert run_tasks(_blas_threads, [0, 1], workers=2) == [_blas_threads(0)] * 2

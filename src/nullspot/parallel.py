@@ -23,8 +23,55 @@ class SchedulerError(NullspotError, ConnectionError):
     """The dask scheduler could not be reached or failed."""
 
 
+def _init_worker(parent_pid: int, blas_threads: int) -> None:
+    """Pool-worker initializer: :func:`_die_with_parent`, then :func:`limit_blas_threads`."""
+    _die_with_parent(parent_pid)
+    limit_blas_threads(blas_threads)
+
+
+#: Environment variables that set a BLAS's thread count; one set by the user is left as it is.
+_BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+#: OpenBLAS's setter, by the names its builds export (plain; numpy's and scipy's bundled 64-bit-int copies).
+_OPENBLAS_SETTERS = ("openblas_set_num_threads", "scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
+                     "openblas_set_num_threads64_")
+
+
+def limit_blas_threads(n: int) -> None:
+    """At most ``n`` threads for the BLAS in this process (a pool worker: the machine's CPUs shared
+    among the workers), unless the user chose a count in the environment (:data:`_BLAS_ENV`).
+
+    OpenBLAS starts one thread per CPU for each matrix product above a small size. With a worker
+    per CPU those threads only oversubscribe the machine, and OpenBLAS's waiting threads spin:
+    measured on 2 cores, the data of all figures took 7.1 s CPU (6.1 s wall) with OpenBLAS's 2
+    threads against 2.2 s with one, in one process (the solver's series products,
+    ``_series.moment_table``/``series_sum``, 10–15× slower). Sets the environment for copies loaded
+    later (e.g. scipy's, on its first import) and calls OpenBLAS's own setter in the copies loaded
+    now (found in ``/proc/self/maps``; elsewhere than Linux only the environment is set).
+    """
+    if any(os.environ.get(v) for v in _BLAS_ENV):
+        return
+    n = max(1, int(n))
+    for v in _BLAS_ENV:
+        os.environ[v] = str(n)
+    try:
+        with open("/proc/self/maps") as maps:
+            paths = {line.split()[-1] for line in maps if "openblas" in line.lower() and ".so" in line}
+    except OSError:  # pragma: no cover - not Linux
+        return
+    import ctypes
+
+    for path in sorted(paths):
+        try:
+            lib = ctypes.CDLL(path)  # already loaded: the same handle
+        except OSError:  # pragma: no cover
+            continue
+        setter = next((getattr(lib, name) for name in _OPENBLAS_SETTERS if hasattr(lib, name)), None)
+        if setter is not None:
+            setter(ctypes.c_int(n))
+
+
 def _die_with_parent(parent_pid: int) -> None:
-    """Pool-worker initializer: the worker is killed when its parent dies
+    """The pool worker is killed when its parent dies
     (``prctl(PR_SET_PDEATHSIG, SIGKILL)`` on Linux), so a killed run leaves no orphans. With the
     forkserver start method the parent is the fork server, which exits when the run dies."""
     import signal
@@ -88,8 +135,8 @@ def run_tasks(
                 for i, t in enumerate(tasks):
                     done(i, func(t))
             else:
-                pool = ProcessPoolExecutor(max_workers=w, mp_context=_pool_context(), initializer=_die_with_parent,
-                                           initargs=(os.getpid(),))
+                pool = ProcessPoolExecutor(max_workers=w, mp_context=_pool_context(), initializer=_init_worker,
+                                           initargs=(os.getpid(), default_workers() // w))
                 try:
                     futures = {pool.submit(func, t): i for i, t in enumerate(tasks)}
                     # the bar only now: its monitor thread, alive when the pool chose its start method, would

@@ -13,7 +13,6 @@ import math
 
 import numpy as np
 import xarray as xr
-from scipy.optimize import brentq
 
 from ..contact import Contact
 from ..errors import NullspotError, ParameterError
@@ -68,9 +67,17 @@ def calibrate_cone(probe: Probe, target_rebound: float = 0.17, k_star: float = 1
     if not 0 < target_rebound < 1:
         raise ParameterError(f"target rebound must lie in (0, 1), got {target_rebound:g}")
 
+    seen: dict = {}  # the operating points of every log(value) tried: the root brentq returns is one of them
+
+    def ops(logv):
+        if logv not in seen:
+            seen[logv] = _ops(probe, _contact(k_star, math.exp(logv), vary), "m4" if vary == "kcone" else model)
+        return seen[logv]
+
     def f(logv):
-        c = _contact(k_star, math.exp(logv), vary)
-        return _ops(probe, c, "m4" if vary == "kcone" else model).rebound - target_rebound
+        return ops(logv).rebound - target_rebound
+
+    from scipy.optimize import brentq  # here: ~0.3 s to import, for two figures and one command
 
     a, b = math.log(bounds[0]), math.log(bounds[1])
     fa, fb = f(a), f(b)
@@ -80,7 +87,7 @@ def calibrate_cone(probe: Probe, target_rebound: float = 0.17, k_star: float = 1
             f"no {vary} in [{bounds[0]:g}, {bounds[1]:g}] N/m gives rebound {target_rebound:g} at k* = {k_star:g} N/m "
             f"(rebound spans {min(lo_r, hi_r):.3f}–{max(lo_r, hi_r):.3f})"
         )
-    v = math.exp(brentq(f, a, b, xtol=1e-6))
-    o = _ops(probe, _contact(k_star, v, vary), "m4" if vary == "kcone" else model)
+    root = brentq(f, a, b, xtol=1e-6)
+    v, o = math.exp(root), ops(root)
     return {"vary": vary, "value_n_per_m": v, "target_rebound": target_rebound, "rebound": o.rebound,
             "k_star": k_star, "d_ns_from_end_um": o.d_ns.from_end_um, "d_esbs_from_end_um": o.d_esbs.from_end_um}

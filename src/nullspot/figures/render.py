@@ -16,11 +16,11 @@ from ..store import StoreError, write_netcdf
 from .registry import build, draw, groups, import_all, missing_extra, names
 
 #: Relative cost of each figure on the pool, ~CPU s × 10 to compute, draw and save it with a warm
-#: fem3d cache (measured 2026-12-18; the pool takes the costly ones first so that the two workers
-#: finish together). The 3-D figures (fig5, S14, S15) are placed first whatever they cost warm:
-#: with a cold cache they take minutes.
-COST = {"figS14": 100, "fig5": 95, "figS15": 90, "figS9": 17, "figS10": 16, "fig2a": 16, "figS11": 15,
-        "figS3": 10, "figS17": 9, "figS13": 9, "figS16": 7, "fig2c": 7, "fig1": 6, "figS2": 3, "fig2b": 3}
+#: fem3d cache (measured serially in one process, one BLAS thread, 2026-12-18; the pool takes the
+#: costly ones first so that the two workers finish together). The 3-D figures (fig5, S14, S15) are
+#: placed first whatever they cost warm: with a cold cache they take minutes.
+COST = {"figS14": 100, "fig5": 95, "figS15": 90, "figS11": 13, "fig2a": 12.5, "figS10": 10, "figS3": 8.5, "figS9": 8,
+        "figS16": 7.5, "fig1": 6.7, "figS17": 6.6, "figS2": 5, "fig2c": 3.8, "figS13": 3.4, "fig2b": 3}
 SKIP_MESSAGE = {"fem3d": "skipped: the fem3d extra is not installed (pip install 'nullspot[fem3d]')"}
 
 

@@ -84,6 +84,18 @@ def cpu_best(fn, repeat=5, min_time=0.05):
     return best
 
 
+def yardstick(n: int) -> float:
+    """CPU time of one complex multiply of ``n`` elements, 100 per timed call: the timer itself
+    (``time.process_time``, ~1.2 µs a call here) would otherwise dominate a 20-element multiply."""
+    a = np.linspace(1.0, 2.0, n) * (1 + 1j)
+
+    def hundred():
+        for _ in range(100):
+            a * a
+
+    return cpu_best(hundred, repeat=5) / 100
+
+
 def peak_mib(fn):
     tracemalloc.start()
     out = fn()
@@ -107,10 +119,9 @@ def main(quick: bool = False) -> None:
     print(f"nullspot solver benchmark (one core, CPU time) — {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}")
 
-    ref = np.linspace(1.0, 2.0, 2000) * (1 + 1j)
-    t_mul = {n: cpu_best(lambda n=n: ref[:n] * ref[:n], repeat=5) for n in (20, 2000)}
+    t_mul = {n: yardstick(n) for n in (20, 2000)}
     print(f"(machine now: one complex multiply of 2000 / 20 elements takes {t_mul[2000] * 1e6:.2f} / "
-          f"{t_mul[20] * 1e6:.2f} µs; ~1.6 / 0.4 µs on an idle core)")
+          f"{t_mul[20] * 1e6:.2f} µs; 1.8 / 0.48 µs on a quiet machine, 2026-12-18)")
     print("per frequency at one position (x = 0.9 L), BeamModel.fields:")
     for n in (2000, 20):
         om = 2 * np.pi * np.linspace(10e3, 700e3, n)

@@ -154,14 +154,16 @@ def pad_table(table: np.ndarray, axis: int = 0) -> np.ndarray:
     return np.concatenate([np.zeros(shape), table], axis=axis)
 
 
-def series_rows(padded: np.ndarray, r: int, j: int, n: int, axis: int = 0) -> np.ndarray:
+def series_rows(padded: np.ndarray, r, j, n: int, axis: int = 0) -> np.ndarray:
     """Rows table[4k + r − j] for k < n along ``axis`` of a :func:`pad_table` table (zero where 4k + r − j < 0).
 
     These are the λ-series coefficients of the j-th x-derivative of basis function ``r`` (S_{r+1}
     for a power table, the particular solution for a moment table with r = 3) at the table's
     positions: f^(j)(x) = Σ_k λ^k table[4k + r − j](x). The one place where the basis is indexed.
+    ``r`` and ``j`` may be integer arrays (broadcast together, shape B): the rows of every pair in
+    one gather, the k axis of length ``n`` following B at ``axis``.
     """
-    return np.take(padded, 4 * np.arange(n) + (r - j + _PAD), axis=axis)
+    return np.take(padded, 4 * np.arange(n) + (np.asarray(r) - np.asarray(j) + _PAD)[..., None], axis=axis)
 
 
 def lambda_powers(lam: np.ndarray, n: int) -> np.ndarray:

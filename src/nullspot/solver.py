@@ -1130,34 +1130,38 @@ class _FewTable:
         self.x_max, self.x_d = lay.contact, lay.overhang
 
         padded: dict = {}  # one power (and moment) table per set of positions (x_c, overhang end, x1, x2)
+        jo = np.array(orders)[:, None]  # the orders (leading axis) against the bases
 
-        def power(xs, r, j):  # (nmax, nx)
+        def power(xs, r, j):  # rows of the bases r for the derivatives j (broadcast, shape B): B + (nmax, nx)
             tab = padded.get(id(xs))
             if tab is None:
                 tab = padded[id(xs)] = ser.pad_table(ser.power_table(xs, m_max))
             return ser.series_rows(tab, r, j, nmax)
 
-        def moment(load, xs, j):
+        def moment(load, xs, j):  # the load's particular solution (r = 3): j.shape + (nmax, nx)
             if not has_load:
-                return np.zeros((nmax, xs.size))
+                return np.zeros(np.shape(j) + (nmax, xs.size))
             segment = 1 if load is bm._load1 else 2
             tab = padded.get((segment, id(xs)))
             if tab is None:
                 tab = padded[(segment, id(xs))] = ser.pad_table(_load_moments(bm, segment, xs, m_max))
             return ser.series_rows(tab, 3, j, nmax)
 
+        def at(rows):  # (nj, …, nmax, nx) rows of the orders → (nj, …, nx, nmax), derivatives in SI
+            return np.swapaxes(rows, -1, -2) / (float(L) ** jo).reshape((-1,) + (1,) * (rows.ndim - 1))
+
         xc, xd = np.array([lay.contact]), np.array([lay.overhang])
-        c_blocks = {"w": np.stack([np.stack([power(xc, 2, j)[:, 0], power(xc, 3, j)[:, 0]]) for j in range(4)]),
-                    "wu": np.stack([power(xc, 0, j)[:, 0] for j in range(4)]),
-                    "we": np.stack([moment(bm._load1, xc, j)[:, 0] for j in range(4)])}
+        j4, j23 = np.arange(4), np.array([2, 3])
+        c_blocks = {"w": power(xc, np.array([[2, 3]]), j4[:, None])[..., 0],  # (4, 2, nmax)
+                    "wu": power(xc, 0, j4)[..., 0], "we": moment(bm._load1, xc, j4)[..., 0]}
         d_blocks = {}
         if lay.overhang > 0:
-            d_blocks["g"] = np.stack([np.stack([power(xd, i, j)[:, 0] for i in range(4)]) for j in (2, 3)])
-            d_blocks["ge"] = np.stack([moment(bm._load2, xd, j)[:, 0] for j in (2, 3)])
+            d_blocks["g"] = power(xd, np.arange(4)[None, :], j23[:, None])[..., 0]  # (2, 4, nmax)
+            d_blocks["ge"] = moment(bm._load2, xd, j23)[..., 0]
         if x1.size:  # (…, n1, nmax) blocks, derivatives in SI
-            c_blocks["e1"] = np.stack([np.stack([power(x1, 2, j).T, power(x1, 3, j).T]) / L**j for j in orders])
-            c_blocks["e1u"] = np.stack([power(x1, 0, j).T / L**j for j in orders])
-            c_blocks["e1e"] = np.stack([moment(bm._load1, x1, j).T / L**j for j in orders])
+            c_blocks["e1"] = at(power(x1, np.array([[2, 3]]), jo))
+            c_blocks["e1u"] = at(power(x1, 0, jo[:, 0]))
+            c_blocks["e1e"] = at(moment(bm._load1, x1, jo[:, 0]))
         self.cubic = None
         if x2.size and lay.cubic:  # m2: d^j/dξ^j of Σ_k state_k ξ^k/k!, per order (nj, 4, n2)
             self.cubic = np.zeros((len(orders), 4, x2.size))
@@ -1165,8 +1169,8 @@ class _FewTable:
                 for k in range(j, 4):
                     self.cubic[jj, k] = x2 ** (k - j) / math.factorial(k - j) / L**j
         elif x2.size:
-            d_blocks["e2"] = np.stack([np.stack([power(x2, i, j).T for i in range(4)]) / L**j for j in orders])
-            d_blocks["e2e"] = np.stack([moment(bm._load2, x2, j).T / L**j for j in orders])
+            d_blocks["e2"] = at(power(x2, np.arange(4)[None, :], jo))
+            d_blocks["e2e"] = at(moment(bm._load2, x2, jo[:, 0]))
         self._all = (c_blocks, d_blocks)
         self._selected: dict = {}
         self.nmax = nmax

@@ -190,6 +190,17 @@ def main(quick: bool = False) -> None:
     t["old_caller"] = cpu_best(lambda: [frozen_single.operating_points_batch(current.BeamModel(
         probe, ns.Contact.isotropic(k), "m4")) for k in few], repeat=3, min_time=0) / few.size
     line("one stiffness per call (target ≤ 2 ms)", t["new"], t["old"], "ms", 1e3)
+    # a design study (Fig. S11): every call on a new geometry, so every per-geometry table is built;
+    # the frozen solver memoises nothing, so its figure above is its first-call cost too
+    fresh = iter(range(1, 10**6))
+
+    def new_geometry():
+        for k in few:
+            p = probe.replace(tip_height=probe.tip_height * (1 + 1e-4 * next(fresh)))
+            ns.operating_points(p, ns.Contact.isotropic(k), "m4")
+
+    t_geo = cpu_best(new_geometry, repeat=3, min_time=0) / few.size
+    line("one stiffness per call, a new geometry each", t_geo, t["old"], "ms", 1e3)
     label = "pre-#13 caller on today's solver"
     print(f"  {label:<46s}: {t['old_caller'] * 1e3:8.2f} ms   {t['old_caller'] / t['new']:5.1f}× slower than today's caller")
 

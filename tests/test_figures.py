@@ -226,6 +226,36 @@ def test_fem3d_cache_is_keyed_by_everything_the_result_depends_on(tmp_path):
     assert again.f.attrs["units"] == "Hz" and len(list(tmp_path.glob("t-*.nc"))) == 2
 
 
+_CACHE_WRITER = """
+import sys, time, xarray as xr
+from nullspot.fem3d.cache import cached
+def compute():
+    print("computing", flush=True)
+    time.sleep(1.0)
+    return xr.Dataset({"f": ("k", [7.0])})
+cached({"what": "t"}, compute, folder=sys.argv[1])
+"""
+
+
+def test_fem3d_cache_waits_for_a_process_computing_the_same_entry(tmp_path):
+    # the second caller blocks on the entry's lock (atomic.file_lock, wait=True) and reads the first's
+    # result instead of computing it again; the lock file is gone afterwards
+    import subprocess
+    import sys
+
+    from nullspot.fem3d.cache import cached
+
+    writer = subprocess.Popen([sys.executable, "-c", _CACHE_WRITER, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert writer.stdout.readline().strip() == "computing"
+        calls = []
+        got = cached({"what": "t"}, lambda: calls.append(1) or xr.Dataset({"f": ("k", [-1.0])}), folder=tmp_path)
+    finally:
+        writer.wait(timeout=60)
+    assert writer.returncode == 0 and calls == [] and got.f.values.tolist() == [7.0]
+    assert not list(tmp_path.glob(".*.lock")) and len(list(tmp_path.glob("t-*.nc"))) == 1
+
+
 def test_render_leaves_the_garbage_collector_as_it_found_it(tmp_path):
     # render() freezes the collector and raises its young threshold for the run (forked pool), then restores both
     import gc

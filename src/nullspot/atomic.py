@@ -14,7 +14,8 @@ One home for three ideas every writer shares:
 * :func:`folder_lock` — a run folder (or a sweep's partial store) is locked while a run writes it;
   a second writer gets :class:`FolderLockedError` naming the holder's pid. The lock is an
   ``flock`` on ``FOLDER/.nullspot.lock``, released by the kernel when the holder dies (kill -9
-  included), so a stale lock never blocks a resume.
+  included), so a stale lock never blocks a resume. :func:`file_lock` is the lock itself, also
+  in a waiting form (a cache entry another process is computing).
 * :func:`clean_leftovers` — temporary files a killed writer left behind in a folder (called
   under the folder's lock at the start of the next run).
 """
@@ -30,7 +31,7 @@ from pathlib import Path
 from .errors import NullspotError
 
 __all__ = ["FolderLockedError", "LOCK_NAME", "OutputError", "TEMP_SUFFIX", "atomic_output", "clean_leftovers", "process_alive",
-           "folder_lock", "write_atomic", "write_with"]
+           "file_lock", "folder_lock", "write_atomic", "write_with"]
 
 #: Suffix of every temporary file the writers create (what :func:`clean_leftovers` removes).
 TEMP_SUFFIX = ".nstmp"
@@ -216,29 +217,41 @@ LOCK_NAME = ".nullspot.lock"
 def folder_lock(folder: str | os.PathLike, *, what: str = "run folder") -> Iterator[Path]:
     """Hold an exclusive lock on ``folder`` (created if needed) while the block runs.
 
-    A second holder gets :class:`FolderLockedError` naming the first one's pid. The lock file is
-    opened without following symlinks and removed on release; the kernel releases the lock when
-    the holder exits, so the file a killed holder leaves behind blocks nothing.
+    A second holder gets :class:`FolderLockedError` naming the first one's pid (see :func:`file_lock`).
+    """
+    folder = Path(folder)
+    with file_lock(folder / LOCK_NAME, what=f"the {what} {folder}"):
+        yield folder
+
+
+@contextlib.contextmanager
+def file_lock(lock_path: str | os.PathLike, *, what: str, wait: bool = False) -> Iterator[Path]:
+    """Hold an exclusive ``flock`` on the file ``lock_path`` (its folder created if needed) while the block runs.
+
+    The one lock every writer shares. ``wait=False``: a second holder gets :class:`FolderLockedError`
+    naming ``what`` and the first one's pid; ``wait=True``: it waits for the first to finish (a
+    cache entry another process is computing). The lock file is opened without following
+    symlinks and removed on release; the kernel releases the lock when the holder exits, so the
+    file a killed holder leaves behind blocks nothing.
     """
     import fcntl
 
-    folder = Path(folder)
-    lock_path = folder / LOCK_NAME
+    lock_path = Path(lock_path)
     while True:
         try:
-            folder.mkdir(parents=True, exist_ok=True)
+            lock_path.parent.mkdir(parents=True, exist_ok=True)
             fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | _NOFOLLOW | _CLOEXEC, file_mode())
         except OSError as exc:
-            raise OutputError(f"cannot lock the {what} {folder} ({_reason(exc)})") from None
+            raise OutputError(f"cannot lock {what} ({_reason(exc)})") from None
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(fd, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             try:
                 holder = os.pread(fd, 64, 0).decode("ascii", "replace").strip() or "unknown"
             except OSError:
                 holder = "unknown"
             os.close(fd)
-            raise FolderLockedError(f"the {what} {folder} is being written by another nullspot run (pid {holder}); "
+            raise FolderLockedError(f"{what} is being written by another nullspot run (pid {holder}); "
                                     "wait for it to finish or stop it") from None
         try:  # the file we locked must still be the lock file (its previous holder removes it)
             same = os.fstat(fd).st_ino == os.stat(lock_path, follow_symlinks=False).st_ino
@@ -250,8 +263,8 @@ def folder_lock(folder: str | os.PathLike, *, what: str = "run folder") -> Itera
     try:
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-        yield folder
+        yield lock_path
     finally:
         with contextlib.suppress(OSError):
-            os.unlink(lock_path)  # removed while still held: the folder holds only the run's files
+            os.unlink(lock_path)  # removed while still held: the folder holds only the writers' files
         os.close(fd)

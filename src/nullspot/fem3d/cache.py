@@ -10,6 +10,7 @@ concurrent processes wait for each other on a lock file instead of computing the
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -45,24 +46,20 @@ def cached(key: dict, compute: Callable[[], object], *, functions: Sequence[Call
     ``key["what"]`` names the file; every other entry must be JSON-serialisable (or have a ``str``
     that identifies it). Without a writable cache folder the result is computed every time.
     """
-    import fcntl
-
     import xarray as xr
 
+    from ..atomic import OutputError, file_lock
     from ..store import write_netcdf
 
     digest = hashlib.sha256(json.dumps({**key, "source": source_digest(functions)}, sort_keys=True,
                                        default=str).encode())
     folder = cache_dir() if folder is None else Path(folder)
     path = folder / f"{key['what']}-{digest.hexdigest()[:16]}.nc"
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        lock = os.fdopen(os.open(folder / f"{path.stem}.lock", os.O_WRONLY | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0),
-                                 0o666), "w")
-    except OSError:  # no writable cache: compute every time
-        return compute()
-    with lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
+    with contextlib.ExitStack() as held:
+        try:  # a process computing the same entry holds it: wait for it, then read its result
+            held.enter_context(file_lock(folder / f".{path.stem}.lock", what=f"the cache entry {path}", wait=True))
+        except OutputError:  # no writable cache: compute every time
+            return compute()
         if not path.exists():
             write_netcdf(compute(), path)
         with xr.open_dataset(path) as ds:

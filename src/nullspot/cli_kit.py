@@ -89,6 +89,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Optional
 import typer
 from typer.core import TyperGroup
 
+from .defaults import DETECTIONS
 from .errors import ParameterError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -330,7 +331,7 @@ OPTION_RULES: dict[str, Rule] = {
     "--bootstrap": Rule("int", low=0, high=MAX_BOOTSTRAP),
     "--n-frequencies": Rule("int", low=2, high=MAX_FREQUENCIES),
     "--fail-at-step": Rule("int", low=0, high=10**9),
-    "--detection": Rule("text", choices=("displacement", "slope")),
+    "--detection": Rule("text", choices=DETECTIONS),
     "--projection": Rule("text", choices=("axis", "cos")),
     "--drive": Rule("text", choices=("piezo", "electrostatic", "combined")),
     "calibrate-cone --vary": Rule("text", choices=("kcone", "k2")),

@@ -12,3 +12,6 @@ DISPLACEMENT_WINDOW = (0.8, 1.0)
 SLOPE_WINDOW = (0.05, 0.9)
 #: Default quasistatic frequency for the electrostatic blind spots (Methods), Hz.
 QUASISTATIC_HZ = 30e3
+#: What a detector reads (``--detection``): displacement (interferometer) or slope, shown as an
+#: apparent displacement (optical beam deflection).
+DETECTIONS = ("displacement", "slope")

@@ -6,13 +6,14 @@ from __future__ import annotations
 import numpy as np
 
 from ..contact import Contact
+from ..defaults import DETECTIONS
 from ..drive import Drive
 from ..probe import Probe
 from ..solver import BeamModel
 from ..spot import lever_coverage, spot_offsets, spot_weights
 from ..studies.sensitivity import obd_calibration
 
-DETECTIONS = ("displacement", "slope")
+__all__ = ["DETECTIONS", "detect", "detect_with_basis", "refined_min", "refined_zero", "spot_basis"]
 
 
 def _spot_samples(probe: Probe, spot_diameter_um: float, xc: np.ndarray):

@@ -287,37 +287,51 @@ def test_progress_bar_keeps_the_fork_pool(monkeypatch):
     assert run_tasks(_parent_pid, [0, 1], workers=2, progress=True) == [os.getpid()] * 2
 
 
-def _blas_threads(_):
-    import ctypes
 
-    counts = []
+#: Run in a fresh interpreter (no other thread: the pool forks): the OpenBLAS thread counts of the
+#: parent and of each of two pool workers, as JSON.
+_BLAS_PROBE = """
+import ctypes, json
+import numpy as np
+from nullspot.parallel import run_tasks
+
+def counts(_):
+    out = []
     for path in sorted({ln.split()[-1] for ln in open("/proc/self/maps") if "openblas" in ln.lower() and ".so" in ln}):
         lib = ctypes.CDLL(path)
-        getter = next((getattr(lib, n) for n in ("openblas_get_num_threads", "scipy_openblas_get_num_threads64_",
-                                                 "scipy_openblas_get_num_threads") if hasattr(lib, n)), None)
+        names = ("openblas_get_num_threads", "scipy_openblas_get_num_threads64_", "scipy_openblas_get_num_threads")
+        getter = next((getattr(lib, n) for n in names if hasattr(lib, n)), None)
         if getter is not None:
-            counts.append(getter())
-    return counts
+            out.append(getter())
+    return out
+
+np.ones((200, 200)) @ np.ones((200, 200))  # OpenBLAS loaded and its threads started in the parent
+print(json.dumps([counts(0), run_tasks(counts, [0, 1], workers=2)]))
+"""
 
 
-def test_pool_workers_share_the_cpus_with_blas(monkeypatch):
+def test_pool_workers_share_the_cpus_with_blas():
     # OpenBLAS's own threads in every worker oversubscribed the CPUs (and spin while waiting): the figures' data
-    # took ~3x the CPU; each of w workers gets cpus // w BLAS threads (at least one), the user's env choice wins
+    # took ~3x the CPU; each of w workers gets cpus // w BLAS threads (at least one), unless the user chose a count
+    import json
+    import os
+    import subprocess
     import sys
-    import threading
 
-    from nullspot.parallel import _BLAS_ENV, default_workers, run_tasks
+    from nullspot.parallel import _BLAS_ENV, default_workers
 
     if not sys.platform.startswith("linux"):
         pytest.skip("/proc/self/maps is Linux's")
-    if threading.active_count() > 1:  # forkserver: its children take the server's environment, not this one's
-        pytest.skip("another thread runs in this process: the pool uses forkserver")
-    for v in _BLAS_ENV:
-        monkeypatch.delenv(v, raising=False)
-    np.ones((200, 200)) @ np.ones((200, 200))  # OpenBLAS loaded and its threads started in the parent
-    if not _blas_threads(0):
+    env = {k: v for k, v in os.environ.items() if k not in _BLAS_ENV}
+
+    def probe(**extra):
+        run = subprocess.run([sys.executable, "-c", _BLAS_PROBE], env={**env, **extra}, capture_output=True, text=True,
+                             timeout=120)
+        assert run.returncode == 0, run.stderr
+        return json.loads(run.stdout)
+
+    parent, workers = probe()
+    if not parent:
         pytest.skip("numpy's BLAS is not OpenBLAS")
-    cpus = default_workers()
-    assert all(c == max(1, cpus // 2) for r in run_tasks(_blas_threads, [0, 1], workers=2) for c in r)
-    monkeypatch.setenv("OPENBLAS_NUM_THREADS", str(cpus))  # the user's choice (read when OpenBLAS loads): untouched
-    assert run_tasks(_blas_threads, [0, 1], workers=2) == [_blas_threads(0)] * 2
+    assert workers == [[max(1, default_workers() // 2)] * len(parent)] * 2
+    assert probe(OMP_NUM_THREADS="3")[1] == [[3] * len(parent)] * 2  # the user's choice wins

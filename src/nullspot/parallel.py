@@ -29,30 +29,29 @@ def _init_worker(parent_pid: int, blas_threads: int) -> None:
     limit_blas_threads(blas_threads)
 
 
-#: Environment variables that set a BLAS's thread count; one set by the user is left as it is.
-_BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+#: The environment variables OpenBLAS reads for its thread count, in its order of precedence.
+_BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
 #: OpenBLAS's setter, by the names its builds export (plain; numpy's and scipy's bundled 64-bit-int copies).
 _OPENBLAS_SETTERS = ("openblas_set_num_threads", "scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
                      "openblas_set_num_threads64_")
 
 
 def limit_blas_threads(n: int) -> None:
-    """At most ``n`` threads for the BLAS in this process (a pool worker: the machine's CPUs shared
-    among the workers), unless the user chose a count in the environment (:data:`_BLAS_ENV`).
+    """``n`` threads for OpenBLAS in this process (a pool worker: the machine's CPUs shared among
+    the workers), or the count the user chose in :data:`_BLAS_ENV`.
 
     OpenBLAS starts one thread per CPU for each matrix product above a small size. With a worker
     per CPU those threads only oversubscribe the machine, and OpenBLAS's waiting threads spin:
     measured on 2 cores, the data of all figures took 7.1 s CPU (6.1 s wall) with OpenBLAS's 2
     threads against 2.2 s with one, in one process (the solver's series products,
-    ``_series.moment_table``/``series_sum``, 10–15× slower). Sets the environment for copies loaded
-    later (e.g. scipy's, on its first import) and calls OpenBLAS's own setter in the copies loaded
-    now (found in ``/proc/self/maps``; elsewhere than Linux only the environment is set).
+    ``_series.moment_table``/``series_sum``, 10–15× slower). Sets ``OPENBLAS_NUM_THREADS`` for
+    copies loaded later (e.g. scipy's, on its first import) and calls OpenBLAS's own setter in the
+    copies loaded now, which read the environment only when they loaded (found in
+    ``/proc/self/maps``; elsewhere than Linux only the environment is set).
     """
-    if any(os.environ.get(v) for v in _BLAS_ENV):
-        return
-    n = max(1, int(n))
-    for v in _BLAS_ENV:
-        os.environ[v] = str(n)
+    chosen = next((os.environ[v].strip() for v in _BLAS_ENV if os.environ.get(v, "").strip()), "")
+    n = int(chosen) if chosen.isdigit() and int(chosen) > 0 else max(1, int(n))
+    os.environ.setdefault(_BLAS_ENV[0], str(n))
     try:
         with open("/proc/self/maps") as maps:
             paths = {line.split()[-1] for line in maps if "openblas" in line.lower() and ".so" in line}

@@ -293,7 +293,7 @@ def test_progress_bar_keeps_the_fork_pool(monkeypatch):
 _BLAS_PROBE = """
 import ctypes, json
 import numpy as np
-from nullspot.parallel import run_tasks
+from nullspot.parallel import blas_threads, run_tasks
 
 def counts(_):
     out = []
@@ -306,7 +306,9 @@ def counts(_):
     return out
 
 np.ones((200, 200)) @ np.ones((200, 200))  # OpenBLAS loaded and its threads started in the parent
-print(json.dumps([counts(0), run_tasks(counts, [0, 1], workers=2)]))
+with blas_threads(1):  # the figures' serial path
+    inside = counts(0)
+print(json.dumps([counts(0), run_tasks(counts, [0, 1], workers=2), inside]))
 """
 
 
@@ -330,8 +332,9 @@ def test_pool_workers_share_the_cpus_with_blas():
         assert run.returncode == 0, run.stderr
         return json.loads(run.stdout)
 
-    parent, workers = probe()
+    parent, workers, inside = probe()
     if not parent:
         pytest.skip("numpy's BLAS is not OpenBLAS")
     assert workers == [[max(1, default_workers() // 2)] * len(parent)] * 2
-    assert probe(OMP_NUM_THREADS="3")[1] == [[3] * len(parent)] * 2  # the user's choice wins
+    assert inside == [1] * len(parent)  # and restored: the workers forked after the block still start from `parent`
+    assert probe(OMP_NUM_THREADS="3")[1:] == [[[3] * len(parent)] * 2, [3] * len(parent)]  # the user's choice wins

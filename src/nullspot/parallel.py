@@ -14,6 +14,7 @@ import sys
 import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from typing import Any
 
 from .errors import NullspotError
@@ -31,9 +32,37 @@ def _init_worker(parent_pid: int, blas_threads: int) -> None:
 
 #: The environment variables OpenBLAS reads for its thread count, in its order of precedence.
 _BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
-#: OpenBLAS's setter, by the names its builds export (plain; numpy's and scipy's bundled 64-bit-int copies).
-_OPENBLAS_SETTERS = ("openblas_set_num_threads", "scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
-                     "openblas_set_num_threads64_")
+#: OpenBLAS's (setter, getter), by the names its builds export (plain; numpy's and scipy's bundled copies).
+_OPENBLAS_NAMES = tuple((f"{p}_set_num_threads{s}", f"{p}_get_num_threads{s}")
+                        for p in ("openblas", "scipy_openblas") for s in ("", "64_"))
+
+
+def _openblas() -> list[tuple[Callable, Callable]]:
+    """(setter, getter) of the thread count of every OpenBLAS copy loaded in this process (found in
+    ``/proc/self/maps``; none elsewhere than Linux)."""
+    try:
+        with open("/proc/self/maps") as maps:
+            paths = {line.split()[-1] for line in maps if "openblas" in line.lower() and ".so" in line}
+    except OSError:  # pragma: no cover - not Linux
+        return []
+    import ctypes
+
+    out = []
+    for path in sorted(paths):
+        try:
+            lib = ctypes.CDLL(path)  # already loaded: the same handle
+        except OSError:  # pragma: no cover
+            continue
+        names = next((pair for pair in _OPENBLAS_NAMES if all(hasattr(lib, n) for n in pair)), None)
+        if names is not None:
+            out.append((getattr(lib, names[0]), getattr(lib, names[1])))
+    return out
+
+
+def _blas_count(n: int) -> int:
+    """``n`` (at least 1), or the count the user chose in :data:`_BLAS_ENV`."""
+    chosen = next((os.environ[v].strip() for v in _BLAS_ENV if os.environ.get(v, "").strip()), "")
+    return int(chosen) if chosen.isdigit() and int(chosen) > 0 else max(1, int(n))
 
 
 def limit_blas_threads(n: int) -> None:
@@ -46,27 +75,27 @@ def limit_blas_threads(n: int) -> None:
     threads against 2.2 s with one, in one process (the solver's series products,
     ``_series.moment_table``/``series_sum``, 10–15× slower). Sets ``OPENBLAS_NUM_THREADS`` for
     copies loaded later (e.g. scipy's, on its first import) and calls OpenBLAS's own setter in the
-    copies loaded now, which read the environment only when they loaded (found in
-    ``/proc/self/maps``; elsewhere than Linux only the environment is set).
+    copies loaded now, which read the environment only when they loaded.
     """
-    chosen = next((os.environ[v].strip() for v in _BLAS_ENV if os.environ.get(v, "").strip()), "")
-    n = int(chosen) if chosen.isdigit() and int(chosen) > 0 else max(1, int(n))
+    n = _blas_count(n)
     os.environ.setdefault(_BLAS_ENV[0], str(n))
-    try:
-        with open("/proc/self/maps") as maps:
-            paths = {line.split()[-1] for line in maps if "openblas" in line.lower() and ".so" in line}
-    except OSError:  # pragma: no cover - not Linux
-        return
-    import ctypes
+    for setter, _ in _openblas():
+        setter(n)
 
-    for path in sorted(paths):
-        try:
-            lib = ctypes.CDLL(path)  # already loaded: the same handle
-        except OSError:  # pragma: no cover
-            continue
-        setter = next((getattr(lib, name) for name in _OPENBLAS_SETTERS if hasattr(lib, name)), None)
-        if setter is not None:
-            setter(ctypes.c_int(n))
+
+@contextmanager
+def blas_threads(n: int):
+    """Within the block, the OpenBLAS copies loaded now use ``n`` threads (or the user's count,
+    :func:`limit_blas_threads`); their counts are restored on exit."""
+    libs = _openblas()
+    before = [getter() for _, getter in libs]
+    for setter, _ in libs:
+        setter(_blas_count(n))
+    try:
+        yield
+    finally:
+        for (setter, _), count in zip(libs, before):
+            setter(count)
 
 
 def _die_with_parent(parent_pid: int) -> None:

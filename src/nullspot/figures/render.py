@@ -11,7 +11,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from ..errors import ParameterError
-from ..parallel import run_tasks
+from ..parallel import blas_threads, run_tasks
 from ..store import StoreError, write_netcdf
 from .registry import build, draw, groups, import_all, missing_extra, names
 
@@ -203,7 +203,9 @@ def _run(func, tasks: list[tuple], workers, scheduler, progress) -> list[tuple[s
     order = sorted(range(len(tasks)), key=lambda i: -sum(COST.get(n, 1) for n in tasks[i][0]))
     if len(tasks) > 1 and workers != 1 and scheduler is None:
         warm_up()  # once here, inherited by the forked workers
-    with quiet_gc():
+    # one BLAS thread for the tasks run here (one figure, --workers 1): the solver's products are too small for
+    # OpenBLAS's threads to pay (data of all figures, serially: 6.1 s wall with 2 threads on 2 cores, 2.2 s with 1)
+    with quiet_gc(), blas_threads(1):
         res = run_tasks(func, [tasks[i] for i in order], workers=workers, scheduler=scheduler, progress=progress,
                         desc="figures")
     back = [None] * len(tasks)

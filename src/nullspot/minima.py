@@ -81,61 +81,81 @@ def find_minima(
       minimum is reported (0: never).
     """
     xs = np.asarray(x, float)
-    a_all = np.abs(np.asarray(values))
+    raw = np.asarray(values)
+    a_all = np.abs(raw)
     single = a_all.ndim == 1
-    a_all = np.atleast_2d(a_all)
+    if single:
+        raw, a_all = raw[None], a_all[None]
     if xs.ndim != 1 or xs.size == 0 or a_all.ndim != 2 or a_all.shape[1] != xs.size:
         raise ParameterError(f"values must have shape (n,) or (rows, n) with n = len(x) = {xs.size}, "
                              f"got {np.shape(values)}")
-    if xs.size > 1 and np.any(np.diff(xs) <= 0):
+    if xs.size > 1 and (xs[1:] <= xs[:-1]).any():
         raise ParameterError("sample positions x must be strictly increasing")
     extrapolate = float(extrapolate)
     if not (math.isfinite(extrapolate) and extrapolate >= 0):
         raise ParameterError(f"extrapolate must be a finite distance ≥ 0, got {extrapolate!r}")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return _find_minima(xs, raw, a_all, single, window, field, kink, extrapolate)
+
+
+def _rows(v, nb: int) -> np.ndarray:
+    """``v`` (a number or an array of one entry per row) as an array (nb,) of floats."""
+    v = np.asarray(v, float)
+    return v if v.shape == (nb,) else np.broadcast_to(v, (nb,))
+
+
+def _find_minima(xs, raw, a_all, single, window, field, kink, extrapolate) -> Minima:
+    """:func:`find_minima` on validated input (``raw`` (rows, n) the samples, ``a_all`` their modulus)."""
     nb, n = a_all.shape
     lo_w, hi_w = (xs[0], xs[-1]) if window is None else window
-    lo_w = np.broadcast_to(np.asarray(lo_w, float), (nb,))
-    hi_w = np.broadcast_to(np.asarray(hi_w, float), (nb,))
-    with np.errstate(invalid="ignore"):
-        lever_max = np.max(a_all, axis=1)
-    inwin = (xs[None, :] >= lo_w[:, None] - _TOL) & (xs[None, :] <= hi_w[:, None] + _TOL)  # (rows, n)
-    count = inwin.sum(axis=1)
-    first = np.argmax(inwin, axis=1)  # first and last sample of each row's window
-    last = n - 1 - np.argmax(inwin[:, ::-1], axis=1)
+    lo_w, hi_w = _rows(lo_w, nb), _rows(hi_w, nb)
+    lever_max = a_all.max(axis=1)
+    # each row's window is one run of samples (x increasing): its first and last sample
+    first = np.searchsorted(xs, lo_w - _TOL)
+    last = np.where(hi_w == hi_w, np.searchsorted(xs, hi_w + _TOL, side="right") - 1, -1)  # NaN: empty
+    count = last - first + 1
+    col = np.arange(n)
+    inwin = (col >= first[:, None]) & (col <= last[:, None])  # (rows, n)
     x_out = np.full(nb, np.nan)
     f_out = np.full(nb, np.nan)
-    kind = np.array(["none"] * nb, dtype=object)
-    good = (lever_max > 0) & np.all(np.isfinite(a_all), axis=1) & (count > 0)
-    with np.errstate(invalid="ignore"):
-        v_win = np.where(inwin, a_all, np.inf)  # samples outside the window never win
-        v_min = np.min(v_win, axis=1)
+    kind = np.full(nb, "none", dtype=object)
+    good = (lever_max > 0) & np.isfinite(a_all).all(axis=1) & (count > 0)
+    v_win = np.where(inwin, a_all, np.inf)  # samples outside the window never win
+    v_min = v_win.min(axis=1)
 
     # sampled local minima strictly inside the window, refined between their neighbours
     inner = np.zeros((nb, n), bool)
     if n >= 3:
-        inner[:, 1:-1] = (a_all[:, 1:-1] < a_all[:, :-2]) & (a_all[:, 1:-1] <= a_all[:, 2:]) & inwin[:, :-2] & inwin[:, 2:]
+        mid = a_all[:, 1:-1]
+        inner[:, 1:-1] = (mid < a_all[:, :-2]) & (mid <= a_all[:, 2:]) & inwin[:, :-2] & inwin[:, 2:]
     if kink is not None:
-        k_arr = np.broadcast_to(np.asarray(kink, float), (nb,))
-        with np.errstate(invalid="ignore"):
-            inner &= ~(np.abs(xs[None, :] - k_arr[:, None]) <= _TOL)
-    rows_i, cols_i = np.nonzero(inner & good[:, None])
+        k_arr = _rows(kink, nb)
+        inner &= ~(np.abs(xs - k_arr[:, None]) <= _TOL)
+    inner &= good[:, None]
+    rows_i, cols_i = np.nonzero(inner)
 
     # a minimum inside the first or last sample interval of the window shows up as an edge
     # minimum of the samples: the slope of |F|² at that edge decides whether it is a boundary
-    has_inner = np.zeros(nb, bool)
-    has_inner[rows_i] = True
+    has_inner = inner.any(axis=1)
     rest = np.nonzero(good & ~has_inner & (count >= 3))[0]
-    edge = np.argmin(v_win[rest], axis=1) if rest.size else np.zeros(0, int)
-    at_first, at_last = edge == first[rest], edge == last[rest]
-    at_edge = at_first | at_last
-    rows_e, left_e = rest[at_edge], at_first[at_edge]
-    lo_e = np.where(left_e, xs[first[rows_e]], xs[np.maximum(last[rows_e] - 1, 0)])
-    hi_e = np.where(left_e, xs[np.minimum(first[rows_e] + 1, n - 1)], xs[last[rows_e]])
-
-    # vertex of the parabola through |F|² at the three edge samples (NaN where it is not convex)
-    trip = np.where(left_e[:, None], first[rows_e, None] + np.arange(3)[None, :],
-                    last[rows_e, None] - 2 + np.arange(3)[None, :])
-    x_e = _vertex(xs[trip], a_all[rows_e[:, None], trip] ** 2)[0]
+    if rest.size:
+        edge = v_win[rest].argmin(axis=1)
+        at_first, at_last = edge == first[rest], edge == last[rest]
+        at_edge = at_first | at_last
+        rows_e, left_e = rest[at_edge], at_first[at_edge]
+    else:
+        rows_e, left_e = rest, np.zeros(0, bool)
+    if rows_e.size:
+        fe, la = first[rows_e], last[rows_e]
+        lo_e = np.where(left_e, xs[fe], xs[np.maximum(la - 1, 0)])
+        hi_e = np.where(left_e, xs[np.minimum(fe + 1, n - 1)], xs[la])
+        # vertex of the parabola through |F|² at the three edge samples (NaN where it is not convex)
+        trip = np.where(left_e, fe, la - 2)[:, None] + _TRIPLE
+        x_e = _vertex(xs[trip], a_all[rows_e[:, None], trip] ** 2)[0]
+        mid_e = np.where(left_e, fe + 1, la - 1)  # the edge interval's inner sample
+    else:
+        lo_e = hi_e = x_e = np.zeros(0)
+        mid_e = rows_e
 
     def parabola_inward():  # without a slope: the vertex lies in the edge interval
         return (x_e > lo_e) & (x_e < hi_e)
@@ -146,29 +166,28 @@ def find_minima(
             _take_smallest(rows_i, xr, fr, x_out, f_out, kind)
         if rows_e.size:
             inward = parabola_inward()
-            if np.any(inward):
+            if inward.any():
                 rr = rows_e[inward]
-                xr, fr = _parabola_min(xs, a_all, rr, np.where(left_e[inward], first[rr] + 1, last[rr] - 1))
+                xr, fr = _parabola_min(xs, a_all, rr, mid_e[inward])
                 _take_edge(rr, xr, fr, lo_e[inward], hi_e[inward], v_min, x_out, f_out, kind)
     elif rows_i.size or rows_e.size:
         # one refinement for every candidate: interior ones between their neighbours, edge ones
-        # inside the edge interval (kept only where |F|² falls into the window there)
+        # inside the edge interval (kept only where |F|² falls into the window there); both
+        # start at the minimum of the local model of the samples
         n_i = rows_i.size
         rows_r = np.concatenate([rows_i, rows_e])
-        raw = np.atleast_2d(np.asarray(values))
-        if n_i:  # start at the minimum of the local model of the samples
-            x_p = _parabola_min(xs, a_all, rows_i, cols_i)[0]
-            x_v = _start(xs, raw, rows_i, cols_i, x_p)
-        lo_r = np.concatenate([xs[cols_i - 1] if n_i else np.zeros(0), lo_e])
-        hi_r = np.concatenate([xs[cols_i + 1] if n_i else np.zeros(0), hi_e])
+        cols_r = np.concatenate([cols_i, mid_e])
         # edge candidates start at that vertex, kept inside the edge interval
         inset = 0.01 * (hi_e - lo_e)
-        x0_e = np.clip(np.where(np.isfinite(x_e), x_e, 0.5 * (lo_e + hi_e)), lo_e + inset, hi_e - inset)
-        x_prior = np.concatenate([x_p if n_i else np.zeros(0), x0_e])  # the cruder |F|² starts
+        e_lo, e_hi = lo_e + inset, hi_e - inset
+        x0_e = np.minimum(np.maximum(np.where(np.isfinite(x_e), x_e, 0.5 * (lo_e + hi_e)), e_lo), e_hi)
+        x_p = _parabola_min(xs, a_all, rows_i, cols_i)[0] if n_i else x0_e[:0]
+        x_prior = np.concatenate([x_p, x0_e])  # the cruder |F|² starts
+        x0 = _start(xs, raw, rows_r, cols_r, x_prior)
         if rows_e.size:
-            x0_e = np.clip(_start(xs, raw, rows_e, np.where(left_e, first[rows_e] + 1, last[rows_e] - 1), x0_e),
-                           lo_e + inset, hi_e - inset)
-        x0 = np.concatenate([x_v if n_i else np.zeros(0), x0_e])
+            x0 = np.concatenate([x0[:n_i], np.minimum(np.maximum(x0[n_i:], e_lo), e_hi)])
+        lo_r = np.concatenate([xs[cols_i - 1], lo_e])
+        hi_r = np.concatenate([xs[cols_i + 1], hi_e])
         edge = np.concatenate([np.zeros(n_i, int), np.where(left_e, -1, 1)])
         xr, fr, g_lo, g_hi = _refine(field(np.concatenate([rows_r] * 3)), x0, lo_r, hi_r, edge, x_prior)
         _take_smallest(rows_i, xr[:n_i], fr[:n_i], x_out, f_out, kind)
@@ -191,6 +210,9 @@ def find_minima(
     if single:
         return Minima(x_out[0], f_out[0], depth[0], np.asarray(kind[0], dtype=object))
     return Minima(x_out, f_out, depth, kind)
+
+
+_TRIPLE = np.arange(3)[None, :]
 
 
 def _take_smallest(rows, xr, fr, x_out, f_out, kind) -> None:

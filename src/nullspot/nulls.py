@@ -89,6 +89,9 @@ def rebound(z_on_resonance: np.ndarray) -> np.ndarray | float:
     """
     a = np.abs(np.asarray(z_on_resonance))
     peak = a.max(axis=-1)
+    if a.ndim == 1:  # one curve: plain floats
+        p = float(peak)
+        return float(a[-1]) / p if p > 0 else math.nan
     with np.errstate(invalid="ignore", divide="ignore"):
         r = np.where(peak > 0, a[..., -1] / np.where(peak > 0, peak, 1.0), np.nan)
     return float(r) if r.ndim == 0 else r
@@ -190,7 +193,7 @@ def _beam_field(bm: BeamModel, solution, omega: np.ndarray, amps: np.ndarray, or
     One search row per (batch entry, field): row r is the field of ``group[r]`` (0: piezo at f_CR,
     1: electrostatic at the quasistatic frequency), i.e. the solution at ``omega[r]`` for drive
     ``amps[r]``, and samples derivative ``order[r]``; rows are ``entry + nb·field``. For one contact
-    (``grid_fields`` given) the exact z..z‴ of each group on the ``grid`` (``grid_fields`` (group, 4, n), SI) are carried
+    (``grid_fields`` given) the exact z..z‴ of each group on the ``grid`` (``grid_fields`` (4, group, n), SI) are carried
     to the positions asked for from the nearest grid sample on the same segment
     (:meth:`BeamModel.local_fields`); for a batch each group is solved once per entry (one
     position each), so the piezo rows never pay for the electrostatic load's particular solution.
@@ -205,15 +208,17 @@ def _beam_field(bm: BeamModel, solution, omega: np.ndarray, amps: np.ndarray, or
         if grid_fields is not None:  # one contact
             g, j = group[rows], order[rows][None, :] + k
             om, load = omega[rows], amps[rows, ES_CHANNEL]
-            n1 = int(np.searchsorted(grid, bm.layout.contact * (1 + 1e-15), side="right"))  # segment-1 samples
+            xc = bm.layout.contact * (1 + 1e-15)
+            n1 = int(np.searchsorted(grid, xc, side="right"))  # segment-1 samples
             cols = np.arange(rows.size)[None, :]
+            last = grid.size - 1
 
             def evaluate(x):
-                i = np.clip(np.searchsorted(grid, x), 1, grid.size - 1)
-                i = np.where(x - grid[i - 1] <= grid[i] - x, i - 1, i)  # nearest sample
-                in1 = x <= bm.layout.contact * (1 + 1e-15)
-                i = np.where(in1, np.minimum(i, n1 - 1), np.maximum(i, n1))  # on the same segment
-                state = grid_fields[g, :, i].T  # (4, m)
+                i = np.searchsorted(grid, x)
+                i.clip(1, last, out=i)
+                i -= x - grid[i - 1] <= grid[i] - x  # nearest sample
+                i = np.where(x <= xc, np.minimum(i, n1 - 1), np.maximum(i, n1))  # on the same segment
+                state = grid_fields[:, g, i]  # (4, m)
                 return bm.local_fields(om, load, grid[i], state, x)[j, cols] * scale
 
             return evaluate
@@ -233,6 +238,30 @@ def _beam_field(bm: BeamModel, solution, omega: np.ndarray, amps: np.ndarray, or
         return evaluate
 
     return for_rows
+
+
+#: The piezo and electrostatic unit drives, the amplitudes of the grid's one solve.
+_BOTH = np.stack([PIEZO_UNIT, ES_UNIT])
+_BOTH.setflags(write=False)
+#: Where the four searches' samples sit in the grid's fields (order, frequency, drive): (resonance,
+#: piezo) for D-NS, S-NS and (quasistatic, electrostatic) for D-ESBS, S-ESBS, in the order of _POINTS.
+_ORDERS = np.array([j for _, _, j, _ in _POINTS])
+_GROUPS = np.array([0 if drive == "piezo" else 1 for _, drive, _, _ in _POINTS])
+
+
+@functools.lru_cache(maxsize=64)
+def _search_rows(nb: int, xc: float, dwin: tuple, swin: tuple):
+    """Per-row constants of the four searches of ``nb`` entries as one (rows entry + nb·point, in the
+    order of :data:`_POINTS`): derivative order, group, drive amplitudes, window and kink (read-only, memoised)."""
+    slope = np.array([s for *_, s in _POINTS])
+    out = (np.repeat(_ORDERS, nb), np.repeat(_GROUPS, nb),
+           np.stack([{"piezo": PIEZO_UNIT, "electrostatic": ES_UNIT}[drive] for _, drive, _, _ in _POINTS])[
+               np.repeat(np.arange(4), nb)],
+           np.repeat(np.where(slope, swin[0], dwin[0]), nb), np.repeat(np.where(slope, swin[1], dwin[1]), nb),
+           np.repeat(np.where(slope, xc, np.nan), nb))
+    for a in out:
+        a.setflags(write=False)
+    return out
 
 
 def operating_points_batch(
@@ -262,41 +291,39 @@ def operating_points_batch(
     xc = bm.layout.contact
     grid = _grid(grid_points, xc, dwin, swin)
     om_r = 2 * np.pi * fcr
-    om_q = np.full(nb, 2 * np.pi * qs)
+    om_q = 2 * np.pi * qs
+    order, group, amps, lo, hi, kink = _search_rows(nb, xc, dwin, swin)
     # fields on the grid in one call: (resonance, quasistatic) × (piezo, electrostatic), orders 0, 1;
     # the resonance is piezo-driven and the quasistatic point electrostatic
-    omega = np.stack([om_r, om_q], axis=-1)  # (nb, 2)
-    drives = {"piezo": PIEZO_UNIT, "electrostatic": ES_UNIT}
-    both = np.stack([PIEZO_UNIT, ES_UNIT])
     solution = grid_fields = None
     if not bm._one_contact:  # a batch (even of one)
-        solution = bm.solution(omega if nb > 1 else omega[0], both)
+        omega = np.stack([om_r, np.full(nb, om_q)], axis=-1)  # (nb, 2)
+        solution = bm.solution(omega if nb > 1 else omega[0], _BOTH)
         f = solution.fields(grid, (0, 1))
+        f = {j: f[j].reshape(nb, 2, 2, -1) for j in (0, 1)}
+        vals = np.concatenate([f[j][:, g, g] for j, g in zip(_ORDERS, _GROUPS)])
+        om = np.concatenate([om_r, om_r, np.full(2 * nb, om_q)])
+        z_res = f[0][:, 0, 0]
     else:  # z..z‴ on the grid: the refinement carries them to its positions (_beam_field)
-        fields = bm.grid_fields if grid.size <= GRID_POSITIONS else bm.fields  # (a finer grid: the map path)
-        f = fields(omega[0], grid, both, (0, 1, 2, 3))
-        grid_fields = np.stack([np.stack([f[j][0, 0] for j in range(4)]), np.stack([f[j][1, 1] for j in range(4)])])
-    fr = {j: f[j].reshape(nb, 2, 2, -1)[:, 0, 0] for j in (0, 1)}
-    fq = {j: f[j].reshape(nb, 2, 2, -1)[:, 1, 1] for j in (0, 1)}
-    # the four searches of all entries as one: rows entry + nb·point, in the order of _POINTS
-    piezo = np.array([drive == "piezo" for _, drive, _, _ in _POINTS])
-    slope = np.array([s for *_, s in _POINTS])
-    order = np.repeat([j for _, _, j, _ in _POINTS], nb)
-    group = np.repeat(np.where(piezo, 0, 1), nb)
-    vals = np.concatenate([(fr if p else fq)[j] for p, (_, _, j, _) in zip(piezo, _POINTS)])
-    om = np.where(group == 0, np.tile(om_r, 4), om_q[0])
-    amps = np.stack([drives[drive] for _, drive, _, _ in _POINTS])[np.repeat(np.arange(4), nb)]
-    lo = np.repeat(np.where(slope, swin[0], dwin[0]), nb)
-    hi = np.repeat(np.where(slope, swin[1], dwin[1]), nb)
-    kink = np.repeat(np.where(slope, xc, np.nan), nb)
+        omega = np.array([om_r[0], om_q])
+        if grid.size <= GRID_POSITIONS:
+            f = bm.grid_fields(omega, grid, _BOTH, (0, 1, 2, 3), stacked=True)  # (order, frequency, drive, n)
+        else:  # a finer grid: the map path
+            f = bm.fields(omega, grid, _BOTH, (0, 1, 2, 3))
+            f = np.stack([f[j] for j in range(4)])
+        grid_fields = f[:, (0, 1), (0, 1)]  # (order, group, n): piezo at f_CR, electrostatic at the quasistatic frequency
+        vals = grid_fields[_ORDERS, _GROUPS]
+        om = np.array([om_r[0], om_r[0], om_q, om_q])
+        z_res = vals[0]
     m = find_minima(grid, vals, (lo, hi), kink=kink,
                     field=_beam_field(bm, solution, om, amps, order, group, grid, grid_fields))
-    reb = rebound(np.abs(fr[0]))
+    reb = np.atleast_1d(rebound(z_res)).tolist()
     L = bm.probe.length
+    mx, md, mk = m.x.tolist(), m.depth.tolist(), m.kind.tolist()
     return [
         OperatingPoints(model=bm.model, tip_model=bm.tip_model, resonance=res[i], contact_x_over_l=xc,
-                        rebound=float(reb[i]), quasistatic_hz=qs,
-                        **{key: NullPoint.at(m.x[i + p * nb], m.depth[i + p * nb], m.kind[i + p * nb], L)
+                        rebound=reb[i], quasistatic_hz=qs,
+                        **{key: NullPoint.at(mx[i + p * nb], md[i + p * nb], mk[i + p * nb], L)
                            for p, (key, *_) in enumerate(_POINTS)})
         for i in range(nb)
     ]

@@ -185,13 +185,21 @@ _TAYLOR = 6
 
 @functools.cache
 def _fine_tables() -> tuple[np.ndarray, np.ndarray]:
-    """d^k T_j/dt^k / k! on the fine grid, shape (_TAYLOR, N, K), and the values' matrix (K, N).
+    """The Taylor table (N, K, 3·_TAYLOR) and the values' matrix (K, N) of the fine grid.
 
-    Built on first use (not at import: start-up time matters)."""
+    Row j of the Taylor table maps Chebyshev coefficients c (K) to the coefficients of the
+    interpolant's Taylor polynomial about the fine-grid point j and of its first two derivatives:
+    column d·_TAYLOR + m holds (m + d)!/m! · d^(m+d) T_k/dt^(m+d) / (m + d)! (zero for m + d ≥ _TAYLOR),
+    the coefficient of τ^m in d^d/dτ^d Σ_k c_k T_k(t_j + τ). Built on first use (not at import:
+    start-up time matters)."""
     cheb = np.polynomial.chebyshev
     deriv = np.stack([cheb.chebval(_FINE, cheb.chebder(np.eye(_CHEB_N), k, axis=0)).T / math.factorial(k)
-                      for k in range(_TAYLOR)])
-    return deriv, np.ascontiguousarray(deriv[0].T)
+                      for k in range(_TAYLOR)])  # (_TAYLOR, N, K): d^k T/dt^k / k!
+    shifted = np.zeros((_FINE.size, _CHEB_N, 3, _TAYLOR))
+    for d in range(3):
+        for m in range(_TAYLOR - d):
+            shifted[:, :, d, m] = deriv[m + d] * (math.factorial(m + d) / math.factorial(m))
+    return shifted.reshape(_FINE.size, _CHEB_N, 3 * _TAYLOR), np.ascontiguousarray(deriv[0].T)
 
 
 def _on_fine_grid(c: np.ndarray) -> np.ndarray:
@@ -206,27 +214,24 @@ def _chebyshev_fit(vals: np.ndarray):
     """Chebyshev coefficients (…, K) of the interpolant through values at :data:`_CHEB_NODES`, and
     whether it resolves them (the last two coefficients below :data:`_CHEB_TAIL` of the largest)."""
     c = vals @ _CHEB_FIT.T
-    scale = np.max(np.abs(c), axis=-1)
-    ok = np.all(np.isfinite(c), axis=-1) & (np.max(np.abs(c[..., -2:]), axis=-1) <= _CHEB_TAIL * scale)
+    mag = np.abs(c)
+    scale = mag.max(axis=-1)  # NaN where a coefficient is NaN: not resolved
+    ok = np.isfinite(scale) & (mag[..., -2:].max(axis=-1) <= _CHEB_TAIL * scale)
     return c, ok
 
 
 def _taylor(c: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """Taylor coefficients (…, _TAYLOR) of the interpolant with coefficients ``c`` (…, K) about the
-    fine-grid points ``j`` (…): valid within a fine-grid step."""
-    return np.einsum("...k,t...k->...t", c, _fine_tables()[0][:, j])
+    """Taylor coefficients (…, 3, _TAYLOR) of the interpolant with coefficients ``c`` (…, K) and of its
+    first two derivatives about the fine-grid points ``j`` (…): valid within a fine-grid step."""
+    return (c[..., None, :] @ _fine_tables()[0][j])[..., 0, :].reshape(j.shape + (3, _TAYLOR))
 
 
-def _horner(a: np.ndarray, tau: np.ndarray, derivatives: int = 2):
-    """P, P′ (and P″ for ``derivatives`` = 2) of the polynomial Σ a[..., k] τ^k at τ."""
-    top = a.shape[-1] - 1
-    p, dp, d2p = a[..., top], 0.0, 0.0
-    for k in range(top - 1, -1, -1):
-        if derivatives > 1:
-            d2p = d2p * tau + 2 * dp
-        dp = dp * tau + p
-        p = p * tau + a[..., k]
-    return (p, dp, d2p) if derivatives > 1 else (p, dp)
+_POWERS = np.arange(float(_TAYLOR))
+
+
+def _poly(a: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """The polynomials Σ_m a[..., d, m] τ^m at τ (…), shape (…, d): with a from :func:`_taylor`, P, P′, P″."""
+    return (a @ (tau[..., None] ** _POWERS)[..., None])[..., 0]
 
 
 def _clamp(v: np.ndarray, lo, hi) -> np.ndarray:
@@ -242,22 +247,23 @@ def _chebyshev_root(vals: np.ndarray, iters: int = 8):
     polynomial about the bracket's left point, from the chord's root, kept inside the bracket.
     """
     c, ok = _chebyshev_fit(vals)
-    fine = _on_fine_grid(c)
+    fine = c @ _fine_tables()[1]
     sign = np.sign(fine)
     ok &= sign[..., 0] * sign[..., -1] < 0
     j = np.argmax(sign[..., 1:] * sign[..., :-1] <= 0, axis=-1)
     step = _FINE[1] - _FINE[0]
-    f_lo = np.take_along_axis(fine, j[..., None], -1)[..., 0]
-    f_hi = np.take_along_axis(fine, j[..., None] + 1, -1)[..., 0]
-    a = _taylor(c, j)
+    flat = fine.reshape(-1, _FINE.size)
+    rows, jf = np.arange(flat.shape[0]), j.ravel()
+    f_lo, f_hi = flat[rows, jf].reshape(j.shape), flat[rows, jf + 1].reshape(j.shape)
+    a = _taylor(c, j)[..., :2, :]
     with np.errstate(divide="ignore", invalid="ignore"):
         tau = _clamp(step * f_lo / (f_lo - f_hi), 0.0, step)
         for _ in range(iters):
-            p, dp = _horner(a, tau, 1)
-            tn = _clamp(tau - p / dp, 0.0, step)
+            p = _poly(a, tau)
+            tn = _clamp(tau - p[..., 0] / p[..., 1], 0.0, step)
             done = np.abs(tn - tau) <= 1e-14
             tau = tn
-            if np.all(done):
+            if done.all():
                 break
     return _FINE[j] + tau, ok
 
@@ -329,42 +335,43 @@ def damped_peak(bm: BeamModel, f_center: np.ndarray, half_width: np.ndarray, pol
     """
     fc = np.asarray(f_center, float)
     hw = np.asarray(half_width, float)
-    pole = np.asarray(pole_hz, complex)[:, None]
+    pole = np.asarray(pole_hz, complex)
     has_pole = np.isfinite(pole)  # NaN: no pole to remove
-
-    def factor(f):
-        return np.where(has_pole, f - np.where(has_pole, pole, 0), 1.0)
-
-    nodes = (fc - hw)[:, None] + hw[:, None] * (1 + _CHEB_NODES)[None, :]
+    pole = np.where(has_pole, pole, 0.0)
+    nodes = (fc - hw)[:, None] + hw[:, None] * (1 + _CHEB_NODES)
     z = bm.fields(2 * np.pi * nodes if bm.batch_size > 1 else 2 * np.pi * nodes[0], np.array([float(x_over_l)]),
                   np.asarray(amplitudes, float)[None], (0,))[0][..., 0, 0].reshape(nodes.shape)
-    c, ok = _chebyshev_fit(z * factor(nodes))
+    c, ok = _chebyshev_fit(z * np.where(has_pole[:, None], nodes - pole[:, None], 1.0))
 
-    # the maximum of A = |P|²/|u|² (P the interpolant of z·u, u = f − f* = u0 + hw t): first on
-    # the fine grid, then Newton on A′ ∝ Re(P̄ P′)|u|² − |P|² u1 Re u on P's Taylor polynomial
+    # the maximum of A = |P|²/|u|² (P the interpolant of z·u, u = f − f* = u0 + u1 t, u1 real, so
+    # Im u constant): first on the fine grid, then Newton on A′ ∝ Re(P̄ P′)|u|² − |P|² u1 Re u on
+    # P's Taylor polynomial
     values = _fine_tables()[1]
     p_re, p_im = c.real @ values, c.imag @ values
-    u_re = (fc - np.where(has_pole[:, 0], pole[:, 0].real, 0.0))[:, None] + hw[:, None] * _FINE  # Re(f − f*)
-    u2 = np.where(has_pole, u_re * u_re + np.where(has_pole, pole.imag, 0.0) ** 2, 1.0)  # |f − f*|²
-    fine = (p_re * p_re + p_im * p_im) / u2
+    u_im2 = np.where(has_pole, pole.imag ** 2, 1.0)[:, None]  # (Im u)², 1 without a pole (u = 1)
+    u1 = np.where(has_pole, hw, 0.0)
+    u_re = np.where(has_pole, fc - pole.real, 0.0)[:, None] + u1[:, None] * _FINE  # Re(f − f*)
+    fine = (p_re * p_re + p_im * p_im) / (u_re * u_re + u_im2)
     j_max = np.argmax(np.fmax(fine, -1.0), axis=-1)  # NaN never wins
-    j = np.clip(j_max, 1, _FINE.size - 2)
-    u0 = factor((fc + hw * _FINE[j])[:, None])[:, 0]
-    u1 = np.where(has_pole[:, 0], hw, 0.0)
+    j = np.minimum(np.maximum(j_max, 1), _FINE.size - 2)
+    rows = np.arange(j.size)
+    u0, u_im2 = u_re[rows, j], u_im2[:, 0]
     a = _taylor(c, j)
     step = _FINE[1] - _FINE[0]
     tau = np.zeros(fc.shape)
     with np.errstate(divide="ignore", invalid="ignore"):
         for _ in range(8):
-            p, dp, d2p = _horner(a, tau)
-            u = u0 + u1 * tau
-            au2, ap2 = np.abs(u) ** 2, np.abs(p) ** 2
-            n0 = np.real(np.conj(p) * dp) * au2 - ap2 * u1 * u.real
-            n1 = (np.abs(dp) ** 2 + np.real(np.conj(p) * d2p)) * au2 - ap2 * u1 * u1
+            pd = _poly(a, tau)
+            p, dp, d2p = pd[:, 0], pd[:, 1], pd[:, 2]
+            ur = u0 + u1 * tau
+            au2, ap2 = ur * ur + u_im2, np.abs(p) ** 2
+            pc = p.conj()
+            n0 = (pc * dp).real * au2 - ap2 * u1 * ur
+            n1 = (np.abs(dp) ** 2 + (pc * d2p).real) * au2 - ap2 * u1 * u1
             tn = np.where(n1 < 0, _clamp(tau - n0 / n1, -step, step), tau)  # a maximum only
             done = np.abs(tn - tau) <= 1e-14
             tau = tn
-            if np.all(done):
+            if done.all():
                 break
     # a maximum on the window's edge (the peak lies outside it, e.g. Q near 1/√2) stays there
     out = fc + hw * np.where(j_max == j, _FINE[j] + tau, _FINE[j_max])

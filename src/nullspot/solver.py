@@ -727,13 +727,14 @@ class BeamModel:
         return out
 
     def grid_fields(self, omega: np.ndarray, x_over_l: np.ndarray, amplitudes: np.ndarray,
-                    orders: tuple[int, ...] = (0, 1, 2, 3)) -> dict[int, np.ndarray]:
+                    orders: tuple[int, ...] = (0, 1, 2, 3), stacked: bool = False) -> dict[int, np.ndarray]:
         """:meth:`fields` of one contact at ≤ :data:`GRID_FREQUENCIES` frequencies on a grid of positions
         that recurs (e.g. the operating-point search grid), through the fused kernel.
 
-        Same result layout as :meth:`fields`. The grid's table is built once per geometry and
-        positions (a few map evaluations' worth) and shared by every contact, so a repeated grid
-        costs a fraction of the map path; a one-off map should use :meth:`fields`.
+        Same result layout as :meth:`fields` (``stacked``: one array (len(orders), …) instead of the
+        dict). The grid's table is built once per geometry and positions (a few map evaluations'
+        worth) and shared by every contact, so a repeated grid costs a fraction of the map path; a
+        one-off map should use :meth:`fields`.
         """
         omega = np.asarray(omega, float)
         x = np.asarray(x_over_l, float).ravel()
@@ -741,7 +742,7 @@ class BeamModel:
                 and 0 < x.size <= GRID_POSITIONS):
             raise ParameterError(f"grid_fields takes one contact, 1..{GRID_FREQUENCIES} frequencies and 1.."
                                  f"{GRID_POSITIONS} positions, got {omega.shape} and {x.size}")
-        return self._few_fields(omega, x, np.atleast_2d(np.asarray(amplitudes, float)), tuple(orders))
+        return self._few_fields(omega, x, np.atleast_2d(np.asarray(amplitudes, float)), tuple(orders), stacked)
 
     def state_basis(self, omega: np.ndarray, x_over_l: np.ndarray, orders: tuple[int, ...] = (0,)) -> dict[int, np.ndarray]:
         """Fields per unit entry of a solution's :meth:`BeamSolution.state`: {j: sh + (N_STATE, n_x)}.
@@ -817,7 +818,12 @@ class BeamModel:
                 _PLANS[key] = plan
         return plan
 
-    def _few_fields(self, omega: np.ndarray, x_over_l, amplitudes, orders) -> dict[int, np.ndarray]:
+    def _general_fields(self, omega: np.ndarray, amps: np.ndarray, x: np.ndarray, orders, stacked: bool):
+        """:meth:`BeamSolution.fields` of one solve, as a dict or stacked (the fallback of :meth:`_few_fields`)."""
+        f = self.solution(omega, amps).fields(x, orders)
+        return np.stack([f[j] for j in orders]) if stacked else f
+
+    def _few_fields(self, omega: np.ndarray, x_over_l, amplitudes, orders, stacked: bool = False):
         """:meth:`fields` for one contact at a few shared positions: one fused pass over the frequencies.
 
         The same equations as :meth:`_solve_drives` and :meth:`BeamSolution.fields`: every basis
@@ -829,20 +835,20 @@ class BeamModel:
         contact rows (:class:`_FewPlan`) are then eliminated on whole (2, 2, n) stacks and the
         2×2 system in (a, b) is solved by row equilibration and partial pivoting, all
         frequency-last. Where the overhang's block may be singular (|α|·overhang ≥ 1) and is,
-        the general path is used.
+        the general path is used. ``stacked``: one array (len(orders), …) instead of the dict.
         """
         plan = self._few_plan(x_over_l, orders, amplitudes)
         omega = np.asarray(omega, float)
         w_max = float(omega.max())
         if not (math.isfinite(w_max) and float(omega.min()) > 0.0):  # NaN, inf, ω ≤ 0: the general path
-            return self.solution(omega, plan.amps).fields(plan.x, orders)
+            return self._general_fields(omega, plan.amps, plan.x, orders, stacked)
         ls, g = self.lam_scale, self.g
         s_max = (ls * w_max * math.sqrt(w_max * w_max + g * g)) ** 0.25  # |α|L at the highest frequency
         if s_max * self.layout.overhang >= 1.0 and self._overhang_singular(omega):
-            return self.solution(omega, plan.amps).fields(plan.x, orders)
+            return self._general_fields(omega, plan.amps, plan.x, orders, stacked)
         tab = plan.table
         if not tab.contiguous or (not self._one_contact and plan.kind == "general"):
-            return self.solution(omega, plan.amps).fields(plan.x, orders)
+            return self._general_fields(omega, plan.amps, plan.x, orders, stacked)
         sh = omega.shape
         k_re = k_im = None
         if self._one_contact:
@@ -872,7 +878,7 @@ class BeamModel:
             ki = contacts if k_re is None else (k_re[:, i:i + m], k_im[:, i:i + m])
             self._few_kernel(omega[i:i + m], plan, ws, table_c, table_d, out[..., i:i + m], ki, wide)
         res = res.reshape((len(tab.orders),) + sh + res.shape[2:])
-        return {j: res[jj] for jj, j in enumerate(tab.orders)}
+        return res if stacked else dict(zip(tab.orders, res))
 
     def _overhang_singular(self, omega: np.ndarray) -> bool:
         """True where the overhang's free-end block G₂₂ is near-singular at some of ``omega`` (see :meth:`_solve_drives`)."""

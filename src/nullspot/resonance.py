@@ -107,11 +107,14 @@ def tip_mass_lower_bound(probe) -> float:
 
 
 @functools.lru_cache(maxsize=64)
-def _scan_grid(f_lo: float, f_hi: float) -> np.ndarray:
-    """Geometric scan grid from f_lo to f_hi in ≤ 5 % steps (read-only, memoised: it depends on the probe only)."""
+def _scan_grid(f_lo: float, f_hi: float) -> tuple[np.ndarray, np.ndarray]:
+    """Geometric scan grid from f_lo to f_hi in ≤ 5 % steps (Hz) and its angular frequencies (1, n)
+    (read-only, memoised: it depends on the probe only)."""
     grid = np.geomspace(f_lo, f_hi, int(math.log(f_hi / f_lo) / math.log(1.05)) + 2)
-    grid.setflags(write=False)
-    return grid
+    omega = 2 * np.pi * grid[None]
+    for a in (grid, omega):
+        a.setflags(write=False)
+    return grid, omega
 
 
 def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
@@ -130,18 +133,20 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     f_hi = min(f_hi, 0.999 * bm.max_frequency(damped=False))
     f_lo = 0.05 * tip_mass_lower_bound(bm.probe)
     # 5 % steps: contact modes of a cantilever are never that close (f2/f1 > 2.5)
-    grid = _scan_grid(f_lo, f_hi)
+    grid, omega = _scan_grid(f_lo, f_hi)
     # the analytic determinant: its sign is that of the scaled one (a positive factor apart)
-    det = bm.determinant(2 * np.pi * np.broadcast_to(grid, (nb, grid.size)), analytic=True, damped=False).real
+    det = bm.determinant(omega if nb == 1 else np.broadcast_to(omega, (nb, grid.size)), analytic=True,
+                         damped=False).real
     sgn = np.sign(det)
     change = sgn[:, 1:] * sgn[:, :-1] < 0
     out = np.full((nb, n_modes), np.nan)
     brackets = []  # (mode, rows, lo, hi, det(lo), det(hi))
+    count = change.sum(axis=1)
     for m in range(n_modes):
-        has = change.sum(axis=1) > m
-        if not np.any(has):
+        has = count > m
+        if not has.any():
             continue
-        idx = np.argmax(np.cumsum(change, axis=1) > m, axis=1)
+        idx = np.argmax(change if m == 0 else np.cumsum(change, axis=1) > m, axis=1)
         rows = np.nonzero(has)[0]
         i = idx[rows]
         brackets.append((m, rows, grid[i], grid[i + 1], det[rows, i], det[rows, i + 1]))
@@ -153,14 +158,15 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     hi = np.full((nb, n_modes), f_lo * (1 + 1e-3))
     for m, rows, a, b, _, _ in brackets:
         lo[rows, m], hi[rows, m] = a, b
-    nodes = lo[..., None] + (hi - lo)[..., None] * (1 + _CHEB_NODES) / 2  # (nb, n_modes, K)
+    half = (hi - lo) / 2
+    nodes = lo[..., None] + half[..., None] * (1 + _CHEB_NODES)  # (nb, n_modes, K)
     vals = bm.determinant(2 * np.pi * nodes.reshape(nb, -1), analytic=True, damped=False).real.reshape(nodes.shape)
     root, ok = _chebyshev_root(vals)
-    f_root = lo + (hi - lo) * (1 + root) / 2
+    f_root = lo + half * (1 + root)
     for m, rows, a, b, da, db in brackets:
         out[rows, m] = f_root[rows, m]
         bad = ~ok[rows, m]
-        if np.any(bad):  # the interpolant does not resolve the determinant: bracketed iteration
+        if bad.any():  # the interpolant does not resolve the determinant: bracketed iteration
             sub = bm.undamped().subset(rows[bad])
 
             def fun(f, sub=sub):
@@ -284,20 +290,21 @@ def complex_eigenfrequency(bm: BeamModel, f_start: np.ndarray, maxiter: int = 60
     """
     w = 2 * np.pi * np.asarray(f_start, complex)
     active = np.isfinite(w)
-    for _ in range(maxiter):
-        h = 1e-4 * np.abs(w)
-        d = bm.determinant(w[..., None] + h[..., None] * _PARABOLA, analytic=True)
-        dm, d0, dp = d[..., 0], d[..., 1], d[..., 2]
-        d1 = (dp - dm) / (2 * h)
-        d2 = (dp - 2 * d0 + dm) / (2 * h * h)
-        root = np.sqrt(d1 * d1 - 4 * d0 * d2)
-        den = np.where(np.abs(d1 + root) >= np.abs(d1 - root), d1 + root, d1 - root)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            step = -2 * d0 / den
-        step = np.where(active & np.isfinite(step), step, 0)  # den = 0: no step
-        w = w + step
-        if np.all(np.abs(step) <= 1e-7 * np.abs(w)):
-            break
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for _ in range(maxiter):
+            h = 1e-4 * np.abs(w)
+            d = bm.determinant(w[..., None] + h[..., None] * _PARABOLA, analytic=True)
+            dm, d0, dp = d[..., 0], d[..., 1], d[..., 2]
+            # the parabola's root nearer ω: step = −2 d0/(d1 ± √(d1² − 4 d0 d2)) with d1 = (dp − dm)/2h and
+            # d2 = (dp − 2 d0 + dm)/2h², i.e. −4h d0/(e1 ± √(e1² − 8 d0 e2)), e1 = dp − dm, e2 = dp − 2 d0 + dm
+            e1 = dp - dm
+            root = np.sqrt(e1 * e1 - 8 * d0 * (dp - 2 * d0 + dm))
+            den = np.where((e1 * root.conj()).real >= 0, e1 + root, e1 - root)  # the larger |e1 ± root|
+            step = -4 * h * d0 / den
+            step = np.where(active & np.isfinite(step), step, 0)  # den = 0: no step
+            w = w + step
+            if (np.abs(step) <= 1e-7 * np.abs(w)).all():
+                break
     return w / (2 * np.pi)
 
 
@@ -392,7 +399,7 @@ def resonances(bm: BeamModel, x_over_l: float = 0.5, mode: int = 1) -> list[Reso
     The peak is searched in |z(x_over_l)| under piezo drive; for mode 2 at mid-lever (a node of
     the second mode is close by) pass another position, e.g. 0.3.
     """
-    if not np.any(np.broadcast_to(bm.k1, (bm.batch_size,)) > 0) and not np.any(bm.c1 > 0):
+    if not ((bm.k1 > 0).any() or (bm.c1 > 0).any()):
         raise ResonanceNotFoundError(
             "the piezo drive couples through the normal contact (k1, c1); with k1 = c1 = 0 there is "
             "no contact resonance to find"
@@ -400,16 +407,16 @@ def resonances(bm: BeamModel, x_over_l: float = 0.5, mode: int = 1) -> list[Reso
     if mode not in (1, 2, 3):
         raise ParameterError(f"mode must be 1, 2 or 3, got {mode!r}")
     fu = eigenfrequencies(bm, mode)[:, mode - 1]
-    if np.any(~np.isfinite(fu)):
+    if not np.isfinite(fu).all():
         raise ResonanceNotFoundError(f"could not bracket contact mode {mode}")
     fstar = complex_eigenfrequency(bm, fu)
     q = quality_factor(fstar)
     ok = np.isfinite(fstar) & (np.abs(fstar.real - fu) < 0.5 * fu)
     fr = np.where(ok, fstar.real, fu)
-    hw = np.where(np.isfinite(q) & ok, np.minimum(4 * fr / (2 * np.where(np.isfinite(q), q, 1)), 0.4 * fr),
-                  1e-6 * fr)
+    q_ok = np.isfinite(q)
+    hw = np.where(q_ok & ok, np.minimum(4 * fr / (2 * np.where(q_ok, q, 1)), 0.4 * fr), 1e-6 * fr)
     fcr = damped_peak(bm, fr, hw, np.where(ok, fstar, np.nan), x_over_l)
     no_peak = q < MIN_PEAK_Q
     fcr = np.where(no_peak, np.nan, fcr)
-    return [Resonance(float(a), float(b), float(c), complex(d), NO_PEAK_NOTE if e else "")
-            for a, b, c, d, e in zip(fcr, fu, q, fstar, no_peak)]
+    return [Resonance(a, b, c, d, NO_PEAK_NOTE if e else "")
+            for a, b, c, d, e in zip(fcr.tolist(), fu.tolist(), q.tolist(), fstar.tolist(), no_peak.tolist())]

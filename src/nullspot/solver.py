@@ -126,8 +126,9 @@ def _load_moments(bm: "BeamModel", segment: int, xs: np.ndarray, m_max: int) -> 
     return tab
 
 
-#: The load's particular solutions at x_c and the free end as λ-series (BeamModel._load_matrix), per geometry.
-_LOAD_MATRICES: dict = {}
+#: What a :class:`BeamModel` takes from its probe, model and overhang width alone (layout, scales, the
+#: load and its particular solutions at x_c and the free end as λ-series), per geometry (BeamModel._geometry).
+_GEOMETRY: dict = {}
 _TABLES: "OrderedDict[tuple, _FewTable]" = OrderedDict()
 #: :class:`_ContactPlan` and :class:`_FewPlan` per geometry (and positions, orders, drives), shared by all contacts.
 _PLANS: dict = {}
@@ -177,19 +178,13 @@ class BeamModel:
         self.probe = probe
         self.contact = contact
         self.model = model
-        self.layout = Layout.for_model(model, probe)
+        width_ratio = float(overhang_width_ratio)
+        geometry = _GEOMETRY.get((probe, model, width_ratio))
+        if geometry is None:
+            geometry = self._geometry(probe, model, width_ratio)
+        self.__dict__.update(geometry)
         self.tip_model = effective_tip_model(model, contact)
-        L = probe.length
-        ei = probe.flexural_rigidity
-        self.stiffness_unit = ei / L**3  # N/m
-        self._per_length = (L ** np.arange(4.0))[:, None]  # L^j: d^j/dx^j (SI) → d^j/d(x/L)^j
-        self.lam_scale = probe.lever_mass * L**3 / ei  # λ = lam_scale (ω² − i g ω)
-        self.g = probe.air_damping
-        self.h = probe.tip_height / L
         self.theta = probe.tilt + contact.sample_slope
-        self.tip_mass_ratio = probe.tip_mass / probe.lever_mass
-        self.force_unit = L**3 / ei  # metres of deflection per newton, in scaled equations
-        self.overhang_width_ratio = float(overhang_width_ratio)
 
         def arr(field, v, default):  # batch overrides pass the same validation as Contact
             return np.asarray(default if v is None else check_contact_value(field, v), float)
@@ -198,13 +193,32 @@ class BeamModel:
         self.k2 = arr("lateral_stiffness", lateral_stiffness, contact.k2)
         self.c1 = arr("normal_damping", normal_damping, contact.normal_damping)
         self.c2 = arr("lateral_damping", lateral_damping, contact.lateral_damping)
+        ndim = (self.k1.ndim, self.k2.ndim, self.c1.ndim, self.c2.ndim)
+        self._one_contact = max(ndim) == 0
+        self._flat_batch = max(ndim) <= 1
+
+    def _geometry(self, probe: Probe, model: str, width_ratio: float) -> dict:
+        """The attributes that depend on the probe, the model and the overhang's width only (not the
+        contact), set on ``self`` and memoised in :data:`_GEOMETRY`: every stiffness or
+        operating-point search builds a new :class:`BeamModel` per contact."""
+        self.layout = Layout.for_model(model, probe)
+        L = probe.length
+        ei = probe.flexural_rigidity
+        self.stiffness_unit = ei / L**3  # N/m
+        self._per_length = (L ** np.arange(4.0))[:, None]  # L^j: d^j/dx^j (SI) → d^j/d(x/L)^j
+        self._per_length.setflags(write=False)
+        self.lam_scale = probe.lever_mass * L**3 / ei  # λ = lam_scale (ω² − i g ω)
+        self.g = probe.air_damping
+        self.h = probe.tip_height / L
+        self.tip_mass_ratio = probe.tip_mass / probe.lever_mass
+        self.force_unit = L**3 / ei  # metres of deflection per newton, in scaled equations
+        self.overhang_width_ratio = width_ratio
 
         # distributed electrostatic load (Eq. S4) per unit εr·V_AC·ΔV, scaled: f̂ = q L⁴/EI (metres per V²)
         xc_load = (self.layout.contact if model != "m1" else 1.0) * L
         x_end = L if model != "m2" else xc_load
         self.min_gap = float(np.min(probe.gap(np.array([0.0, x_end]), xc_load)))
         load_scale = L**4 / ei
-        width_ratio = self.overhang_width_ratio
 
         def load1(x):  # segment 1, x in units of L
             return load_scale * electrostatic_line_load(probe, x * L, xc_load)
@@ -216,26 +230,26 @@ class BeamModel:
             return load_scale * electrostatic_line_load(probe, x * L, xc_load, width)
 
         self._load1, self._load2, self._load_at = load1, load2, load_at
-        self._one_contact = all(np.ndim(a) == 0 for a in (self.k1, self.k2, self.c1, self.c2))
-        self._flat_batch = all(np.ndim(a) <= 1 for a in (self.k1, self.k2, self.c1, self.c2))
         self.n_max = ser.n_terms(ser.MAX_ALPHA_L)
         # the load's particular solutions at x_c (j = 0..3) and at the free end (j = 2, 3) are
         # Σ_k λ^k B[k, col]: one small matrix product per call (None without a load)
         self._load_matrix = None
         if self.min_gap >= MIN_GAP:
-            key = (probe, model, self.overhang_width_ratio)
-            self._load_matrix = _LOAD_MATRICES.get(key)
-            if self._load_matrix is None:
-                m_max = 4 * self.n_max + 3
-                mom_c = ser.pad_table(_load_moments(self, 1, np.array([self.layout.contact]), m_max))
-                mom_d = ser.pad_table(_load_moments(self, 2, np.array([self.layout.overhang]), m_max))
-                cols = [(mom_c, j) for j in range(4)] + [(mom_d, j) for j in (2, 3)]
-                mat = np.stack([ser.series_rows(tab, 3, j, self.n_max)[:, 0] for tab, j in cols], axis=1)
-                mat.setflags(write=False)
-                with _MOMENTS_LOCK:
-                    if len(_LOAD_MATRICES) >= _MOMENTS_MAX:
-                        _LOAD_MATRICES.clear()
-                    self._load_matrix = _LOAD_MATRICES[key] = mat
+            m_max = 4 * self.n_max + 3
+            mom_c = ser.pad_table(_load_moments(self, 1, np.array([self.layout.contact]), m_max))
+            mom_d = ser.pad_table(_load_moments(self, 2, np.array([self.layout.overhang]), m_max))
+            cols = [(mom_c, j) for j in range(4)] + [(mom_d, j) for j in (2, 3)]
+            mat = np.stack([ser.series_rows(tab, 3, j, self.n_max)[:, 0] for tab, j in cols], axis=1)
+            mat.setflags(write=False)
+            self._load_matrix = mat
+        names = ("layout", "stiffness_unit", "_per_length", "lam_scale", "g", "h", "tip_mass_ratio", "force_unit",
+                 "overhang_width_ratio", "min_gap", "_load1", "_load2", "_load_at", "n_max", "_load_matrix")
+        geometry = {name: self.__dict__[name] for name in names}
+        with _MOMENTS_LOCK:
+            if len(_GEOMETRY) >= _MOMENTS_MAX:
+                _GEOMETRY.clear()
+            _GEOMETRY[(probe, model, width_ratio)] = geometry
+        return geometry
 
     # -- batches -----------------------------------------------------------------------------
     @property

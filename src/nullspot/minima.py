@@ -271,23 +271,36 @@ def _vertex(x3: np.ndarray, y3: np.ndarray):
 
 
 def _start(xs, raw, rows, cols, x_start, iters: int = 4):
-    """Start of the refinement: the minimum of |Q| for Q the quadratic through the complex samples
-    cols−1, cols, cols+1 (|F|² of the samples is only good to ~h², a complex F to ~h³), from
-    ``x_start`` and within those samples; ``x_start`` itself for real (modulus) samples."""
+    """Start of the refinement: the minimum of |Q| for Q the cubic through the complex samples
+    cols−1, cols, cols+1 and the next one on the side of ``x_start`` (the other side where there is
+    none; a quadratic without a fourth sample), from ``x_start`` and within samples cols ± 1;
+    ``x_start`` itself for real (modulus) samples. |F|² of the samples is only good to ~h², a
+    complex F to ~h⁴ (sample step h), so one exact evaluation usually finishes the refinement."""
     if not np.iscomplexobj(raw):
         return x_start
-    um, up = xs[cols - 1] - xs[cols], xs[cols + 1] - xs[cols]
+    n = xs.size
+    x_mid = xs[cols]
+    um, up = xs[cols - 1] - x_mid, xs[cols + 1] - x_mid
     fm, f0, fp = raw[rows, cols - 1], raw[rows, cols], raw[rows, cols + 1]
-    sm, sp = (fm - f0) / um, (fp - f0) / up
-    c = (sp - sm) / (up - um)
-    b = sp - c * up
-    u = np.minimum(np.maximum(x_start - xs[cols], um), up)  # (NaN stays NaN: no start there)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for _ in range(iters):  # Newton on Re(Q̄ Q′) = 0, from the |F|² parabola's vertex
-            q, dq = f0 + u * (b + c * u), b + 2 * c * u
-            g, dg = np.real(np.conj(q) * dq), np.abs(dq) ** 2 + 2 * np.real(np.conj(q) * c)
-            u = np.minimum(np.maximum(np.where(dg > 0, u - g / dg, u), um), up)
-    return np.where(np.isfinite(u), xs[cols] + u, x_start)
+    sm = (fm - f0) / um
+    c = ((fp - f0) / up - sm) / (up - um)  # divided differences [0, m, p]
+    # the fourth sample: Q = f0 + sm u + c u (u − um) + d u (u − um)(u − up)
+    right = x_start > x_mid
+    k4 = np.where(right, cols + 2, cols - 2)
+    k4 = np.where((k4 < 0) | (k4 > n - 1), np.where(right, cols - 2, cols + 2), k4)
+    has4 = (k4 >= 0) & (k4 <= n - 1)
+    k4 = np.minimum(np.maximum(k4, 0), n - 1)
+    u4 = xs[k4] - x_mid
+    d = np.where(has4, (((raw[rows, k4] - f0) / u4 - sm) / (u4 - um) - c) / (u4 - up), 0.0)
+    c, b = c - d * (um + up), sm - c * um + d * (um * up)
+    c2, d3, d6 = 2 * c, 3 * d, 6 * d
+    u = np.minimum(np.maximum(x_start - x_mid, um), up)  # (NaN stays NaN: no start there)
+    for _ in range(iters):  # Newton on Re(Q̄ Q′) = 0, from the |F|² parabola's vertex
+        q, dq = f0 + u * (b + u * (c + u * d)), b + u * (c2 + u * d3)
+        qc = q.conj()
+        g, dg = (qc * dq).real, np.abs(dq) ** 2 + (qc * (c2 + u * d6)).real
+        u = np.minimum(np.maximum(np.where(dg > 0, u - g / dg, u), um), up)
+    return np.where(np.isfinite(u), x_mid + u, x_start)
 
 
 def _parabola_min(gx, v, rows, cols):

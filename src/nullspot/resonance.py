@@ -124,6 +124,13 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     :func:`tip_mass_lower_bound`, which a contact only raises) and stops above the n-th
     clamped–clamped mode of the solved span, the stiffest boundary condition a contact can impose.
     """
+    return _eigen(bm, n_modes)[0]
+
+
+def _eigen(bm: BeamModel, n_modes: int, damped_mode: int | None = None):
+    """:func:`eigenfrequencies` (batch, n_modes) and, for ``damped_mode`` m (0-based), the first step of
+    :func:`complex_eigenfrequency` (ω in rad/s, (batch,), NaN where mode m has no bracket) from the
+    chord root of that mode's bracket, evaluated in the Chebyshev nodes' determinant call."""
     if not 1 <= n_modes <= len(_BETA_CC):
         raise ParameterError(f"n_modes must be in 1..{len(_BETA_CC)}, got {n_modes!r}")
     nb = bm.batch_size
@@ -150,8 +157,9 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
         rows = np.nonzero(has)[0]
         i = idx[rows]
         brackets.append((m, rows, grid[i], grid[i + 1], det[rows, i], det[rows, i + 1]))
+    w1 = None if damped_mode is None else np.full(nb, np.nan + 0j)
     if not brackets:
-        return out
+        return out, w1
     # every bracket of every mode in one evaluation: the analytic determinant (entire in ω, real
     # for the undamped system) on Chebyshev nodes of the bracket, and the root of its interpolant
     lo = np.full((nb, n_modes), f_lo)
@@ -160,7 +168,23 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
         lo[rows, m], hi[rows, m] = a, b
     half = (hi - lo) / 2
     nodes = lo[..., None] + half[..., None] * (1 + _CHEB_NODES)  # (nb, n_modes, K)
-    vals = bm.determinant(2 * np.pi * nodes.reshape(nb, -1), analytic=True, damped=False).real.reshape(nodes.shape)
+    omega = 2 * np.pi * nodes.reshape(nb, -1)
+    if damped_mode is None:
+        vals = bm.determinant(omega, analytic=True, damped=False).real.reshape(nodes.shape)
+    else:  # and the damped determinant at the parabola's points about the chord root of the bracket
+        chord = np.full(nb, np.nan)
+        for m, rows, a, b, da, db in brackets:
+            if m == damped_mode:
+                chord[rows] = a - da * (b - a) / (db - da)
+        w0 = 2 * np.pi * chord + 0j
+        h = 1e-4 * np.abs(w0)
+        damped = np.zeros(omega.shape[1] + 3, bool)
+        damped[-3:] = True
+        d = bm.determinant(np.concatenate([omega, w0[:, None] + h[:, None] * _PARABOLA], axis=1), analytic=True,
+                           damped=damped)
+        vals = d[:, :-3].real.reshape(nodes.shape)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            w1 = w0 + _parabola_step(d[:, -3:], h, np.isfinite(w0))
     root, ok = _chebyshev_root(vals)
     f_root = lo + half * (1 + root)
     for m, rows, a, b, da, db in brackets:
@@ -173,7 +197,7 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
                 return sub.determinant(2 * np.pi * f, analytic=True).real
 
             out[rows[bad], m] = _illinois(fun, a[bad], b[bad], da[bad], db[bad])
-    return out
+    return out, w1
 
 
 #: Chebyshev nodes on [−1, 1] used to interpolate a determinant or a response across a bracket.
@@ -293,19 +317,26 @@ def complex_eigenfrequency(bm: BeamModel, f_start: np.ndarray, maxiter: int = 60
     with np.errstate(divide="ignore", invalid="ignore"):
         for _ in range(maxiter):
             h = 1e-4 * np.abs(w)
-            d = bm.determinant(w[..., None] + h[..., None] * _PARABOLA, analytic=True)
-            dm, d0, dp = d[..., 0], d[..., 1], d[..., 2]
-            # the parabola's root nearer ω: step = −2 d0/(d1 ± √(d1² − 4 d0 d2)) with d1 = (dp − dm)/2h and
-            # d2 = (dp − 2 d0 + dm)/2h², i.e. −4h d0/(e1 ± √(e1² − 8 d0 e2)), e1 = dp − dm, e2 = dp − 2 d0 + dm
-            e1 = dp - dm
-            root = np.sqrt(e1 * e1 - 8 * d0 * (dp - 2 * d0 + dm))
-            den = np.where((e1 * root.conj()).real >= 0, e1 + root, e1 - root)  # the larger |e1 ± root|
-            step = -4 * h * d0 / den
-            step = np.where(active & np.isfinite(step), step, 0)  # den = 0: no step
+            step = _parabola_step(bm.determinant(w[..., None] + h[..., None] * _PARABOLA, analytic=True), h, active)
             w = w + step
             if (np.abs(step) <= 1e-7 * np.abs(w)).all():
                 break
     return w / (2 * np.pi)
+
+
+def _parabola_step(d: np.ndarray, h: np.ndarray, active: np.ndarray) -> np.ndarray:
+    """The step from ω to the nearer root of the parabola through D at ω − h, ω, ω + h (``d`` (…, 3));
+    0 where not ``active`` or undefined.
+
+    step = −2 d0/(d1 ± √(d1² − 4 d0 d2)) with d1 = (dp − dm)/2h and d2 = (dp − 2 d0 + dm)/2h², i.e.
+    −4h d0/(e1 ± √(e1² − 8 d0 e2)) with e1 = dp − dm, e2 = dp − 2 d0 + dm, the sign giving the larger
+    denominator."""
+    dm, d0, dp = d[..., 0], d[..., 1], d[..., 2]
+    e1 = dp - dm
+    root = np.sqrt(e1 * e1 - 8 * d0 * (dp - 2 * d0 + dm))
+    den = np.where((e1 * root.conj()).real >= 0, e1 + root, e1 - root)  # the larger |e1 ± root|
+    step = -4 * h * d0 / den
+    return np.where(active & np.isfinite(step), step, 0)  # den = 0: no step
 
 
 _PARABOLA = np.array([-1.0, 0.0, 1.0])
@@ -406,10 +437,11 @@ def resonances(bm: BeamModel, x_over_l: float = 0.5, mode: int = 1) -> list[Reso
         )
     if mode not in (1, 2, 3):
         raise ParameterError(f"mode must be 1, 2 or 3, got {mode!r}")
-    fu = eigenfrequencies(bm, mode)[:, mode - 1]
+    fu, w1 = _eigen(bm, mode, mode - 1)  # with the damped iteration's first step
+    fu = fu[:, mode - 1]
     if not np.isfinite(fu).all():
         raise ResonanceNotFoundError(f"could not bracket contact mode {mode}")
-    fstar = complex_eigenfrequency(bm, fu)
+    fstar = complex_eigenfrequency(bm, w1 / (2 * np.pi))
     q = quality_factor(fstar)
     ok = np.isfinite(fstar) & (np.abs(fstar.real - fu) < 0.5 * fu)
     fr = np.where(ok, fstar.real, fu)

@@ -483,7 +483,8 @@ class BeamModel:
         (undamped) problems real with a sign change at each simple eigenfrequency. With
         ``analytic=True`` the positive factor is removed so the result is analytic in complex ω
         (for complex-eigenvalue iteration). ``damped=False``: that of :meth:`undamped` (without
-        building it). Evaluated by :meth:`_determinant`.
+        building it); a boolean array (broadcasting with ``omega``) chooses per entry, so damped and
+        undamped values come from one evaluation. Evaluated by :meth:`_determinant`.
         """
         return self._determinant(omega, analytic, damped)
 
@@ -533,26 +534,35 @@ class BeamModel:
         """
         omega = np.asarray(omega)
         cp = self._contact_plan()
+        mixed = not isinstance(damped, (bool, np.bool_))  # damped per entry
         if cp.kind == "general" or not self._flat_batch or omega.size == 0:
+            if mixed:
+                return np.where(damped, self._determinant(omega, analytic, True),
+                                self._determinant(omega, analytic, False))
             bm = self if damped else self.undamped()
             system = bm.assemble(omega)
             d = np.linalg.det(system.matrix)
             return d * system.row_scale if analytic else d
-        g = self.g if damped else 0.0
         if self._one_contact:
-            sh = omega.shape
+            sh = omega.shape if not mixed else np.broadcast_shapes(omega.shape, np.shape(damped))
             k_re, k_im = self._springs()
-            if not damped:
-                k_im = 0.0
         else:
             ks = [self._batch(np.asarray(a, float), omega) for a in (self.k1, self.k2, self.c1, self.c2)]
-            sh = np.broadcast_shapes(omega.shape, *(k.shape for k in ks))
+            sh = np.broadcast_shapes(omega.shape, *(k.shape for k in ks), *((np.shape(damped),) if mixed else ()))
             su = self.stiffness_unit
             k_re = np.stack([np.broadcast_to(k, sh).ravel() for k in ks[0:2]]) / su
-            k_im = np.stack([np.broadcast_to(k, sh).ravel() for k in ks[2:4]]) / su if damped else 0.0
+            k_im = np.stack([np.broadcast_to(k, sh).ravel() for k in ks[2:4]]) / su
         om = (omega if omega.shape == sh else np.broadcast_to(omega, sh)).ravel()
         n = om.size
-        lam = self.lam_scale * (om * om - 1j * g * om)
+        g = self.g
+        if mixed:  # the undamped entries without air damping and dashpots
+            on = np.broadcast_to(np.asarray(damped, float), sh).ravel()
+            lam = self.lam_scale * (om * om - 1j * g * (om * on))
+            k_im = k_im * on
+        else:
+            if not damped:
+                g, k_im = 0.0, 0.0
+            lam = self.lam_scale * (om * om - 1j * g * om)
         w_max = float(np.abs(om).max())  # |λ| ≤ m L³/EI |ω| (|ω| + g): a bound on |α|L for the terms
         s_max = (self.lam_scale * w_max * (w_max + g)) ** 0.25 if math.isfinite(w_max) else ser.MAX_ALPHA_L
         if cp.det_table is None:

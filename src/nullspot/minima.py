@@ -217,14 +217,14 @@ _TRIPLE = np.arange(3)[None, :]
 
 def _take_smallest(rows, xr, fr, x_out, f_out, kind) -> None:
     """Keep, per row, the refined interior candidate with the smallest |F|."""
-    for r, xx, ff in zip(rows, xr, fr):
+    for r, xx, ff in zip(rows.tolist(), xr.tolist(), fr.tolist()):
         if kind[r] == "none" or ff < f_out[r]:
             x_out[r], f_out[r], kind[r] = xx, ff, "interior"
 
 
 def _take_edge(rows, xr, fr, lo, hi, v_min, x_out, f_out, kind) -> None:
     """An edge candidate is interior when it lies strictly inside its interval and below every sample."""
-    for r, xx, ff, l_, h_ in zip(rows, xr, fr, lo, hi):
+    for r, xx, ff, l_, h_ in zip(rows.tolist(), xr.tolist(), fr.tolist(), lo.tolist(), hi.tolist()):
         if l_ + _TOL < xx < h_ - _TOL and ff <= v_min[r]:
             x_out[r], f_out[r], kind[r] = xx, ff, "interior"
 
@@ -270,7 +270,7 @@ def _vertex(x3: np.ndarray, y3: np.ndarray):
     return xm, ym, convex
 
 
-def _start(xs, raw, rows, cols, x_start, iters: int = 4):
+def _start(xs, raw, rows, cols, x_start, iters: int = 3):
     """Start of the refinement: the minimum of |Q| for Q the cubic through the complex samples
     cols−1, cols, cols+1 and the next one on the side of ``x_start`` (the other side where there is
     none; a quadratic without a fourth sample), from ``x_start`` and within samples cols ± 1;
@@ -295,7 +295,7 @@ def _start(xs, raw, rows, cols, x_start, iters: int = 4):
     c, b = c - d * (um + up), sm - c * um + d * (um * up)
     c2, d3, d6 = 2 * c, 3 * d, 6 * d
     u = np.minimum(np.maximum(x_start - x_mid, um), up)  # (NaN stays NaN: no start there)
-    for _ in range(iters):  # Newton on Re(Q̄ Q′) = 0, from the |F|² parabola's vertex
+    for _ in range(iters):  # Newton on Re(Q̄ Q′) = 0, from the |F|² parabola's vertex (good to ~h²)
         q, dq = f0 + u * (b + u * (c + u * d)), b + u * (c2 + u * d3)
         qc = q.conj()
         g, dg = (qc * dq).real, np.abs(dq) ** 2 + (qc * (c2 + u * d6)).real

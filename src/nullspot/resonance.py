@@ -396,7 +396,10 @@ def damped_peak(bm: BeamModel, f_center: np.ndarray, half_width: np.ndarray, pol
     u0, u_im2 = u_re[rows, j], u_im2[:, 0]
     a = _taylor(c, j)
     step = _FINE[1] - _FINE[0]
-    tau = np.zeros(fc.shape)
+    # from the vertex of the parabola through the fine grid's A at j − 1, j, j + 1 (within the step)
+    am, a0, ap = fine[rows, j - 1], fine[rows, j], fine[rows, j + 1]
+    curv = am - 2 * a0 + ap
+    tau = np.where(curv < 0, _clamp(0.5 * step * (am - ap) / np.where(curv < 0, curv, -1.0), -step, step), 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         for _ in range(8):
             pd = _poly(a, tau)

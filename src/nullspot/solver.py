@@ -574,15 +574,19 @@ class BeamModel:
         m0 = cp.pr @ w[:, 2:4] + cp.kq(om, lam, k_re, k_im) @ phi
         if tab_d.shape[1]:  # Laplace expansion along the contact rows: Σ ± minor(top) · complementary minor(bottom)
             gm = (pw[:, :tab_d.shape[0]] @ tab_d).reshape(n, 2, 4)  # z″, z‴ of S₁..S₄ at the overhang's end
-            top = np.concatenate([m0, np.broadcast_to(-cp.pr, (n, 2, 2))], axis=2)  # [M₀, −P R]
-            bottom = np.concatenate([gm[:, :, 0:2] @ phi, gm[:, :, 2:4]], axis=2)  # [G₂₁ Φ, G₂₂]
-            det = np.sum((_wedge(top).reshape(n, 16) @ _LEVI_CIVITA) * _wedge(bottom).reshape(n, 16), axis=1)
+            top = np.empty((n, 2, 4), complex)  # [M₀, −P R]
+            top[:, :, 0:2] = m0
+            top[:, :, 2:4] = cp.neg_pr
+            bottom = np.empty((n, 2, 4), complex)  # [G₂₁ Φ, G₂₂]
+            np.matmul(gm[:, :, 0:2], phi, out=bottom[:, :, 0:2])
+            bottom[:, :, 2:4] = gm[:, :, 2:4]
+            det = ((_wedge(top).reshape(n, 16) @ _LEVI_CIVITA) * _wedge(bottom).reshape(n, 16)).sum(axis=1)
         else:  # m1, m2: the free-end rows are z″⁺ = z‴⁺ = 0
             top, bottom = m0, None
             det = m0[:, 0, 0] * m0[:, 1, 1] - m0[:, 0, 1] * m0[:, 1, 0]
         if not analytic:  # divided by the row maxima of the 4×4 system
             if bottom is None:
-                top = np.concatenate([m0, np.broadcast_to(-cp.pr, (n, 2, 2))], axis=2)
+                top = np.concatenate([m0, np.broadcast_to(cp.neg_pr, (n, 2, 2))], axis=2)
             scale = np.prod(np.abs(top).max(axis=2), axis=1)
             if bottom is not None:
                 scale *= np.prod(np.abs(bottom).max(axis=2), axis=1)
@@ -1334,7 +1338,7 @@ class _ContactPlan:
         if p_mat is None:
             p_mat = np.asarray(bm.contact_terms(np.array([1.0]))[0]).reshape(-1, 2, 2)[0]
         self.p_mat, self.pr = p_mat, p_mat @ _JUMP  # P and P R (R of _JUMP)
-        self.pr_c = self.pr + 0j
+        self.pr_c, self.neg_pr = self.pr + 0j, -self.pr
         self.mass = None
         if bm.tip_mass_ratio:  # Kq += P diag(−m_T/m λ, −(H/4)² m_T/m λ) (Eqs. S6, S8)
             mvec = np.array([-bm.tip_mass_ratio, -(h / 4.0) ** 2 * bm.tip_mass_ratio])

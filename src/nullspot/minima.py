@@ -285,13 +285,13 @@ def _start(xs, raw, rows, cols, x_start, iters: int = 3):
     sm = (fm - f0) / um
     c = ((fp - f0) / up - sm) / (up - um)  # divided differences [0, m, p]
     # the fourth sample: Q = f0 + sm u + c u (u − um) + d u (u − um)(u − up)
-    right = x_start > x_mid
-    k4 = np.where(right, cols + 2, cols - 2)
-    k4 = np.where((k4 < 0) | (k4 > n - 1), np.where(right, cols - 2, cols + 2), k4)
-    has4 = (k4 >= 0) & (k4 <= n - 1)
-    k4 = np.minimum(np.maximum(k4, 0), n - 1)
-    u4 = xs[k4] - x_mid
-    d = np.where(has4, (((raw[rows, k4] - f0) / u4 - sm) / (u4 - um) - c) / (u4 - up), 0.0)
+    if n >= 4:
+        k4 = cols + np.where(x_start > x_mid, 2, -2)
+        k4 = np.where((k4 < 0) | (k4 >= n), 2 * cols - k4, k4)  # the other side where there is none
+        u4 = xs[k4] - x_mid
+        d = (((raw[rows, k4] - f0) / u4 - sm) / (u4 - um) - c) / (u4 - up)
+    else:
+        d = 0.0
     c, b = c - d * (um + up), sm - c * um + d * (um * up)
     c2, d3, d6 = 2 * c, 3 * d, 6 * d
     u = np.minimum(np.maximum(x_start - x_mid, um), up)  # (NaN stays NaN: no start there)
@@ -355,30 +355,36 @@ def _newton(evaluate3, f, x, lo, hi, edge=None, x_prior=None, iters: int = 40):
 
     def g_and_dg(ff):
         F, dF, d2F = ff[0], ff[1], ff[2]
-        return np.real(np.conj(F) * dF), np.abs(dF) ** 2 + np.real(np.conj(F) * d2F)
+        Fc = F.conj()
+        return (Fc * dF).real, np.abs(dF) ** 2 + (Fc * d2F).real
 
+    # (called inside find_minima's errstate: divisions by zero and NaN are handled below)
     g3, _ = g_and_dg(f)
     glo, ghi = g3[:m], g3[m:2 * m]
     bracketed = (glo < 0) & (ghi > 0)
-    edge = np.zeros(m, int) if edge is None else np.asarray(edge)
-    dropped = ((edge < 0) & ~(glo < 0)) | ((edge > 0) & ~(ghi > 0))
+    if edge is None or not np.any(edge):
+        dropped = np.zeros(m, bool)
+    else:
+        edge = np.asarray(edge)
+        dropped = ((edge < 0) & ~(glo < 0)) | ((edge > 0) & ~(ghi > 0))
     fx = f[:, 2 * m:]
-    prev = np.full(m, np.inf) if x_prior is None else np.nan_to_num(np.abs(x - np.asarray(x_prior, float)))
+    if x_prior is None:
+        prev = np.full(m, np.inf)
+    else:
+        prev = np.abs(x - np.asarray(x_prior, float))
+        prev = np.where(prev == prev, prev, 0.0)  # no prior: NaN → 0
     for _ in range(iters):
         g, dg = g_and_dg(fx)
         lo = np.where(bracketed & (g < 0), x, lo)
         hi = np.where(bracketed & (g > 0), x, hi)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xn = x - g / dg
+        xn = x - g / dg
         bad = ~np.isfinite(xn) | (xn < lo) | (xn > hi) | (dg <= 0)
         xn = np.where(bad, 0.5 * (lo + hi), xn)
         step = np.abs(xn - x)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            last = ~bad & (step < _LAST_STEP) & (step**3 <= _LAST_ERROR * prev**2)
-        if np.all((step < 1e-12) | last | dropped):
+        last = ~bad & (step < _LAST_STEP) & (step**3 <= _LAST_ERROR * prev**2)
+        if ((step < 1e-12) | last | dropped).all():
             a2 = np.abs(fx[0]) ** 2
-            with np.errstate(divide="ignore", invalid="ignore"):
-                model = np.sqrt(np.clip(a2 - g * g / dg, 0.0, a2))
+            model = np.sqrt(np.minimum(np.maximum(a2 - g * g / dg, 0.0), a2))
             return np.where(bad, x, xn), np.where(bad, np.sqrt(a2), model), glo, ghi
         x, prev = xn, step
         fx = evaluate3(np.concatenate([x, x, x]))[:, :m]

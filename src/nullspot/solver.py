@@ -807,8 +807,8 @@ class BeamModel:
         grows like (|α| h)¹²/12! beyond. Used to refine minima next to grid samples.
         """
         omega, load, x0, x = (np.asarray(a, float) for a in (omega, load, x0, x))
-        L, xc = self.probe.length, self.layout.contact
-        lam = self.lam(omega)
+        xc = self.layout.contact
+        lam = self.lam_scale * omega * (omega - 1j * self.g)
         seg2 = x0 > xc * (1 + 1e-15)
         if self.layout.cubic:
             lam = np.where(seg2, 0.0, lam)
@@ -820,12 +820,19 @@ class BeamModel:
         v = h[:, None] * _LOCAL_V
         mu = lam[:, None] * (v * v) ** 2
         inv = _LOCAL_INV[:, :, None, None]
-        basis = (inv[:, 0] + mu * (inv[:, 1] + mu * inv[:, 2])) * v ** _LOCAL_POW[:, None, None]
+        vp = np.empty((4,) + v.shape)  # v^k, k = 0..3
+        vp[0] = 1.0
+        vp[1] = v
+        np.multiply(v, v, out=vp[2])
+        np.multiply(vp[2], v, out=vp[3])
+        basis = (inv[:, 0] + mu * (inv[:, 1] + mu * inv[:, 2])) * vp
         sv = basis[:, :, 0]
         ext = np.concatenate([lam * sv, sv])  # ext[4 + i − d] = d^d/dh^d S_(i+1)
-        out = np.sum(s[None, :, :] * ext[_LOCAL_IDX], axis=1)
+        out = (s[None, :, :] * ext[_LOCAL_IDX]).sum(axis=1)
         if self._load_matrix is not None and load.any():
-            q = self._load_at(x0[:, None] + h[:, None] * _LOCAL_GL_U, np.where(seg2, self.overhang_width_ratio, 1.0)[:, None])
+            width = self.overhang_width_ratio
+            q = self._load_at(x0[:, None] + h[:, None] * _LOCAL_GL_U,
+                              width if width == 1.0 else np.where(seg2, width, 1.0)[:, None])
             part = (basis[:, :, 1:] * (q * _LOCAL_GL_W)).sum(axis=-1) * h  # ∫₀ʰ S_k(h − t) q dt, k = 1..4
             out += load * part[::-1]  # the d-th derivative takes S_(4−d)
         return out / scale
@@ -1077,10 +1084,9 @@ def _wide_product(table: np.ndarray, coefs: list, pw: np.ndarray, out: np.ndarra
     out[...] = res.reshape(nj, nx, n_out, n).transpose(0, 2, 1, 3)
 
 
-#: :meth:`BeamModel.local_fields`: 1/(4n+k)! (k = 0..3 for S₁..S₄, n = 0..2), the powers of h of
-#: S₁..S₄, the index of d^d S_(i+1)/dh^d in [λ S, S] and the 6-point Gauss–Legendre rule on [0, 1].
+#: :meth:`BeamModel.local_fields`: 1/(4n+k)! (k = 0..3 for S₁..S₄, n = 0..2), the index of
+#: d^d S_(i+1)/dh^d in [λ S, S] and the 6-point Gauss–Legendre rule on [0, 1].
 _LOCAL_INV = np.array([[1.0 / math.factorial(4 * n + k) for n in range(3)] for k in range(4)])
-_LOCAL_POW = np.arange(4.0)
 _LOCAL_IDX = 4 + np.arange(4)[None, :] - np.arange(4)[:, None]  # (d, i)
 _GL6 = np.polynomial.legendre.leggauss(6)
 _LOCAL_GL_U, _LOCAL_GL_W = (1.0 + _GL6[0]) / 2.0, _GL6[1] / 2.0

@@ -270,7 +270,7 @@ def _vertex(x3: np.ndarray, y3: np.ndarray):
     return xm, ym, convex
 
 
-def _start(xs, raw, rows, cols, x_start, iters: int = 3):
+def _start(xs, raw, rows, cols, x_start, iters: int = 2):
     """Start of the refinement: the minimum of |Q| for Q the cubic through the complex samples
     cols−1, cols, cols+1 and the next one on the side of ``x_start`` (the other side where there is
     none; a quadratic without a fourth sample), from ``x_start`` and within samples cols ± 1;

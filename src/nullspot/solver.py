@@ -842,10 +842,10 @@ class BeamModel:
         """Everything of :meth:`_few_fields` that does not depend on the frequencies or the springs (memoised per geometry)."""
         x = np.asarray(x_over_l, float).ravel()
         amps = np.asarray(amplitudes, float)
-        self._require_load(amps)
         key = (self._geometry_key(), x.tobytes(), tuple(orders), amps.tobytes(), amps.shape)
         plan = _PLANS.get(key)
-        if plan is None:
+        if plan is None:  # (a plan exists only for drives the geometry's gap admits)
+            self._require_load(amps)
             plan = _FewPlan(self, _few_table(self, x, tuple(orders)), x, amps)
             with _MOMENTS_LOCK:
                 if len(_PLANS) >= 2 * _TABLES_MAX:

@@ -226,6 +226,36 @@ def test_fem3d_cache_is_keyed_by_everything_the_result_depends_on(tmp_path):
     assert again.f.attrs["units"] == "Hz" and len(list(tmp_path.glob("t-*.nc"))) == 2
 
 
+_CACHE_WRITER = """
+import sys, time, xarray as xr
+from nullspot.fem3d.cache import cached
+def compute():
+    print("computing", flush=True)
+    time.sleep(1.0)
+    return xr.Dataset({"f": ("k", [7.0])})
+cached({"what": "t"}, compute, folder=sys.argv[1])
+"""
+
+
+def test_fem3d_cache_waits_for_a_process_computing_the_same_entry(tmp_path):
+    # the second caller blocks on the entry's lock (atomic.file_lock, wait=True) and reads the first's
+    # result instead of computing it again; the lock file is gone afterwards
+    import subprocess
+    import sys
+
+    from nullspot.fem3d.cache import cached
+
+    writer = subprocess.Popen([sys.executable, "-c", _CACHE_WRITER, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert writer.stdout.readline().strip() == "computing"
+        calls = []
+        got = cached({"what": "t"}, lambda: calls.append(1) or xr.Dataset({"f": ("k", [-1.0])}), folder=tmp_path)
+    finally:
+        writer.wait(timeout=60)
+    assert writer.returncode == 0 and calls == [] and got.f.values.tolist() == [7.0]
+    assert not list(tmp_path.glob(".*.lock")) and len(list(tmp_path.glob("t-*.nc"))) == 1
+
+
 def test_render_leaves_the_garbage_collector_as_it_found_it(tmp_path):
     # render() freezes the collector and raises its young threshold for the run (forked pool), then restores both
     import gc
@@ -255,3 +285,39 @@ def test_progress_bar_keeps_the_fork_pool(monkeypatch):
     if threading.active_count() > 1:
         pytest.skip("another thread runs in this process: the pool uses forkserver whatever the bar does")
     assert run_tasks(_parent_pid, [0, 1], workers=2, progress=True) == [os.getpid()] * 2
+
+
+def _blas_threads(_):
+    import ctypes
+
+    counts = []
+    for path in sorted({ln.split()[-1] for ln in open("/proc/self/maps") if "openblas" in ln.lower() and ".so" in ln}):
+        lib = ctypes.CDLL(path)
+        getter = next((getattr(lib, n) for n in ("openblas_get_num_threads", "scipy_openblas_get_num_threads64_",
+                                                 "scipy_openblas_get_num_threads") if hasattr(lib, n)), None)
+        if getter is not None:
+            counts.append(getter())
+    return counts
+
+
+def test_pool_workers_share_the_cpus_with_blas(monkeypatch):
+    # OpenBLAS's own threads in every worker oversubscribed the CPUs (and spin while waiting): the figures' data
+    # took ~3x the CPU; each of w workers gets cpus // w BLAS threads (at least one), the user's env choice wins
+    import sys
+    import threading
+
+    from nullspot.parallel import _BLAS_ENV, default_workers, run_tasks
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("/proc/self/maps is Linux's")
+    if threading.active_count() > 1:  # forkserver: its children take the server's environment, not this one's
+        pytest.skip("another thread runs in this process: the pool uses forkserver")
+    for v in _BLAS_ENV:
+        monkeypatch.delenv(v, raising=False)
+    np.ones((200, 200)) @ np.ones((200, 200))  # OpenBLAS loaded and its threads started in the parent
+    if not _blas_threads(0):
+        pytest.skip("numpy's BLAS is not OpenBLAS")
+    cpus = default_workers()
+    assert all(c == max(1, cpus // 2) for r in run_tasks(_blas_threads, [0, 1], workers=2) for c in r)
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", str(cpus))  # the user's choice (read when OpenBLAS loads): untouched
+    assert run_tasks(_blas_threads, [0, 1], workers=2) == [_blas_threads(0)] * 2

@@ -257,6 +257,8 @@ def _taylor(c: np.ndarray, j: np.ndarray) -> np.ndarray:
 
 
 _POWERS = np.arange(float(_TAYLOR))
+#: A Newton step on an interpolant (in units of half its interval) below this is the last one.
+_LAST_TAU = 1e-9
 
 
 def _poly(a: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -274,7 +276,9 @@ def _chebyshev_root(vals: np.ndarray, iters: int = 8):
     which change sign across the interval; and whether the interpolant is trusted there.
 
     The first sign change on the fine grid brackets the root; Newton on the interpolant's Taylor
-    polynomial about the bracket's left point, from the chord's root, kept inside the bracket.
+    polynomial about the bracket's left point, from the chord's root, kept inside the bracket. It
+    stops after a step below :data:`_LAST_TAU`: Newton converges quadratically, so the error left
+    is ~ |P″/P′| · step² ≲ 1e-16 of the interval.
     """
     c, ok = _chebyshev_fit(vals)
     fine = c @ _fine_tables()[1]
@@ -291,7 +295,7 @@ def _chebyshev_root(vals: np.ndarray, iters: int = 8):
         for _ in range(iters):
             p = _poly(a, tau)
             tn = _clamp(tau - p[..., 0] / p[..., 1], 0.0, step)
-            done = np.abs(tn - tau) <= 1e-14
+            done = np.abs(tn - tau) <= _LAST_TAU
             tau = tn
             if done.all():
                 break
@@ -410,7 +414,7 @@ def damped_peak(bm: BeamModel, f_center: np.ndarray, half_width: np.ndarray, pol
             n0 = (pc * dp).real * au2 - ap2 * u1 * ur
             n1 = (np.abs(dp) ** 2 + (pc * d2p).real) * au2 - ap2 * u1 * u1
             tn = np.where(n1 < 0, _clamp(tau - n0 / n1, -step, step), tau)  # a maximum only
-            done = np.abs(tn - tau) <= 1e-14
+            done = np.abs(tn - tau) <= _LAST_TAU  # (quadratic convergence: ~step² left)
             tau = tn
             if done.all():
                 break

@@ -61,13 +61,15 @@ def test_determinant_damped_per_entry_is_each_determinant(model, extra):
 
 
 @pytest.mark.parametrize("k,air", [(1e2, 100.0), (1e4, 100.0), (1e6, 100.0), (3e3, 3e4), (3e3, 0.0)])
-def test_resonance_eigenvalue_from_the_chord_start_is_the_root_from_the_undamped_start(k, air):
-    """resonances starts the damped eigenvalue's iteration at the chord root of the scan's bracket
-    (its first step inside the Chebyshev nodes' call); the root equals the one iterated from the
-    converged undamped eigenfrequency, to 1e-12 of |ω*| — also for a low Q and without air damping."""
+def test_resonance_roots_from_the_joint_iteration_are_the_separate_roots(k, air):
+    """resonances finds the undamped and the damped eigenfrequency together (parabola steps from the
+    chord root of the scan's bracket, both determinants in one evaluation per step): they equal the
+    Chebyshev root of eigenfrequencies and the damped root iterated from it, to 1e-12 — also for a
+    low Q and without air damping (both routes are good to ~1e-14 against Brent's method)."""
     p = ns.preset("multi75e-g").replace(air_damping=air)
     bm = BeamModel(p, ns.Contact(normal_stiffness=k, normal_damping=3e-6), "m4")
     r = resonances(bm)[0]
-    w = complex_eigenfrequency(bm, eigenfrequencies(bm, 1)[:, 0])[0]
+    f_u = eigenfrequencies(bm, 1)[:, 0]
+    w = complex_eigenfrequency(bm, f_u)[0]
     assert abs(r.complex_frequency - w) <= 1e-12 * abs(w)
-    assert r.undamped_frequency == eigenfrequencies(bm, 1)[0, 0]
+    assert r.undamped_frequency == pytest.approx(f_u[0], rel=1e-12)

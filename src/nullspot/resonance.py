@@ -117,20 +117,10 @@ def _scan_grid(f_lo: float, f_hi: float) -> tuple[np.ndarray, np.ndarray]:
     return grid, omega
 
 
-def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
-    """Undamped eigenfrequencies (Hz) of the first ``n_modes`` modes, shape (batch, n_modes).
-
-    The scan starts well below the lowest mode the lever can have (20× below
-    :func:`tip_mass_lower_bound`, which a contact only raises) and stops above the n-th
-    clamped–clamped mode of the solved span, the stiffest boundary condition a contact can impose.
-    """
-    return _eigen(bm, n_modes)[0]
-
-
-def _eigen(bm: BeamModel, n_modes: int, damped_mode: int | None = None):
-    """:func:`eigenfrequencies` (batch, n_modes) and, for ``damped_mode`` m (0-based), the first step of
-    :func:`complex_eigenfrequency` (ω in rad/s, (batch,), NaN where mode m has no bracket) from the
-    chord root of that mode's bracket, evaluated in the Chebyshev nodes' determinant call."""
+def _brackets(bm: BeamModel, n_modes: int):
+    """The scan of :func:`eigenfrequencies`: (f_lo, [(mode, rows, lo, hi, det(lo), det(hi)), …]) with
+    the brackets (Hz) of the first ``n_modes`` sign changes of the undamped determinant, per mode
+    the batch rows that have one."""
     if not 1 <= n_modes <= len(_BETA_CC):
         raise ParameterError(f"n_modes must be in 1..{len(_BETA_CC)}, got {n_modes!r}")
     nb = bm.batch_size
@@ -146,8 +136,7 @@ def _eigen(bm: BeamModel, n_modes: int, damped_mode: int | None = None):
                          damped=False).real
     sgn = np.sign(det)
     change = sgn[:, 1:] * sgn[:, :-1] < 0
-    out = np.full((nb, n_modes), np.nan)
-    brackets = []  # (mode, rows, lo, hi, det(lo), det(hi))
+    brackets = []
     count = change.sum(axis=1)
     for m in range(n_modes):
         has = count > m
@@ -157,9 +146,21 @@ def _eigen(bm: BeamModel, n_modes: int, damped_mode: int | None = None):
         rows = np.nonzero(has)[0]
         i = idx[rows]
         brackets.append((m, rows, grid[i], grid[i + 1], det[rows, i], det[rows, i + 1]))
-    w1 = None if damped_mode is None else np.full(nb, np.nan + 0j)
+    return f_lo, brackets
+
+
+def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
+    """Undamped eigenfrequencies (Hz) of the first ``n_modes`` modes, shape (batch, n_modes).
+
+    The scan starts well below the lowest mode the lever can have (20× below
+    :func:`tip_mass_lower_bound`, which a contact only raises) and stops above the n-th
+    clamped–clamped mode of the solved span, the stiffest boundary condition a contact can impose.
+    """
+    nb = bm.batch_size
+    f_lo, brackets = _brackets(bm, n_modes)
+    out = np.full((nb, n_modes), np.nan)
     if not brackets:
-        return out, w1
+        return out
     # every bracket of every mode in one evaluation: the analytic determinant (entire in ω, real
     # for the undamped system) on Chebyshev nodes of the bracket, and the root of its interpolant
     lo = np.full((nb, n_modes), f_lo)
@@ -168,23 +169,7 @@ def _eigen(bm: BeamModel, n_modes: int, damped_mode: int | None = None):
         lo[rows, m], hi[rows, m] = a, b
     half = (hi - lo) / 2
     nodes = lo[..., None] + half[..., None] * (1 + _CHEB_NODES)  # (nb, n_modes, K)
-    omega = 2 * np.pi * nodes.reshape(nb, -1)
-    if damped_mode is None:
-        vals = bm.determinant(omega, analytic=True, damped=False).real.reshape(nodes.shape)
-    else:  # and the damped determinant at the parabola's points about the chord root of the bracket
-        chord = np.full(nb, np.nan)
-        for m, rows, a, b, da, db in brackets:
-            if m == damped_mode:
-                chord[rows] = a - da * (b - a) / (db - da)
-        w0 = 2 * np.pi * chord + 0j
-        h = 1e-4 * np.abs(w0)
-        damped = np.zeros(omega.shape[1] + 3, bool)
-        damped[-3:] = True
-        d = bm.determinant(np.concatenate([omega, w0[:, None] + h[:, None] * _PARABOLA], axis=1), analytic=True,
-                           damped=damped)
-        vals = d[:, :-3].real.reshape(nodes.shape)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            w1 = w0 + _parabola_step(d[:, -3:], h, np.isfinite(w0))
+    vals = bm.determinant(2 * np.pi * nodes.reshape(nb, -1), analytic=True, damped=False).real.reshape(nodes.shape)
     root, ok = _chebyshev_root(vals)
     f_root = lo + half * (1 + root)
     for m, rows, a, b, da, db in brackets:
@@ -197,7 +182,48 @@ def _eigen(bm: BeamModel, n_modes: int, damped_mode: int | None = None):
                 return sub.determinant(2 * np.pi * f, analytic=True).real
 
             out[rows[bad], m] = _illinois(fun, a[bad], b[bad], da[bad], db[bad])
-    return out, w1
+    return out
+
+
+#: Which of the six points of a joint parabola step (:func:`_mode_roots`) are damped.
+_JOINT_DAMPED = np.array([False, False, False, True, True, True])
+
+
+def _mode_roots(bm: BeamModel, mode: int, maxiter: int = 60) -> tuple[np.ndarray, np.ndarray]:
+    """Undamped eigenfrequency (Hz, (batch,)) and damped eigenfrequency ω*/2π (complex Hz) of contact
+    ``mode`` (1-based) for every batch entry; NaN where the scan finds no bracket.
+
+    Both roots by the parabola steps of :func:`complex_eigenfrequency`, started at the chord root of
+    the scan's bracket, the undamped and the damped determinant at their three points each in one
+    evaluation per step. The undamped iterate is real (the real part of its step) and must stay in the
+    bracket; a row where it leaves takes :func:`eigenfrequencies` (Chebyshev interpolant) instead.
+    """
+    nb = bm.batch_size
+    _, brackets = _brackets(bm, mode)
+    lo, hi, chord = (np.full(nb, np.nan) for _ in range(3))
+    for m, rows, a, b, da, db in brackets:
+        if m == mode - 1:
+            lo[rows], hi[rows] = 2 * np.pi * a, 2 * np.pi * b
+            chord[rows] = 2 * np.pi * (a - da * (b - a) / (db - da))
+    w = np.stack([chord, chord], axis=1) + 0j  # (undamped, damped) iterates, rad/s
+    active = np.isfinite(w)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for _ in range(maxiter):
+            h = 1e-4 * np.abs(w)
+            d = bm.determinant((w[..., None] + h[..., None] * _PARABOLA).reshape(nb, 6), analytic=True,
+                               damped=_JOINT_DAMPED).reshape(nb, 2, 3)
+            step = _parabola_step(d, h, active)
+            step[:, 0] = step[:, 0].real
+            w = w + step
+            out = ~((w[:, 0].real >= lo) & (w[:, 0].real <= hi))  # (NaN: no bracket, or lost)
+            active[:, 0] &= ~out
+            if ((np.abs(step) <= 1e-7 * np.abs(w)) | ~active).all():
+                break
+    fu, fstar = w[:, 0].real / (2 * np.pi), w[:, 1] / (2 * np.pi)
+    lost = np.nonzero(np.isfinite(chord) & ~active[:, 0])[0]
+    if lost.size:
+        fu[lost] = eigenfrequencies(bm if nb == 1 else bm.subset(lost), mode)[:, mode - 1]
+    return np.where(np.isfinite(chord), fu, np.nan), fstar
 
 
 #: Chebyshev nodes on [−1, 1] used to interpolate a determinant or a response across a bracket.
@@ -444,11 +470,9 @@ def resonances(bm: BeamModel, x_over_l: float = 0.5, mode: int = 1) -> list[Reso
         )
     if mode not in (1, 2, 3):
         raise ParameterError(f"mode must be 1, 2 or 3, got {mode!r}")
-    fu, w1 = _eigen(bm, mode, mode - 1)  # with the damped iteration's first step
-    fu = fu[:, mode - 1]
+    fu, fstar = _mode_roots(bm, mode)
     if not np.isfinite(fu).all():
         raise ResonanceNotFoundError(f"could not bracket contact mode {mode}")
-    fstar = complex_eigenfrequency(bm, w1 / (2 * np.pi))
     q = quality_factor(fstar)
     ok = np.isfinite(fstar) & (np.abs(fstar.real - fu) < 0.5 * fu)
     fr = np.where(ok, fstar.real, fu)

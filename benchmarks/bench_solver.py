@@ -51,12 +51,14 @@ import nullspot.solver as current  # noqa: E402
 
 class _FrozenModel(frozen.BeamModel):
     """The frozen solver with the two keywords today's callers pass (``damped=False``: the undamped
-    system), answered the frozen way, through :meth:`undamped`; driven as a batch only (the
-    one-contact grid path, ``grid_fields``, is today's)."""
+    system; a boolean array: per entry), answered the frozen way, through :meth:`undamped`; driven
+    as a batch only (the one-contact grid path, ``grid_fields``, is today's)."""
 
     _one_contact = False
 
     def determinant(self, omega, analytic=False, damped=True):
+        if not isinstance(damped, bool):  # per entry: both systems, each where asked for
+            return np.where(damped, super().determinant(omega, analytic), self.undamped().determinant(omega, analytic))
         return (super() if damped else self.undamped()).determinant(omega, analytic)
 
     def max_frequency(self, damped=True):

@@ -544,7 +544,9 @@ class BeamModel:
             d = np.linalg.det(system.matrix)
             return d * system.row_scale if analytic else d
         if self._one_contact:
-            sh = omega.shape if not mixed else np.broadcast_shapes(omega.shape, np.shape(damped))
+            sh = omega.shape
+            if mixed and np.shape(damped) != sh[len(sh) - np.ndim(damped):]:  # (a mask along ω's last axes: ω's shape)
+                sh = np.broadcast_shapes(sh, np.shape(damped))
             k_re, k_im = self._springs()
         else:
             ks = [self._batch(np.asarray(a, float), omega) for a in (self.k1, self.k2, self.c1, self.c2)]
@@ -556,7 +558,9 @@ class BeamModel:
         n = om.size
         g = self.g
         if mixed:  # the undamped entries without air damping and dashpots
-            on = np.broadcast_to(np.asarray(damped, float), sh).ravel()
+            on = np.empty(sh)
+            on[...] = damped
+            on = on.ravel()
             lam = self.lam_scale * (om * om - 1j * g * (om * on))
             k_im = k_im * on
         else:

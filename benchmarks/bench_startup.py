@@ -67,7 +67,9 @@ def main() -> None:
                          "at every start); by default the runs use a private bytecode cache, as an installed package does")
     args = ap.parse_args()
     py = sys.executable
-    base_env = dict(os.environ)
+    # the environment a user's shell has: no BLAS thread count (a benchmark shell often sets one, and
+    # OpenBLAS's default, one spinning thread per CPU, cost `operating-points` ~0.15 s CPU here)
+    base_env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
     if not args.no_bytecode_cache:
         base_env.pop("PYTHONDONTWRITEBYTECODE", None)
         base_env["PYTHONPYCACHEPREFIX"] = cache_dir = tempfile.mkdtemp(prefix="nullspot-pycache-")

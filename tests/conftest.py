@@ -1,7 +1,11 @@
-import numpy as np
-import pytest
+from nullspot.parallel import limit_blas_threads
 
-import nullspot as ns
+limit_blas_threads(1)  # before numpy loads its BLAS: as the command line runs (its threads doubled the suite's time on 2 cores)
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import nullspot as ns  # noqa: E402
 
 
 @pytest.fixture(scope="session")

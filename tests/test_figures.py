@@ -268,56 +268,77 @@ def test_render_leaves_the_garbage_collector_as_it_found_it(tmp_path):
     assert (gc.get_threshold(), gc.get_freeze_count()) == before
 
 
-def _parent_pid(_):
-    import os
+_FORK_PROBE = """
+import json, os, sys
+for v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.pop(v, None)
+import numpy as np
+from threadpoolctl import threadpool_info, threadpool_limits
+from nullspot.parallel import default_workers, run_tasks
 
+def parent(_):
     return os.getppid()
 
+def blas(_):
+    return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
 
-def test_progress_bar_keeps_the_fork_pool(monkeypatch):
+cpus = default_workers()
+out = {"pid": os.getpid(), "cpus": cpus}
+threadpool_limits(limits=cpus, user_api="blas")  # the parent: one BLAS thread per CPU (the library default)
+out["parent"], out["workers"] = blas(0), run_tasks(blas, [0, 1], workers=2)
+os.environ["OPENBLAS_NUM_THREADS"] = str(cpus)  # the user's choice: the workers keep the parent's
+out["user"] = run_tasks(blas, [0, 1], workers=2)
+out["bar"] = run_tasks(parent, [0, 1], workers=2, progress=True)  # last: tqdm's monitor thread outlives the bar
+print(json.dumps(out))
+"""
+
+
+@pytest.fixture(scope="module")
+def fork_probe():
+    """The pool as a fresh process meets it (no other threads, NGSolve not loaded: it forks), in a subprocess."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+    r = subprocess.run([sys.executable, "-c", _FORK_PROBE], capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def test_progress_bar_keeps_the_fork_pool(fork_probe):
     # the progress bar (default `nullspot figures`) starts a tqdm monitor thread; created before the pool chose
     # its start method, it turned fork into forkserver and every worker re-imported everything (~2 s CPU each)
-    import os
-    import threading
-
-    from nullspot.parallel import run_tasks
-
-    if threading.active_count() > 1:
-        pytest.skip("another thread runs in this process: the pool uses forkserver whatever the bar does")
-    assert run_tasks(_parent_pid, [0, 1], workers=2, progress=True) == [os.getpid()] * 2
+    assert fork_probe["bar"] == [fork_probe["pid"]] * 2
 
 
-def _blas_threads(_):
-    import ctypes
-
-    counts = []
-    for path in sorted({ln.split()[-1] for ln in open("/proc/self/maps") if "openblas" in ln.lower() and ".so" in ln}):
-        lib = ctypes.CDLL(path)
-        getter = next((getattr(lib, n) for n in ("openblas_get_num_threads", "scipy_openblas_get_num_threads64_",
-                                                 "scipy_openblas_get_num_threads") if hasattr(lib, n)), None)
-        if getter is not None:
-            counts.append(getter())
-    return counts
-
-
-def test_pool_workers_share_the_cpus_with_blas(monkeypatch):
+def test_pool_workers_share_the_cpus_with_blas(fork_probe):
     # OpenBLAS's own threads in every worker oversubscribed the CPUs (and spin while waiting): the figures' data
     # took ~3x the CPU; each of w workers gets cpus // w BLAS threads (at least one), the user's env choice wins
-    import sys
-    import threading
+    cpus = fork_probe["cpus"]
+    if not fork_probe["parent"]:
+        pytest.skip("numpy's BLAS is not one threadpoolctl controls")
+    if cpus < 2:
+        pytest.skip("one CPU: a worker's share equals the parent's count")
+    assert set(fork_probe["parent"]) == {cpus}
+    assert all(c == cpus // 2 for r in fork_probe["workers"] for c in r), fork_probe
+    assert all(c == cpus for r in fork_probe["user"] for c in r), fork_probe
 
-    from nullspot.parallel import _BLAS_ENV, default_workers, run_tasks
 
-    if not sys.platform.startswith("linux"):
-        pytest.skip("/proc/self/maps is Linux's")
-    if threading.active_count() > 1:  # forkserver: its children take the server's environment, not this one's
-        pytest.skip("another thread runs in this process: the pool uses forkserver")
+def test_command_line_runs_one_blas_thread_unless_the_user_chose(monkeypatch):
+    # the CLI's products are small: OpenBLAS's one-thread-per-CPU default cost `operating-points` 0.46 s CPU against 0.28
+    import os
+
+    from nullspot.cli import main
+    from nullspot.parallel import _BLAS_ENV
+
     for v in _BLAS_ENV:
         monkeypatch.delenv(v, raising=False)
-    np.ones((200, 200)) @ np.ones((200, 200))  # OpenBLAS loaded and its threads started in the parent
-    if not _blas_threads(0):
-        pytest.skip("numpy's BLAS is not OpenBLAS")
-    cpus = default_workers()
-    assert all(c == max(1, cpus // 2) for r in run_tasks(_blas_threads, [0, 1], workers=2) for c in r)
-    monkeypatch.setenv("OPENBLAS_NUM_THREADS", str(cpus))  # the user's choice (read when OpenBLAS loads): untouched
-    assert run_tasks(_blas_threads, [0, 1], workers=2) == [_blas_threads(0)] * 2
+    assert main(["--help"]) == 0
+    assert all(os.environ[v] == "1" for v in _BLAS_ENV)
+    for v in _BLAS_ENV:
+        monkeypatch.delenv(v, raising=False)
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    assert main(["--help"]) == 0
+    assert os.environ["OMP_NUM_THREADS"] == "3" and "OPENBLAS_NUM_THREADS" not in os.environ

@@ -495,6 +495,9 @@ def main(argv: Optional[list[str]] = None) -> int:
     args = sys.argv[1:] if argv is None else list(argv)
     if not args:
         args = ["--help"]
+    from .parallel import limit_blas_threads
+
+    limit_blas_threads(1)  # the solver's products are small: BLAS threads only compete (and spin), see its docstring
     try:
         _app_for(args)(args=args, standalone_mode=False, prog_name="nullspot")
     except NullspotError as exc:

@@ -13,7 +13,6 @@ import os
 import sys
 import threading
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
 from .errors import NullspotError
@@ -31,43 +30,30 @@ def _init_worker(parent_pid: int, blas_threads: int) -> None:
 
 #: Environment variables that set a BLAS's thread count; one set by the user is left as it is.
 _BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-#: OpenBLAS's setter, by the names its builds export (plain; numpy's and scipy's bundled 64-bit-int copies).
-_OPENBLAS_SETTERS = ("openblas_set_num_threads", "scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
-                     "openblas_set_num_threads64_")
 
 
 def limit_blas_threads(n: int) -> None:
-    """At most ``n`` threads for the BLAS in this process (a pool worker: the machine's CPUs shared
-    among the workers), unless the user chose a count in the environment (:data:`_BLAS_ENV`).
+    """At most ``n`` threads for the BLAS in this process, unless the user chose a count in the
+    environment (:data:`_BLAS_ENV`). The command line takes one (``nullspot.cli.main``), a pool
+    worker the machine's CPUs shared among the workers.
 
-    OpenBLAS starts one thread per CPU for each matrix product above a small size. With a worker
-    per CPU those threads only oversubscribe the machine, and OpenBLAS's waiting threads spin:
-    measured on 2 cores, the data of all figures took 7.1 s CPU (6.1 s wall) with OpenBLAS's 2
-    threads against 2.2 s with one, in one process (the solver's series products,
-    ``_series.moment_table``/``series_sum``, 10–15× slower). Sets the environment for copies loaded
-    later (e.g. scipy's, on its first import) and calls OpenBLAS's own setter in the copies loaded
-    now (found in ``/proc/self/maps``; elsewhere than Linux only the environment is set).
+    OpenBLAS starts one thread per CPU for each matrix product above a small size, and its waiting
+    threads spin. The solver's products are small to medium, so on few cores the threads only
+    compete: on 2 cores the data of all figures took 7.1 s CPU (6.1 s wall) with OpenBLAS's 2
+    threads against 2.2 s with one (the series products ``_series.moment_table``/``series_sum``
+    10–15× slower), ``nullspot operating-points`` 0.46 s CPU against 0.28 s, ``nullspot map``
+    1.9 s wall against 1.5 s. The environment covers libraries loaded later (numpy, on its first
+    import, or scipy's own copy); ``threadpoolctl`` sets the ones already loaded.
     """
     if any(os.environ.get(v) for v in _BLAS_ENV):
         return
     n = max(1, int(n))
     for v in _BLAS_ENV:
         os.environ[v] = str(n)
-    try:
-        with open("/proc/self/maps") as maps:
-            paths = {line.split()[-1] for line in maps if "openblas" in line.lower() and ".so" in line}
-    except OSError:  # pragma: no cover - not Linux
-        return
-    import ctypes
+    if "numpy" in sys.modules or "scipy" in sys.modules:  # a BLAS may be loaded already
+        from threadpoolctl import threadpool_limits
 
-    for path in sorted(paths):
-        try:
-            lib = ctypes.CDLL(path)  # already loaded: the same handle
-        except OSError:  # pragma: no cover
-            continue
-        setter = next((getattr(lib, name) for name in _OPENBLAS_SETTERS if hasattr(lib, name)), None)
-        if setter is not None:
-            setter(ctypes.c_int(n))
+        threadpool_limits(limits=n, user_api="blas")
 
 
 def _die_with_parent(parent_pid: int) -> None:
@@ -135,6 +121,8 @@ def run_tasks(
                 for i, t in enumerate(tasks):
                     done(i, func(t))
             else:
+                from concurrent.futures import ProcessPoolExecutor, as_completed
+
                 pool = ProcessPoolExecutor(max_workers=w, mp_context=_pool_context(), initializer=_init_worker,
                                            initargs=(os.getpid(), default_workers() // w))
                 try:

@@ -81,61 +81,81 @@ def find_minima(
       minimum is reported (0: never).
     """
     xs = np.asarray(x, float)
-    a_all = np.abs(np.asarray(values))
+    raw = np.asarray(values)
+    a_all = np.abs(raw)
     single = a_all.ndim == 1
-    a_all = np.atleast_2d(a_all)
+    if single:
+        raw, a_all = raw[None], a_all[None]
     if xs.ndim != 1 or xs.size == 0 or a_all.ndim != 2 or a_all.shape[1] != xs.size:
         raise ParameterError(f"values must have shape (n,) or (rows, n) with n = len(x) = {xs.size}, "
                              f"got {np.shape(values)}")
-    if xs.size > 1 and np.any(np.diff(xs) <= 0):
+    if xs.size > 1 and (xs[1:] <= xs[:-1]).any():
         raise ParameterError("sample positions x must be strictly increasing")
     extrapolate = float(extrapolate)
     if not (math.isfinite(extrapolate) and extrapolate >= 0):
         raise ParameterError(f"extrapolate must be a finite distance ≥ 0, got {extrapolate!r}")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return _find_minima(xs, raw, a_all, single, window, field, kink, extrapolate)
+
+
+def _rows(v, nb: int) -> np.ndarray:
+    """``v`` (a number or an array of one entry per row) as an array (nb,) of floats."""
+    v = np.asarray(v, float)
+    return v if v.shape == (nb,) else np.broadcast_to(v, (nb,))
+
+
+def _find_minima(xs, raw, a_all, single, window, field, kink, extrapolate) -> Minima:
+    """:func:`find_minima` on validated input (``raw`` (rows, n) the samples, ``a_all`` their modulus)."""
     nb, n = a_all.shape
     lo_w, hi_w = (xs[0], xs[-1]) if window is None else window
-    lo_w = np.broadcast_to(np.asarray(lo_w, float), (nb,))
-    hi_w = np.broadcast_to(np.asarray(hi_w, float), (nb,))
-    with np.errstate(invalid="ignore"):
-        lever_max = np.max(a_all, axis=1)
-    inwin = (xs[None, :] >= lo_w[:, None] - _TOL) & (xs[None, :] <= hi_w[:, None] + _TOL)  # (rows, n)
-    count = inwin.sum(axis=1)
-    first = np.argmax(inwin, axis=1)  # first and last sample of each row's window
-    last = n - 1 - np.argmax(inwin[:, ::-1], axis=1)
+    lo_w, hi_w = _rows(lo_w, nb), _rows(hi_w, nb)
+    lever_max = a_all.max(axis=1)
+    # each row's window is one run of samples (x increasing): its first and last sample
+    first = np.searchsorted(xs, lo_w - _TOL)
+    last = np.where(hi_w == hi_w, np.searchsorted(xs, hi_w + _TOL, side="right") - 1, -1)  # NaN: empty
+    count = last - first + 1
+    col = np.arange(n)
+    inwin = (col >= first[:, None]) & (col <= last[:, None])  # (rows, n)
     x_out = np.full(nb, np.nan)
     f_out = np.full(nb, np.nan)
-    kind = np.array(["none"] * nb, dtype=object)
-    good = (lever_max > 0) & np.all(np.isfinite(a_all), axis=1) & (count > 0)
-    with np.errstate(invalid="ignore"):
-        v_win = np.where(inwin, a_all, np.inf)  # samples outside the window never win
-        v_min = np.min(v_win, axis=1)
+    kind = np.full(nb, "none", dtype=object)
+    good = (lever_max > 0) & np.isfinite(a_all).all(axis=1) & (count > 0)
+    v_win = np.where(inwin, a_all, np.inf)  # samples outside the window never win
+    v_min = v_win.min(axis=1)
 
     # sampled local minima strictly inside the window, refined between their neighbours
     inner = np.zeros((nb, n), bool)
     if n >= 3:
-        inner[:, 1:-1] = (a_all[:, 1:-1] < a_all[:, :-2]) & (a_all[:, 1:-1] <= a_all[:, 2:]) & inwin[:, :-2] & inwin[:, 2:]
+        mid = a_all[:, 1:-1]
+        inner[:, 1:-1] = (mid < a_all[:, :-2]) & (mid <= a_all[:, 2:]) & inwin[:, :-2] & inwin[:, 2:]
     if kink is not None:
-        k_arr = np.broadcast_to(np.asarray(kink, float), (nb,))
-        with np.errstate(invalid="ignore"):
-            inner &= ~(np.abs(xs[None, :] - k_arr[:, None]) <= _TOL)
-    rows_i, cols_i = np.nonzero(inner & good[:, None])
+        k_arr = _rows(kink, nb)
+        inner &= ~(np.abs(xs - k_arr[:, None]) <= _TOL)
+    inner &= good[:, None]
+    rows_i, cols_i = np.nonzero(inner)
 
     # a minimum inside the first or last sample interval of the window shows up as an edge
     # minimum of the samples: the slope of |F|² at that edge decides whether it is a boundary
-    has_inner = np.zeros(nb, bool)
-    has_inner[rows_i] = True
+    has_inner = inner.any(axis=1)
     rest = np.nonzero(good & ~has_inner & (count >= 3))[0]
-    edge = np.argmin(v_win[rest], axis=1) if rest.size else np.zeros(0, int)
-    at_first, at_last = edge == first[rest], edge == last[rest]
-    at_edge = at_first | at_last
-    rows_e, left_e = rest[at_edge], at_first[at_edge]
-    lo_e = np.where(left_e, xs[first[rows_e]], xs[np.maximum(last[rows_e] - 1, 0)])
-    hi_e = np.where(left_e, xs[np.minimum(first[rows_e] + 1, n - 1)], xs[last[rows_e]])
-
-    # vertex of the parabola through |F|² at the three edge samples (NaN where it is not convex)
-    trip = np.where(left_e[:, None], first[rows_e, None] + np.arange(3)[None, :],
-                    last[rows_e, None] - 2 + np.arange(3)[None, :])
-    x_e = _vertex(xs[trip], a_all[rows_e[:, None], trip] ** 2)[0]
+    if rest.size:
+        edge = v_win[rest].argmin(axis=1)
+        at_first, at_last = edge == first[rest], edge == last[rest]
+        at_edge = at_first | at_last
+        rows_e, left_e = rest[at_edge], at_first[at_edge]
+    else:
+        rows_e, left_e = rest, np.zeros(0, bool)
+    if rows_e.size:
+        fe, la = first[rows_e], last[rows_e]
+        lo_e = np.where(left_e, xs[fe], xs[np.maximum(la - 1, 0)])
+        hi_e = np.where(left_e, xs[np.minimum(fe + 1, n - 1)], xs[la])
+        # vertex of the parabola through |F|² at the three edge samples (NaN where it is not convex)
+        trip = np.where(left_e, fe, la - 2)[:, None] + _TRIPLE
+        x_e = _vertex(xs[trip], a_all[rows_e[:, None], trip] ** 2)[0]
+        mid_e = np.where(left_e, fe + 1, la - 1)  # the edge interval's inner sample
+    else:
+        lo_e = hi_e = x_e = np.zeros(0)
+        mid_e = rows_e
 
     def parabola_inward():  # without a slope: the vertex lies in the edge interval
         return (x_e > lo_e) & (x_e < hi_e)
@@ -146,29 +166,28 @@ def find_minima(
             _take_smallest(rows_i, xr, fr, x_out, f_out, kind)
         if rows_e.size:
             inward = parabola_inward()
-            if np.any(inward):
+            if inward.any():
                 rr = rows_e[inward]
-                xr, fr = _parabola_min(xs, a_all, rr, np.where(left_e[inward], first[rr] + 1, last[rr] - 1))
+                xr, fr = _parabola_min(xs, a_all, rr, mid_e[inward])
                 _take_edge(rr, xr, fr, lo_e[inward], hi_e[inward], v_min, x_out, f_out, kind)
     elif rows_i.size or rows_e.size:
         # one refinement for every candidate: interior ones between their neighbours, edge ones
-        # inside the edge interval (kept only where |F|² falls into the window there)
+        # inside the edge interval (kept only where |F|² falls into the window there); both
+        # start at the minimum of the local model of the samples
         n_i = rows_i.size
         rows_r = np.concatenate([rows_i, rows_e])
-        raw = np.atleast_2d(np.asarray(values))
-        if n_i:  # start at the minimum of the local model of the samples
-            x_p = _parabola_min(xs, a_all, rows_i, cols_i)[0]
-            x_v = _start(xs, raw, rows_i, cols_i, x_p)
-        lo_r = np.concatenate([xs[cols_i - 1] if n_i else np.zeros(0), lo_e])
-        hi_r = np.concatenate([xs[cols_i + 1] if n_i else np.zeros(0), hi_e])
+        cols_r = np.concatenate([cols_i, mid_e])
         # edge candidates start at that vertex, kept inside the edge interval
         inset = 0.01 * (hi_e - lo_e)
-        x0_e = np.clip(np.where(np.isfinite(x_e), x_e, 0.5 * (lo_e + hi_e)), lo_e + inset, hi_e - inset)
-        x_prior = np.concatenate([x_p if n_i else np.zeros(0), x0_e])  # the cruder |F|² starts
+        e_lo, e_hi = lo_e + inset, hi_e - inset
+        x0_e = np.minimum(np.maximum(np.where(np.isfinite(x_e), x_e, 0.5 * (lo_e + hi_e)), e_lo), e_hi)
+        x_p = _parabola_min(xs, a_all, rows_i, cols_i)[0] if n_i else x0_e[:0]
+        x_prior = np.concatenate([x_p, x0_e])  # the cruder |F|² starts
+        x0 = _start(xs, raw, rows_r, cols_r, x_prior)
         if rows_e.size:
-            x0_e = np.clip(_start(xs, raw, rows_e, np.where(left_e, first[rows_e] + 1, last[rows_e] - 1), x0_e),
-                           lo_e + inset, hi_e - inset)
-        x0 = np.concatenate([x_v if n_i else np.zeros(0), x0_e])
+            x0 = np.concatenate([x0[:n_i], np.minimum(np.maximum(x0[n_i:], e_lo), e_hi)])
+        lo_r = np.concatenate([xs[cols_i - 1], lo_e])
+        hi_r = np.concatenate([xs[cols_i + 1], hi_e])
         edge = np.concatenate([np.zeros(n_i, int), np.where(left_e, -1, 1)])
         xr, fr, g_lo, g_hi = _refine(field(np.concatenate([rows_r] * 3)), x0, lo_r, hi_r, edge, x_prior)
         _take_smallest(rows_i, xr[:n_i], fr[:n_i], x_out, f_out, kind)
@@ -193,16 +212,19 @@ def find_minima(
     return Minima(x_out, f_out, depth, kind)
 
 
+_TRIPLE = np.arange(3)[None, :]
+
+
 def _take_smallest(rows, xr, fr, x_out, f_out, kind) -> None:
     """Keep, per row, the refined interior candidate with the smallest |F|."""
-    for r, xx, ff in zip(rows, xr, fr):
+    for r, xx, ff in zip(rows.tolist(), xr.tolist(), fr.tolist()):
         if kind[r] == "none" or ff < f_out[r]:
             x_out[r], f_out[r], kind[r] = xx, ff, "interior"
 
 
 def _take_edge(rows, xr, fr, lo, hi, v_min, x_out, f_out, kind) -> None:
     """An edge candidate is interior when it lies strictly inside its interval and below every sample."""
-    for r, xx, ff, l_, h_ in zip(rows, xr, fr, lo, hi):
+    for r, xx, ff, l_, h_ in zip(rows.tolist(), xr.tolist(), fr.tolist(), lo.tolist(), hi.tolist()):
         if l_ + _TOL < xx < h_ - _TOL and ff <= v_min[r]:
             x_out[r], f_out[r], kind[r] = xx, ff, "interior"
 
@@ -248,24 +270,37 @@ def _vertex(x3: np.ndarray, y3: np.ndarray):
     return xm, ym, convex
 
 
-def _start(xs, raw, rows, cols, x_start, iters: int = 4):
-    """Start of the refinement: the minimum of |Q| for Q the quadratic through the complex samples
-    cols−1, cols, cols+1 (|F|² of the samples is only good to ~h², a complex F to ~h³), from
-    ``x_start`` and within those samples; ``x_start`` itself for real (modulus) samples."""
+def _start(xs, raw, rows, cols, x_start, iters: int = 2):
+    """Start of the refinement: the minimum of |Q| for Q the cubic through the complex samples
+    cols−1, cols, cols+1 and the next one on the side of ``x_start`` (the other side where there is
+    none; a quadratic without a fourth sample), from ``x_start`` and within samples cols ± 1;
+    ``x_start`` itself for real (modulus) samples. |F|² of the samples is only good to ~h², a
+    complex F to ~h⁴ (sample step h), so one exact evaluation usually finishes the refinement."""
     if not np.iscomplexobj(raw):
         return x_start
-    um, up = xs[cols - 1] - xs[cols], xs[cols + 1] - xs[cols]
+    n = xs.size
+    x_mid = xs[cols]
+    um, up = xs[cols - 1] - x_mid, xs[cols + 1] - x_mid
     fm, f0, fp = raw[rows, cols - 1], raw[rows, cols], raw[rows, cols + 1]
-    sm, sp = (fm - f0) / um, (fp - f0) / up
-    c = (sp - sm) / (up - um)
-    b = sp - c * up
-    u = np.minimum(np.maximum(x_start - xs[cols], um), up)  # (NaN stays NaN: no start there)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for _ in range(iters):  # Newton on Re(Q̄ Q′) = 0, from the |F|² parabola's vertex
-            q, dq = f0 + u * (b + c * u), b + 2 * c * u
-            g, dg = np.real(np.conj(q) * dq), np.abs(dq) ** 2 + 2 * np.real(np.conj(q) * c)
-            u = np.minimum(np.maximum(np.where(dg > 0, u - g / dg, u), um), up)
-    return np.where(np.isfinite(u), xs[cols] + u, x_start)
+    sm = (fm - f0) / um
+    c = ((fp - f0) / up - sm) / (up - um)  # divided differences [0, m, p]
+    # the fourth sample: Q = f0 + sm u + c u (u − um) + d u (u − um)(u − up)
+    if n >= 4:
+        k4 = cols + np.where(x_start > x_mid, 2, -2)
+        k4 = np.where((k4 < 0) | (k4 >= n), 2 * cols - k4, k4)  # the other side where there is none
+        u4 = xs[k4] - x_mid
+        d = (((raw[rows, k4] - f0) / u4 - sm) / (u4 - um) - c) / (u4 - up)
+    else:
+        d = 0.0
+    c, b = c - d * (um + up), sm - c * um + d * (um * up)
+    c2, d3, d6 = 2 * c, 3 * d, 6 * d
+    u = np.minimum(np.maximum(x_start - x_mid, um), up)  # (NaN stays NaN: no start there)
+    for _ in range(iters):  # Newton on Re(Q̄ Q′) = 0, from the |F|² parabola's vertex (good to ~h²)
+        q, dq = f0 + u * (b + u * (c + u * d)), b + u * (c2 + u * d3)
+        qc = q.conj()
+        g, dg = (qc * dq).real, np.abs(dq) ** 2 + (qc * (c2 + u * d6)).real
+        u = np.minimum(np.maximum(np.where(dg > 0, u - g / dg, u), um), up)
+    return np.where(np.isfinite(u), x_mid + u, x_start)
 
 
 def _parabola_min(gx, v, rows, cols):
@@ -320,30 +355,36 @@ def _newton(evaluate3, f, x, lo, hi, edge=None, x_prior=None, iters: int = 40):
 
     def g_and_dg(ff):
         F, dF, d2F = ff[0], ff[1], ff[2]
-        return np.real(np.conj(F) * dF), np.abs(dF) ** 2 + np.real(np.conj(F) * d2F)
+        Fc = F.conj()
+        return (Fc * dF).real, np.abs(dF) ** 2 + (Fc * d2F).real
 
+    # (called inside find_minima's errstate: divisions by zero and NaN are handled below)
     g3, _ = g_and_dg(f)
     glo, ghi = g3[:m], g3[m:2 * m]
     bracketed = (glo < 0) & (ghi > 0)
-    edge = np.zeros(m, int) if edge is None else np.asarray(edge)
-    dropped = ((edge < 0) & ~(glo < 0)) | ((edge > 0) & ~(ghi > 0))
+    if edge is None or not np.any(edge):
+        dropped = np.zeros(m, bool)
+    else:
+        edge = np.asarray(edge)
+        dropped = ((edge < 0) & ~(glo < 0)) | ((edge > 0) & ~(ghi > 0))
     fx = f[:, 2 * m:]
-    prev = np.full(m, np.inf) if x_prior is None else np.nan_to_num(np.abs(x - np.asarray(x_prior, float)))
+    if x_prior is None:
+        prev = np.full(m, np.inf)
+    else:
+        prev = np.abs(x - np.asarray(x_prior, float))
+        prev = np.where(prev == prev, prev, 0.0)  # no prior: NaN → 0
     for _ in range(iters):
         g, dg = g_and_dg(fx)
         lo = np.where(bracketed & (g < 0), x, lo)
         hi = np.where(bracketed & (g > 0), x, hi)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xn = x - g / dg
+        xn = x - g / dg
         bad = ~np.isfinite(xn) | (xn < lo) | (xn > hi) | (dg <= 0)
         xn = np.where(bad, 0.5 * (lo + hi), xn)
         step = np.abs(xn - x)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            last = ~bad & (step < _LAST_STEP) & (step**3 <= _LAST_ERROR * prev**2)
-        if np.all((step < 1e-12) | last | dropped):
+        last = ~bad & (step < _LAST_STEP) & (step**3 <= _LAST_ERROR * prev**2)
+        if ((step < 1e-12) | last | dropped).all():
             a2 = np.abs(fx[0]) ** 2
-            with np.errstate(divide="ignore", invalid="ignore"):
-                model = np.sqrt(np.clip(a2 - g * g / dg, 0.0, a2))
+            model = np.sqrt(np.minimum(np.maximum(a2 - g * g / dg, 0.0), a2))
             return np.where(bad, x, xn), np.where(bad, np.sqrt(a2), model), glo, ghi
         x, prev = xn, step
         fx = evaluate3(np.concatenate([x, x, x]))[:, :m]

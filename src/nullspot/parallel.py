@@ -13,8 +13,6 @@ import os
 import sys
 import threading
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from contextlib import contextmanager
 from typing import Any
 
 from .errors import NullspotError
@@ -30,72 +28,32 @@ def _init_worker(parent_pid: int, blas_threads: int) -> None:
     limit_blas_threads(blas_threads)
 
 
-#: The environment variables OpenBLAS reads for its thread count, in its order of precedence.
-_BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
-#: OpenBLAS's (setter, getter), by the names its builds export (plain; numpy's and scipy's bundled copies).
-_OPENBLAS_NAMES = tuple((f"{p}_set_num_threads{s}", f"{p}_get_num_threads{s}")
-                        for p in ("openblas", "scipy_openblas") for s in ("", "64_"))
-
-
-def _openblas() -> list[tuple[Callable, Callable]]:
-    """(setter, getter) of the thread count of every OpenBLAS copy loaded in this process (found in
-    ``/proc/self/maps``; none elsewhere than Linux)."""
-    try:
-        with open("/proc/self/maps") as maps:
-            paths = {line.split()[-1] for line in maps if "openblas" in line.lower() and ".so" in line}
-    except OSError:  # pragma: no cover - not Linux
-        return []
-    import ctypes
-
-    out = []
-    for path in sorted(paths):
-        try:
-            lib = ctypes.CDLL(path)  # already loaded: the same handle
-        except OSError:  # pragma: no cover
-            continue
-        names = next((pair for pair in _OPENBLAS_NAMES if all(hasattr(lib, n) for n in pair)), None)
-        if names is not None:
-            out.append((getattr(lib, names[0]), getattr(lib, names[1])))
-    return out
-
-
-def _blas_count(n: int) -> int:
-    """``n`` (at least 1), or the count the user chose in :data:`_BLAS_ENV`."""
-    chosen = next((os.environ[v].strip() for v in _BLAS_ENV if os.environ.get(v, "").strip()), "")
-    return int(chosen) if chosen.isdigit() and int(chosen) > 0 else max(1, int(n))
+#: Environment variables that set a BLAS's thread count; one set by the user is left as it is.
+_BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def limit_blas_threads(n: int) -> None:
-    """``n`` threads for OpenBLAS in this process (a pool worker: the machine's CPUs shared among
-    the workers), or the count the user chose in :data:`_BLAS_ENV`.
+    """At most ``n`` threads for the BLAS in this process, unless the user chose a count in the
+    environment (:data:`_BLAS_ENV`). The command line takes one (``nullspot.cli.main``), a pool
+    worker the machine's CPUs shared among the workers.
 
-    OpenBLAS starts one thread per CPU for each matrix product above a small size. With a worker
-    per CPU those threads only oversubscribe the machine, and OpenBLAS's waiting threads spin:
-    measured on 2 cores, the data of all figures took 7.1 s CPU (6.1 s wall) with OpenBLAS's 2
-    threads against 2.2 s with one, in one process (the solver's series products,
-    ``_series.moment_table``/``series_sum``, 10–15× slower). Sets ``OPENBLAS_NUM_THREADS`` for
-    copies loaded later (e.g. scipy's, on its first import) and calls OpenBLAS's own setter in the
-    copies loaded now, which read the environment only when they loaded.
+    OpenBLAS starts one thread per CPU for each matrix product above a small size, and its waiting
+    threads spin. The solver's products are small to medium, so on few cores the threads only
+    compete: on 2 cores the data of all figures took 7.1 s CPU (6.1 s wall) with OpenBLAS's 2
+    threads against 2.2 s with one (the series products ``_series.moment_table``/``series_sum``
+    10–15× slower), ``nullspot operating-points`` 0.46 s CPU against 0.28 s, ``nullspot map``
+    1.9 s wall against 1.5 s. The environment covers libraries loaded later (numpy, on its first
+    import, or scipy's own copy); ``threadpoolctl`` sets the ones already loaded.
     """
-    n = _blas_count(n)
-    os.environ.setdefault(_BLAS_ENV[0], str(n))
-    for setter, _ in _openblas():
-        setter(n)
+    if any(os.environ.get(v) for v in _BLAS_ENV):
+        return
+    n = max(1, int(n))
+    for v in _BLAS_ENV:
+        os.environ[v] = str(n)
+    if "numpy" in sys.modules or "scipy" in sys.modules:  # a BLAS may be loaded already
+        from threadpoolctl import threadpool_limits
 
-
-@contextmanager
-def blas_threads(n: int):
-    """Within the block, the OpenBLAS copies loaded now use ``n`` threads (or the user's count,
-    :func:`limit_blas_threads`); their counts are restored on exit."""
-    libs = _openblas()
-    before = [getter() for _, getter in libs]
-    for setter, _ in libs:
-        setter(_blas_count(n))
-    try:
-        yield
-    finally:
-        for (setter, _), count in zip(libs, before):
-            setter(count)
+        threadpool_limits(limits=n, user_api="blas")
 
 
 def _die_with_parent(parent_pid: int) -> None:
@@ -163,6 +121,8 @@ def run_tasks(
                 for i, t in enumerate(tasks):
                     done(i, func(t))
             else:
+                from concurrent.futures import ProcessPoolExecutor, as_completed
+
                 pool = ProcessPoolExecutor(max_workers=w, mp_context=_pool_context(), initializer=_init_worker,
                                            initargs=(os.getpid(), default_workers() // w))
                 try:

@@ -107,20 +107,20 @@ def tip_mass_lower_bound(probe) -> float:
 
 
 @functools.lru_cache(maxsize=64)
-def _scan_grid(f_lo: float, f_hi: float) -> np.ndarray:
-    """Geometric scan grid from f_lo to f_hi in ≤ 5 % steps (read-only, memoised: it depends on the probe only)."""
+def _scan_grid(f_lo: float, f_hi: float) -> tuple[np.ndarray, np.ndarray]:
+    """Geometric scan grid from f_lo to f_hi in ≤ 5 % steps (Hz) and its angular frequencies (1, n)
+    (read-only, memoised: it depends on the probe only)."""
     grid = np.geomspace(f_lo, f_hi, int(math.log(f_hi / f_lo) / math.log(1.05)) + 2)
-    grid.setflags(write=False)
-    return grid
+    omega = 2 * np.pi * grid[None]
+    for a in (grid, omega):
+        a.setflags(write=False)
+    return grid, omega
 
 
-def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
-    """Undamped eigenfrequencies (Hz) of the first ``n_modes`` modes, shape (batch, n_modes).
-
-    The scan starts well below the lowest mode the lever can have (20× below
-    :func:`tip_mass_lower_bound`, which a contact only raises) and stops above the n-th
-    clamped–clamped mode of the solved span, the stiffest boundary condition a contact can impose.
-    """
+def _brackets(bm: BeamModel, n_modes: int):
+    """The scan of :func:`eigenfrequencies`: (f_lo, [(mode, rows, lo, hi, det(lo), det(hi)), …]) with
+    the brackets (Hz) of the first ``n_modes`` sign changes of the undamped determinant, per mode
+    the batch rows that have one."""
     if not 1 <= n_modes <= len(_BETA_CC):
         raise ParameterError(f"n_modes must be in 1..{len(_BETA_CC)}, got {n_modes!r}")
     nb = bm.batch_size
@@ -130,21 +130,35 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     f_hi = min(f_hi, 0.999 * bm.max_frequency(damped=False))
     f_lo = 0.05 * tip_mass_lower_bound(bm.probe)
     # 5 % steps: contact modes of a cantilever are never that close (f2/f1 > 2.5)
-    grid = _scan_grid(f_lo, f_hi)
+    grid, omega = _scan_grid(f_lo, f_hi)
     # the analytic determinant: its sign is that of the scaled one (a positive factor apart)
-    det = bm.determinant(2 * np.pi * np.broadcast_to(grid, (nb, grid.size)), analytic=True, damped=False).real
+    det = bm.determinant(omega if nb == 1 else np.broadcast_to(omega, (nb, grid.size)), analytic=True,
+                         damped=False).real
     sgn = np.sign(det)
     change = sgn[:, 1:] * sgn[:, :-1] < 0
-    out = np.full((nb, n_modes), np.nan)
-    brackets = []  # (mode, rows, lo, hi, det(lo), det(hi))
+    brackets = []
+    count = change.sum(axis=1)
     for m in range(n_modes):
-        has = change.sum(axis=1) > m
-        if not np.any(has):
+        has = count > m
+        if not has.any():
             continue
-        idx = np.argmax(np.cumsum(change, axis=1) > m, axis=1)
+        idx = np.argmax(change if m == 0 else np.cumsum(change, axis=1) > m, axis=1)
         rows = np.nonzero(has)[0]
         i = idx[rows]
         brackets.append((m, rows, grid[i], grid[i + 1], det[rows, i], det[rows, i + 1]))
+    return f_lo, brackets
+
+
+def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
+    """Undamped eigenfrequencies (Hz) of the first ``n_modes`` modes, shape (batch, n_modes).
+
+    The scan starts well below the lowest mode the lever can have (20× below
+    :func:`tip_mass_lower_bound`, which a contact only raises) and stops above the n-th
+    clamped–clamped mode of the solved span, the stiffest boundary condition a contact can impose.
+    """
+    nb = bm.batch_size
+    f_lo, brackets = _brackets(bm, n_modes)
+    out = np.full((nb, n_modes), np.nan)
     if not brackets:
         return out
     # every bracket of every mode in one evaluation: the analytic determinant (entire in ω, real
@@ -153,14 +167,15 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
     hi = np.full((nb, n_modes), f_lo * (1 + 1e-3))
     for m, rows, a, b, _, _ in brackets:
         lo[rows, m], hi[rows, m] = a, b
-    nodes = lo[..., None] + (hi - lo)[..., None] * (1 + _CHEB_NODES) / 2  # (nb, n_modes, K)
+    half = (hi - lo) / 2
+    nodes = lo[..., None] + half[..., None] * (1 + _CHEB_NODES)  # (nb, n_modes, K)
     vals = bm.determinant(2 * np.pi * nodes.reshape(nb, -1), analytic=True, damped=False).real.reshape(nodes.shape)
     root, ok = _chebyshev_root(vals)
-    f_root = lo + (hi - lo) * (1 + root) / 2
+    f_root = lo + half * (1 + root)
     for m, rows, a, b, da, db in brackets:
         out[rows, m] = f_root[rows, m]
         bad = ~ok[rows, m]
-        if np.any(bad):  # the interpolant does not resolve the determinant: bracketed iteration
+        if bad.any():  # the interpolant does not resolve the determinant: bracketed iteration
             sub = bm.undamped().subset(rows[bad])
 
             def fun(f, sub=sub):
@@ -168,6 +183,47 @@ def eigenfrequencies(bm: BeamModel, n_modes: int = 1) -> np.ndarray:
 
             out[rows[bad], m] = _illinois(fun, a[bad], b[bad], da[bad], db[bad])
     return out
+
+
+#: Which of the six points of a joint parabola step (:func:`_mode_roots`) are damped.
+_JOINT_DAMPED = np.array([False, False, False, True, True, True])
+
+
+def _mode_roots(bm: BeamModel, mode: int, maxiter: int = 60) -> tuple[np.ndarray, np.ndarray]:
+    """Undamped eigenfrequency (Hz, (batch,)) and damped eigenfrequency ω*/2π (complex Hz) of contact
+    ``mode`` (1-based) for every batch entry; NaN where the scan finds no bracket.
+
+    Both roots by the parabola steps of :func:`complex_eigenfrequency`, started at the chord root of
+    the scan's bracket, the undamped and the damped determinant at their three points each in one
+    evaluation per step. The undamped iterate is real (the real part of its step) and must stay in the
+    bracket; a row where it leaves takes :func:`eigenfrequencies` (Chebyshev interpolant) instead.
+    """
+    nb = bm.batch_size
+    _, brackets = _brackets(bm, mode)
+    lo, hi, chord = (np.full(nb, np.nan) for _ in range(3))
+    for m, rows, a, b, da, db in brackets:
+        if m == mode - 1:
+            lo[rows], hi[rows] = 2 * np.pi * a, 2 * np.pi * b
+            chord[rows] = 2 * np.pi * (a - da * (b - a) / (db - da))
+    w = np.stack([chord, chord], axis=1) + 0j  # (undamped, damped) iterates, rad/s
+    active = np.isfinite(w)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for _ in range(maxiter):
+            h = 1e-4 * np.abs(w)
+            d = bm.determinant((w[..., None] + h[..., None] * _PARABOLA).reshape(nb, 6), analytic=True,
+                               damped=_JOINT_DAMPED).reshape(nb, 2, 3)
+            step = _parabola_step(d, h, active)
+            step[:, 0] = step[:, 0].real
+            w = w + step
+            out = ~((w[:, 0].real >= lo) & (w[:, 0].real <= hi))  # (NaN: no bracket, or lost)
+            active[:, 0] &= ~out
+            if ((np.abs(step) <= 1e-7 * np.abs(w)) | ~active).all():
+                break
+    fu, fstar = w[:, 0].real / (2 * np.pi), w[:, 1] / (2 * np.pi)
+    lost = np.nonzero(np.isfinite(chord) & ~active[:, 0])[0]
+    if lost.size:
+        fu[lost] = eigenfrequencies(bm if nb == 1 else bm.subset(lost), mode)[:, mode - 1]
+    return np.where(np.isfinite(chord), fu, np.nan), fstar
 
 
 #: Chebyshev nodes on [−1, 1] used to interpolate a determinant or a response across a bracket.
@@ -185,13 +241,21 @@ _TAYLOR = 6
 
 @functools.cache
 def _fine_tables() -> tuple[np.ndarray, np.ndarray]:
-    """d^k T_j/dt^k / k! on the fine grid, shape (_TAYLOR, N, K), and the values' matrix (K, N).
+    """The Taylor table (N, K, 3·_TAYLOR) and the values' matrix (K, N) of the fine grid.
 
-    Built on first use (not at import: start-up time matters)."""
+    Row j of the Taylor table maps Chebyshev coefficients c (K) to the coefficients of the
+    interpolant's Taylor polynomial about the fine-grid point j and of its first two derivatives:
+    column d·_TAYLOR + m holds (m + d)!/m! · d^(m+d) T_k/dt^(m+d) / (m + d)! (zero for m + d ≥ _TAYLOR),
+    the coefficient of τ^m in d^d/dτ^d Σ_k c_k T_k(t_j + τ). Built on first use (not at import:
+    start-up time matters)."""
     cheb = np.polynomial.chebyshev
     deriv = np.stack([cheb.chebval(_FINE, cheb.chebder(np.eye(_CHEB_N), k, axis=0)).T / math.factorial(k)
-                      for k in range(_TAYLOR)])
-    return deriv, np.ascontiguousarray(deriv[0].T)
+                      for k in range(_TAYLOR)])  # (_TAYLOR, N, K): d^k T/dt^k / k!
+    shifted = np.zeros((_FINE.size, _CHEB_N, 3, _TAYLOR))
+    for d in range(3):
+        for m in range(_TAYLOR - d):
+            shifted[:, :, d, m] = deriv[m + d] * (math.factorial(m + d) / math.factorial(m))
+    return shifted.reshape(_FINE.size, _CHEB_N, 3 * _TAYLOR), np.ascontiguousarray(deriv[0].T)
 
 
 def _on_fine_grid(c: np.ndarray) -> np.ndarray:
@@ -206,27 +270,26 @@ def _chebyshev_fit(vals: np.ndarray):
     """Chebyshev coefficients (…, K) of the interpolant through values at :data:`_CHEB_NODES`, and
     whether it resolves them (the last two coefficients below :data:`_CHEB_TAIL` of the largest)."""
     c = vals @ _CHEB_FIT.T
-    scale = np.max(np.abs(c), axis=-1)
-    ok = np.all(np.isfinite(c), axis=-1) & (np.max(np.abs(c[..., -2:]), axis=-1) <= _CHEB_TAIL * scale)
+    mag = np.abs(c)
+    scale = mag.max(axis=-1)  # NaN where a coefficient is NaN: not resolved
+    ok = np.isfinite(scale) & (mag[..., -2:].max(axis=-1) <= _CHEB_TAIL * scale)
     return c, ok
 
 
 def _taylor(c: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """Taylor coefficients (…, _TAYLOR) of the interpolant with coefficients ``c`` (…, K) about the
-    fine-grid points ``j`` (…): valid within a fine-grid step."""
-    return np.einsum("...k,t...k->...t", c, _fine_tables()[0][:, j])
+    """Taylor coefficients (…, 3, _TAYLOR) of the interpolant with coefficients ``c`` (…, K) and of its
+    first two derivatives about the fine-grid points ``j`` (…): valid within a fine-grid step."""
+    return (c[..., None, :] @ _fine_tables()[0][j])[..., 0, :].reshape(j.shape + (3, _TAYLOR))
 
 
-def _horner(a: np.ndarray, tau: np.ndarray, derivatives: int = 2):
-    """P, P′ (and P″ for ``derivatives`` = 2) of the polynomial Σ a[..., k] τ^k at τ."""
-    top = a.shape[-1] - 1
-    p, dp, d2p = a[..., top], 0.0, 0.0
-    for k in range(top - 1, -1, -1):
-        if derivatives > 1:
-            d2p = d2p * tau + 2 * dp
-        dp = dp * tau + p
-        p = p * tau + a[..., k]
-    return (p, dp, d2p) if derivatives > 1 else (p, dp)
+_POWERS = np.arange(float(_TAYLOR))
+#: A Newton step on an interpolant (in units of half its interval) below this is the last one.
+_LAST_TAU = 1e-9
+
+
+def _poly(a: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """The polynomials Σ_m a[..., d, m] τ^m at τ (…), shape (…, d): with a from :func:`_taylor`, P, P′, P″."""
+    return (a @ (tau[..., None] ** _POWERS)[..., None])[..., 0]
 
 
 def _clamp(v: np.ndarray, lo, hi) -> np.ndarray:
@@ -239,25 +302,28 @@ def _chebyshev_root(vals: np.ndarray, iters: int = 8):
     which change sign across the interval; and whether the interpolant is trusted there.
 
     The first sign change on the fine grid brackets the root; Newton on the interpolant's Taylor
-    polynomial about the bracket's left point, from the chord's root, kept inside the bracket.
+    polynomial about the bracket's left point, from the chord's root, kept inside the bracket. It
+    stops after a step below :data:`_LAST_TAU`: Newton converges quadratically, so the error left
+    is ~ |P″/P′| · step² ≲ 1e-16 of the interval.
     """
     c, ok = _chebyshev_fit(vals)
-    fine = _on_fine_grid(c)
+    fine = c @ _fine_tables()[1]
     sign = np.sign(fine)
     ok &= sign[..., 0] * sign[..., -1] < 0
     j = np.argmax(sign[..., 1:] * sign[..., :-1] <= 0, axis=-1)
     step = _FINE[1] - _FINE[0]
-    f_lo = np.take_along_axis(fine, j[..., None], -1)[..., 0]
-    f_hi = np.take_along_axis(fine, j[..., None] + 1, -1)[..., 0]
-    a = _taylor(c, j)
+    flat = fine.reshape(-1, _FINE.size)
+    rows, jf = np.arange(flat.shape[0]), j.ravel()
+    f_lo, f_hi = flat[rows, jf].reshape(j.shape), flat[rows, jf + 1].reshape(j.shape)
+    a = _taylor(c, j)[..., :2, :]
     with np.errstate(divide="ignore", invalid="ignore"):
         tau = _clamp(step * f_lo / (f_lo - f_hi), 0.0, step)
         for _ in range(iters):
-            p, dp = _horner(a, tau, 1)
-            tn = _clamp(tau - p / dp, 0.0, step)
-            done = np.abs(tn - tau) <= 1e-14
+            p = _poly(a, tau)
+            tn = _clamp(tau - p[..., 0] / p[..., 1], 0.0, step)
+            done = np.abs(tn - tau) <= _LAST_TAU
             tau = tn
-            if np.all(done):
+            if done.all():
                 break
     return _FINE[j] + tau, ok
 
@@ -278,21 +344,29 @@ def complex_eigenfrequency(bm: BeamModel, f_start: np.ndarray, maxiter: int = 60
     """
     w = 2 * np.pi * np.asarray(f_start, complex)
     active = np.isfinite(w)
-    for _ in range(maxiter):
-        h = 1e-4 * np.abs(w)
-        d = bm.determinant(w[..., None] + h[..., None] * _PARABOLA, analytic=True)
-        dm, d0, dp = d[..., 0], d[..., 1], d[..., 2]
-        d1 = (dp - dm) / (2 * h)
-        d2 = (dp - 2 * d0 + dm) / (2 * h * h)
-        root = np.sqrt(d1 * d1 - 4 * d0 * d2)
-        den = np.where(np.abs(d1 + root) >= np.abs(d1 - root), d1 + root, d1 - root)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            step = -2 * d0 / den
-        step = np.where(active & np.isfinite(step), step, 0)  # den = 0: no step
-        w = w + step
-        if np.all(np.abs(step) <= 1e-7 * np.abs(w)):
-            break
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for _ in range(maxiter):
+            h = 1e-4 * np.abs(w)
+            step = _parabola_step(bm.determinant(w[..., None] + h[..., None] * _PARABOLA, analytic=True), h, active)
+            w = w + step
+            if (np.abs(step) <= 1e-7 * np.abs(w)).all():
+                break
     return w / (2 * np.pi)
+
+
+def _parabola_step(d: np.ndarray, h: np.ndarray, active: np.ndarray) -> np.ndarray:
+    """The step from ω to the nearer root of the parabola through D at ω − h, ω, ω + h (``d`` (…, 3));
+    0 where not ``active`` or undefined.
+
+    step = −2 d0/(d1 ± √(d1² − 4 d0 d2)) with d1 = (dp − dm)/2h and d2 = (dp − 2 d0 + dm)/2h², i.e.
+    −4h d0/(e1 ± √(e1² − 8 d0 e2)) with e1 = dp − dm, e2 = dp − 2 d0 + dm, the sign giving the larger
+    denominator."""
+    dm, d0, dp = d[..., 0], d[..., 1], d[..., 2]
+    e1 = dp - dm
+    root = np.sqrt(e1 * e1 - 8 * d0 * (dp - 2 * d0 + dm))
+    den = np.where((e1 * root.conj()).real >= 0, e1 + root, e1 - root)  # the larger |e1 ± root|
+    step = -4 * h * d0 / den
+    return np.where(active & np.isfinite(step), step, 0)  # den = 0: no step
 
 
 _PARABOLA = np.array([-1.0, 0.0, 1.0])
@@ -329,42 +403,46 @@ def damped_peak(bm: BeamModel, f_center: np.ndarray, half_width: np.ndarray, pol
     """
     fc = np.asarray(f_center, float)
     hw = np.asarray(half_width, float)
-    pole = np.asarray(pole_hz, complex)[:, None]
+    pole = np.asarray(pole_hz, complex)
     has_pole = np.isfinite(pole)  # NaN: no pole to remove
-
-    def factor(f):
-        return np.where(has_pole, f - np.where(has_pole, pole, 0), 1.0)
-
-    nodes = (fc - hw)[:, None] + hw[:, None] * (1 + _CHEB_NODES)[None, :]
+    pole = np.where(has_pole, pole, 0.0)
+    nodes = (fc - hw)[:, None] + hw[:, None] * (1 + _CHEB_NODES)
     z = bm.fields(2 * np.pi * nodes if bm.batch_size > 1 else 2 * np.pi * nodes[0], np.array([float(x_over_l)]),
                   np.asarray(amplitudes, float)[None], (0,))[0][..., 0, 0].reshape(nodes.shape)
-    c, ok = _chebyshev_fit(z * factor(nodes))
+    c, ok = _chebyshev_fit(z * np.where(has_pole[:, None], nodes - pole[:, None], 1.0))
 
-    # the maximum of A = |P|²/|u|² (P the interpolant of z·u, u = f − f* = u0 + hw t): first on
-    # the fine grid, then Newton on A′ ∝ Re(P̄ P′)|u|² − |P|² u1 Re u on P's Taylor polynomial
+    # the maximum of A = |P|²/|u|² (P the interpolant of z·u, u = f − f* = u0 + u1 t, u1 real, so
+    # Im u constant): first on the fine grid, then Newton on A′ ∝ Re(P̄ P′)|u|² − |P|² u1 Re u on
+    # P's Taylor polynomial
     values = _fine_tables()[1]
     p_re, p_im = c.real @ values, c.imag @ values
-    u_re = (fc - np.where(has_pole[:, 0], pole[:, 0].real, 0.0))[:, None] + hw[:, None] * _FINE  # Re(f − f*)
-    u2 = np.where(has_pole, u_re * u_re + np.where(has_pole, pole.imag, 0.0) ** 2, 1.0)  # |f − f*|²
-    fine = (p_re * p_re + p_im * p_im) / u2
+    u_im2 = np.where(has_pole, pole.imag ** 2, 1.0)[:, None]  # (Im u)², 1 without a pole (u = 1)
+    u1 = np.where(has_pole, hw, 0.0)
+    u_re = np.where(has_pole, fc - pole.real, 0.0)[:, None] + u1[:, None] * _FINE  # Re(f − f*)
+    fine = (p_re * p_re + p_im * p_im) / (u_re * u_re + u_im2)
     j_max = np.argmax(np.fmax(fine, -1.0), axis=-1)  # NaN never wins
-    j = np.clip(j_max, 1, _FINE.size - 2)
-    u0 = factor((fc + hw * _FINE[j])[:, None])[:, 0]
-    u1 = np.where(has_pole[:, 0], hw, 0.0)
+    j = np.minimum(np.maximum(j_max, 1), _FINE.size - 2)
+    rows = np.arange(j.size)
+    u0, u_im2 = u_re[rows, j], u_im2[:, 0]
     a = _taylor(c, j)
     step = _FINE[1] - _FINE[0]
-    tau = np.zeros(fc.shape)
+    # from the vertex of the parabola through the fine grid's A at j − 1, j, j + 1 (within the step)
+    am, a0, ap = fine[rows, j - 1], fine[rows, j], fine[rows, j + 1]
+    curv = am - 2 * a0 + ap
+    tau = np.where(curv < 0, _clamp(0.5 * step * (am - ap) / np.where(curv < 0, curv, -1.0), -step, step), 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         for _ in range(8):
-            p, dp, d2p = _horner(a, tau)
-            u = u0 + u1 * tau
-            au2, ap2 = np.abs(u) ** 2, np.abs(p) ** 2
-            n0 = np.real(np.conj(p) * dp) * au2 - ap2 * u1 * u.real
-            n1 = (np.abs(dp) ** 2 + np.real(np.conj(p) * d2p)) * au2 - ap2 * u1 * u1
+            pd = _poly(a, tau)
+            p, dp, d2p = pd[:, 0], pd[:, 1], pd[:, 2]
+            ur = u0 + u1 * tau
+            au2, ap2 = ur * ur + u_im2, np.abs(p) ** 2
+            pc = p.conj()
+            n0 = (pc * dp).real * au2 - ap2 * u1 * ur
+            n1 = (np.abs(dp) ** 2 + (pc * d2p).real) * au2 - ap2 * u1 * u1
             tn = np.where(n1 < 0, _clamp(tau - n0 / n1, -step, step), tau)  # a maximum only
-            done = np.abs(tn - tau) <= 1e-14
+            done = np.abs(tn - tau) <= _LAST_TAU  # (quadratic convergence: ~step² left)
             tau = tn
-            if np.all(done):
+            if done.all():
                 break
     # a maximum on the window's edge (the peak lies outside it, e.g. Q near 1/√2) stays there
     out = fc + hw * np.where(j_max == j, _FINE[j] + tau, _FINE[j_max])
@@ -385,24 +463,23 @@ def resonances(bm: BeamModel, x_over_l: float = 0.5, mode: int = 1) -> list[Reso
     The peak is searched in |z(x_over_l)| under piezo drive; for mode 2 at mid-lever (a node of
     the second mode is close by) pass another position, e.g. 0.3.
     """
-    if not np.any(np.broadcast_to(bm.k1, (bm.batch_size,)) > 0) and not np.any(bm.c1 > 0):
+    if not ((bm.k1 > 0).any() or (bm.c1 > 0).any()):
         raise ResonanceNotFoundError(
             "the piezo drive couples through the normal contact (k1, c1); with k1 = c1 = 0 there is "
             "no contact resonance to find"
         )
     if mode not in (1, 2, 3):
         raise ParameterError(f"mode must be 1, 2 or 3, got {mode!r}")
-    fu = eigenfrequencies(bm, mode)[:, mode - 1]
-    if np.any(~np.isfinite(fu)):
+    fu, fstar = _mode_roots(bm, mode)
+    if not np.isfinite(fu).all():
         raise ResonanceNotFoundError(f"could not bracket contact mode {mode}")
-    fstar = complex_eigenfrequency(bm, fu)
     q = quality_factor(fstar)
     ok = np.isfinite(fstar) & (np.abs(fstar.real - fu) < 0.5 * fu)
     fr = np.where(ok, fstar.real, fu)
-    hw = np.where(np.isfinite(q) & ok, np.minimum(4 * fr / (2 * np.where(np.isfinite(q), q, 1)), 0.4 * fr),
-                  1e-6 * fr)
+    q_ok = np.isfinite(q)
+    hw = np.where(q_ok & ok, np.minimum(4 * fr / (2 * np.where(q_ok, q, 1)), 0.4 * fr), 1e-6 * fr)
     fcr = damped_peak(bm, fr, hw, np.where(ok, fstar, np.nan), x_over_l)
     no_peak = q < MIN_PEAK_Q
     fcr = np.where(no_peak, np.nan, fcr)
-    return [Resonance(float(a), float(b), float(c), complex(d), NO_PEAK_NOTE if e else "")
-            for a, b, c, d, e in zip(fcr, fu, q, fstar, no_peak)]
+    return [Resonance(a, b, c, d, NO_PEAK_NOTE if e else "")
+            for a, b, c, d, e in zip(fcr.tolist(), fu.tolist(), q.tolist(), fstar.tolist(), no_peak.tolist())]

@@ -126,8 +126,9 @@ def _load_moments(bm: "BeamModel", segment: int, xs: np.ndarray, m_max: int) -> 
     return tab
 
 
-#: The load's particular solutions at x_c and the free end as λ-series (BeamModel._load_matrix), per geometry.
-_LOAD_MATRICES: dict = {}
+#: What a :class:`BeamModel` takes from its probe, model and overhang width alone (layout, scales, the
+#: load and its particular solutions at x_c and the free end as λ-series), per geometry (BeamModel._geometry).
+_GEOMETRY: dict = {}
 _TABLES: "OrderedDict[tuple, _FewTable]" = OrderedDict()
 #: :class:`_ContactPlan` and :class:`_FewPlan` per geometry (and positions, orders, drives), shared by all contacts.
 _PLANS: dict = {}
@@ -177,19 +178,13 @@ class BeamModel:
         self.probe = probe
         self.contact = contact
         self.model = model
-        self.layout = Layout.for_model(model, probe)
+        width_ratio = float(overhang_width_ratio)
+        geometry = _GEOMETRY.get((probe, model, width_ratio))
+        if geometry is None:
+            geometry = self._geometry(probe, model, width_ratio)
+        self.__dict__.update(geometry)
         self.tip_model = effective_tip_model(model, contact)
-        L = probe.length
-        ei = probe.flexural_rigidity
-        self.stiffness_unit = ei / L**3  # N/m
-        self._per_length = (L ** np.arange(4.0))[:, None]  # L^j: d^j/dx^j (SI) → d^j/d(x/L)^j
-        self.lam_scale = probe.lever_mass * L**3 / ei  # λ = lam_scale (ω² − i g ω)
-        self.g = probe.air_damping
-        self.h = probe.tip_height / L
         self.theta = probe.tilt + contact.sample_slope
-        self.tip_mass_ratio = probe.tip_mass / probe.lever_mass
-        self.force_unit = L**3 / ei  # metres of deflection per newton, in scaled equations
-        self.overhang_width_ratio = float(overhang_width_ratio)
 
         def arr(field, v, default):  # batch overrides pass the same validation as Contact
             return np.asarray(default if v is None else check_contact_value(field, v), float)
@@ -198,13 +193,32 @@ class BeamModel:
         self.k2 = arr("lateral_stiffness", lateral_stiffness, contact.k2)
         self.c1 = arr("normal_damping", normal_damping, contact.normal_damping)
         self.c2 = arr("lateral_damping", lateral_damping, contact.lateral_damping)
+        ndim = (self.k1.ndim, self.k2.ndim, self.c1.ndim, self.c2.ndim)
+        self._one_contact = max(ndim) == 0
+        self._flat_batch = max(ndim) <= 1
+
+    def _geometry(self, probe: Probe, model: str, width_ratio: float) -> dict:
+        """The attributes that depend on the probe, the model and the overhang's width only (not the
+        contact), set on ``self`` and memoised in :data:`_GEOMETRY`: every stiffness or
+        operating-point search builds a new :class:`BeamModel` per contact."""
+        self.layout = Layout.for_model(model, probe)
+        L = probe.length
+        ei = probe.flexural_rigidity
+        self.stiffness_unit = ei / L**3  # N/m
+        self._per_length = (L ** np.arange(4.0))[:, None]  # L^j: d^j/dx^j (SI) → d^j/d(x/L)^j
+        self._per_length.setflags(write=False)
+        self.lam_scale = probe.lever_mass * L**3 / ei  # λ = lam_scale (ω² − i g ω)
+        self.g = probe.air_damping
+        self.h = probe.tip_height / L
+        self.tip_mass_ratio = probe.tip_mass / probe.lever_mass
+        self.force_unit = L**3 / ei  # metres of deflection per newton, in scaled equations
+        self.overhang_width_ratio = width_ratio
 
         # distributed electrostatic load (Eq. S4) per unit εr·V_AC·ΔV, scaled: f̂ = q L⁴/EI (metres per V²)
         xc_load = (self.layout.contact if model != "m1" else 1.0) * L
         x_end = L if model != "m2" else xc_load
         self.min_gap = float(np.min(probe.gap(np.array([0.0, x_end]), xc_load)))
         load_scale = L**4 / ei
-        width_ratio = self.overhang_width_ratio
 
         def load1(x):  # segment 1, x in units of L
             return load_scale * electrostatic_line_load(probe, x * L, xc_load)
@@ -216,26 +230,26 @@ class BeamModel:
             return load_scale * electrostatic_line_load(probe, x * L, xc_load, width)
 
         self._load1, self._load2, self._load_at = load1, load2, load_at
-        self._one_contact = all(np.ndim(a) == 0 for a in (self.k1, self.k2, self.c1, self.c2))
-        self._flat_batch = all(np.ndim(a) <= 1 for a in (self.k1, self.k2, self.c1, self.c2))
         self.n_max = ser.n_terms(ser.MAX_ALPHA_L)
         # the load's particular solutions at x_c (j = 0..3) and at the free end (j = 2, 3) are
         # Σ_k λ^k B[k, col]: one small matrix product per call (None without a load)
         self._load_matrix = None
         if self.min_gap >= MIN_GAP:
-            key = (probe, model, self.overhang_width_ratio)
-            self._load_matrix = _LOAD_MATRICES.get(key)
-            if self._load_matrix is None:
-                m_max = 4 * self.n_max + 3
-                mom_c = ser.pad_table(_load_moments(self, 1, np.array([self.layout.contact]), m_max))
-                mom_d = ser.pad_table(_load_moments(self, 2, np.array([self.layout.overhang]), m_max))
-                cols = [(mom_c, j) for j in range(4)] + [(mom_d, j) for j in (2, 3)]
-                mat = np.stack([ser.series_rows(tab, 3, j, self.n_max)[:, 0] for tab, j in cols], axis=1)
-                mat.setflags(write=False)
-                with _MOMENTS_LOCK:
-                    if len(_LOAD_MATRICES) >= _MOMENTS_MAX:
-                        _LOAD_MATRICES.clear()
-                    self._load_matrix = _LOAD_MATRICES[key] = mat
+            m_max = 4 * self.n_max + 3
+            mom_c = ser.pad_table(_load_moments(self, 1, np.array([self.layout.contact]), m_max))
+            mom_d = ser.pad_table(_load_moments(self, 2, np.array([self.layout.overhang]), m_max))
+            cols = [(mom_c, j) for j in range(4)] + [(mom_d, j) for j in (2, 3)]
+            mat = np.stack([ser.series_rows(tab, 3, j, self.n_max)[:, 0] for tab, j in cols], axis=1)
+            mat.setflags(write=False)
+            self._load_matrix = mat
+        names = ("layout", "stiffness_unit", "_per_length", "lam_scale", "g", "h", "tip_mass_ratio", "force_unit",
+                 "overhang_width_ratio", "min_gap", "_load1", "_load2", "_load_at", "n_max", "_load_matrix")
+        geometry = {name: self.__dict__[name] for name in names}
+        with _MOMENTS_LOCK:
+            if len(_GEOMETRY) >= _MOMENTS_MAX:
+                _GEOMETRY.clear()
+            _GEOMETRY[(probe, model, width_ratio)] = geometry
+        return geometry
 
     # -- batches -----------------------------------------------------------------------------
     @property
@@ -469,7 +483,8 @@ class BeamModel:
         (undamped) problems real with a sign change at each simple eigenfrequency. With
         ``analytic=True`` the positive factor is removed so the result is analytic in complex ω
         (for complex-eigenvalue iteration). ``damped=False``: that of :meth:`undamped` (without
-        building it). Evaluated by :meth:`_determinant`.
+        building it); a boolean array (broadcasting with ``omega``) chooses per entry, so damped and
+        undamped values come from one evaluation. Evaluated by :meth:`_determinant`.
         """
         return self._determinant(omega, analytic, damped)
 
@@ -519,26 +534,39 @@ class BeamModel:
         """
         omega = np.asarray(omega)
         cp = self._contact_plan()
+        mixed = not isinstance(damped, (bool, np.bool_))  # damped per entry
         if cp.kind == "general" or not self._flat_batch or omega.size == 0:
+            if mixed:
+                return np.where(damped, self._determinant(omega, analytic, True),
+                                self._determinant(omega, analytic, False))
             bm = self if damped else self.undamped()
             system = bm.assemble(omega)
             d = np.linalg.det(system.matrix)
             return d * system.row_scale if analytic else d
-        g = self.g if damped else 0.0
         if self._one_contact:
             sh = omega.shape
+            if mixed and np.shape(damped) != sh[len(sh) - np.ndim(damped):]:  # (a mask along ω's last axes: ω's shape)
+                sh = np.broadcast_shapes(sh, np.shape(damped))
             k_re, k_im = self._springs()
-            if not damped:
-                k_im = 0.0
         else:
             ks = [self._batch(np.asarray(a, float), omega) for a in (self.k1, self.k2, self.c1, self.c2)]
-            sh = np.broadcast_shapes(omega.shape, *(k.shape for k in ks))
+            sh = np.broadcast_shapes(omega.shape, *(k.shape for k in ks), *((np.shape(damped),) if mixed else ()))
             su = self.stiffness_unit
             k_re = np.stack([np.broadcast_to(k, sh).ravel() for k in ks[0:2]]) / su
-            k_im = np.stack([np.broadcast_to(k, sh).ravel() for k in ks[2:4]]) / su if damped else 0.0
+            k_im = np.stack([np.broadcast_to(k, sh).ravel() for k in ks[2:4]]) / su
         om = (omega if omega.shape == sh else np.broadcast_to(omega, sh)).ravel()
         n = om.size
-        lam = self.lam_scale * (om * om - 1j * g * om)
+        g = self.g
+        if mixed:  # the undamped entries without air damping and dashpots
+            on = np.empty(sh)
+            on[...] = damped
+            on = on.ravel()
+            lam = self.lam_scale * (om * om - 1j * g * (om * on))
+            k_im = k_im * on
+        else:
+            if not damped:
+                g, k_im = 0.0, 0.0
+            lam = self.lam_scale * (om * om - 1j * g * om)
         w_max = float(np.abs(om).max())  # |λ| ≤ m L³/EI |ω| (|ω| + g): a bound on |α|L for the terms
         s_max = (self.lam_scale * w_max * (w_max + g)) ** 0.25 if math.isfinite(w_max) else ser.MAX_ALPHA_L
         if cp.det_table is None:
@@ -550,15 +578,19 @@ class BeamModel:
         m0 = cp.pr @ w[:, 2:4] + cp.kq(om, lam, k_re, k_im) @ phi
         if tab_d.shape[1]:  # Laplace expansion along the contact rows: Σ ± minor(top) · complementary minor(bottom)
             gm = (pw[:, :tab_d.shape[0]] @ tab_d).reshape(n, 2, 4)  # z″, z‴ of S₁..S₄ at the overhang's end
-            top = np.concatenate([m0, np.broadcast_to(-cp.pr, (n, 2, 2))], axis=2)  # [M₀, −P R]
-            bottom = np.concatenate([gm[:, :, 0:2] @ phi, gm[:, :, 2:4]], axis=2)  # [G₂₁ Φ, G₂₂]
-            det = np.sum((_wedge(top).reshape(n, 16) @ _LEVI_CIVITA) * _wedge(bottom).reshape(n, 16), axis=1)
+            top = np.empty((n, 2, 4), complex)  # [M₀, −P R]
+            top[:, :, 0:2] = m0
+            top[:, :, 2:4] = cp.neg_pr
+            bottom = np.empty((n, 2, 4), complex)  # [G₂₁ Φ, G₂₂]
+            np.matmul(gm[:, :, 0:2], phi, out=bottom[:, :, 0:2])
+            bottom[:, :, 2:4] = gm[:, :, 2:4]
+            det = ((_wedge(top).reshape(n, 16) @ _LEVI_CIVITA) * _wedge(bottom).reshape(n, 16)).sum(axis=1)
         else:  # m1, m2: the free-end rows are z″⁺ = z‴⁺ = 0
             top, bottom = m0, None
             det = m0[:, 0, 0] * m0[:, 1, 1] - m0[:, 0, 1] * m0[:, 1, 0]
         if not analytic:  # divided by the row maxima of the 4×4 system
             if bottom is None:
-                top = np.concatenate([m0, np.broadcast_to(-cp.pr, (n, 2, 2))], axis=2)
+                top = np.concatenate([m0, np.broadcast_to(cp.neg_pr, (n, 2, 2))], axis=2)
             scale = np.prod(np.abs(top).max(axis=2), axis=1)
             if bottom is not None:
                 scale *= np.prod(np.abs(bottom).max(axis=2), axis=1)
@@ -727,13 +759,14 @@ class BeamModel:
         return out
 
     def grid_fields(self, omega: np.ndarray, x_over_l: np.ndarray, amplitudes: np.ndarray,
-                    orders: tuple[int, ...] = (0, 1, 2, 3)) -> dict[int, np.ndarray]:
+                    orders: tuple[int, ...] = (0, 1, 2, 3), stacked: bool = False) -> dict[int, np.ndarray]:
         """:meth:`fields` of one contact at ≤ :data:`GRID_FREQUENCIES` frequencies on a grid of positions
         that recurs (e.g. the operating-point search grid), through the fused kernel.
 
-        Same result layout as :meth:`fields`. The grid's table is built once per geometry and
-        positions (a few map evaluations' worth) and shared by every contact, so a repeated grid
-        costs a fraction of the map path; a one-off map should use :meth:`fields`.
+        Same result layout as :meth:`fields` (``stacked``: one array (len(orders), …) instead of the
+        dict). The grid's table is built once per geometry and positions (a few map evaluations'
+        worth) and shared by every contact, so a repeated grid costs a fraction of the map path; a
+        one-off map should use :meth:`fields`.
         """
         omega = np.asarray(omega, float)
         x = np.asarray(x_over_l, float).ravel()
@@ -741,7 +774,7 @@ class BeamModel:
                 and 0 < x.size <= GRID_POSITIONS):
             raise ParameterError(f"grid_fields takes one contact, 1..{GRID_FREQUENCIES} frequencies and 1.."
                                  f"{GRID_POSITIONS} positions, got {omega.shape} and {x.size}")
-        return self._few_fields(omega, x, np.atleast_2d(np.asarray(amplitudes, float)), tuple(orders))
+        return self._few_fields(omega, x, np.atleast_2d(np.asarray(amplitudes, float)), tuple(orders), stacked)
 
     def state_basis(self, omega: np.ndarray, x_over_l: np.ndarray, orders: tuple[int, ...] = (0,)) -> dict[int, np.ndarray]:
         """Fields per unit entry of a solution's :meth:`BeamSolution.state`: {j: sh + (N_STATE, n_x)}.
@@ -778,8 +811,8 @@ class BeamModel:
         grows like (|α| h)¹²/12! beyond. Used to refine minima next to grid samples.
         """
         omega, load, x0, x = (np.asarray(a, float) for a in (omega, load, x0, x))
-        L, xc = self.probe.length, self.layout.contact
-        lam = self.lam(omega)
+        xc = self.layout.contact
+        lam = self.lam_scale * omega * (omega - 1j * self.g)
         seg2 = x0 > xc * (1 + 1e-15)
         if self.layout.cubic:
             lam = np.where(seg2, 0.0, lam)
@@ -791,12 +824,19 @@ class BeamModel:
         v = h[:, None] * _LOCAL_V
         mu = lam[:, None] * (v * v) ** 2
         inv = _LOCAL_INV[:, :, None, None]
-        basis = (inv[:, 0] + mu * (inv[:, 1] + mu * inv[:, 2])) * v ** _LOCAL_POW[:, None, None]
+        vp = np.empty((4,) + v.shape)  # v^k, k = 0..3
+        vp[0] = 1.0
+        vp[1] = v
+        np.multiply(v, v, out=vp[2])
+        np.multiply(vp[2], v, out=vp[3])
+        basis = (inv[:, 0] + mu * (inv[:, 1] + mu * inv[:, 2])) * vp
         sv = basis[:, :, 0]
         ext = np.concatenate([lam * sv, sv])  # ext[4 + i − d] = d^d/dh^d S_(i+1)
-        out = np.sum(s[None, :, :] * ext[_LOCAL_IDX], axis=1)
+        out = (s[None, :, :] * ext[_LOCAL_IDX]).sum(axis=1)
         if self._load_matrix is not None and load.any():
-            q = self._load_at(x0[:, None] + h[:, None] * _LOCAL_GL_U, np.where(seg2, self.overhang_width_ratio, 1.0)[:, None])
+            width = self.overhang_width_ratio
+            q = self._load_at(x0[:, None] + h[:, None] * _LOCAL_GL_U,
+                              width if width == 1.0 else np.where(seg2, width, 1.0)[:, None])
             part = (basis[:, :, 1:] * (q * _LOCAL_GL_W)).sum(axis=-1) * h  # ∫₀ʰ S_k(h − t) q dt, k = 1..4
             out += load * part[::-1]  # the d-th derivative takes S_(4−d)
         return out / scale
@@ -806,10 +846,10 @@ class BeamModel:
         """Everything of :meth:`_few_fields` that does not depend on the frequencies or the springs (memoised per geometry)."""
         x = np.asarray(x_over_l, float).ravel()
         amps = np.asarray(amplitudes, float)
-        self._require_load(amps)
         key = (self._geometry_key(), x.tobytes(), tuple(orders), amps.tobytes(), amps.shape)
         plan = _PLANS.get(key)
-        if plan is None:
+        if plan is None:  # (a plan exists only for drives the geometry's gap admits)
+            self._require_load(amps)
             plan = _FewPlan(self, _few_table(self, x, tuple(orders)), x, amps)
             with _MOMENTS_LOCK:
                 if len(_PLANS) >= 2 * _TABLES_MAX:
@@ -817,7 +857,12 @@ class BeamModel:
                 _PLANS[key] = plan
         return plan
 
-    def _few_fields(self, omega: np.ndarray, x_over_l, amplitudes, orders) -> dict[int, np.ndarray]:
+    def _general_fields(self, omega: np.ndarray, amps: np.ndarray, x: np.ndarray, orders, stacked: bool):
+        """:meth:`BeamSolution.fields` of one solve, as a dict or stacked (the fallback of :meth:`_few_fields`)."""
+        f = self.solution(omega, amps).fields(x, orders)
+        return np.stack([f[j] for j in orders]) if stacked else f
+
+    def _few_fields(self, omega: np.ndarray, x_over_l, amplitudes, orders, stacked: bool = False):
         """:meth:`fields` for one contact at a few shared positions: one fused pass over the frequencies.
 
         The same equations as :meth:`_solve_drives` and :meth:`BeamSolution.fields`: every basis
@@ -829,20 +874,20 @@ class BeamModel:
         contact rows (:class:`_FewPlan`) are then eliminated on whole (2, 2, n) stacks and the
         2×2 system in (a, b) is solved by row equilibration and partial pivoting, all
         frequency-last. Where the overhang's block may be singular (|α|·overhang ≥ 1) and is,
-        the general path is used.
+        the general path is used. ``stacked``: one array (len(orders), …) instead of the dict.
         """
         plan = self._few_plan(x_over_l, orders, amplitudes)
         omega = np.asarray(omega, float)
         w_max = float(omega.max())
         if not (math.isfinite(w_max) and float(omega.min()) > 0.0):  # NaN, inf, ω ≤ 0: the general path
-            return self.solution(omega, plan.amps).fields(plan.x, orders)
+            return self._general_fields(omega, plan.amps, plan.x, orders, stacked)
         ls, g = self.lam_scale, self.g
         s_max = (ls * w_max * math.sqrt(w_max * w_max + g * g)) ** 0.25  # |α|L at the highest frequency
         if s_max * self.layout.overhang >= 1.0 and self._overhang_singular(omega):
-            return self.solution(omega, plan.amps).fields(plan.x, orders)
+            return self._general_fields(omega, plan.amps, plan.x, orders, stacked)
         tab = plan.table
         if not tab.contiguous or (not self._one_contact and plan.kind == "general"):
-            return self.solution(omega, plan.amps).fields(plan.x, orders)
+            return self._general_fields(omega, plan.amps, plan.x, orders, stacked)
         sh = omega.shape
         k_re = k_im = None
         if self._one_contact:
@@ -872,7 +917,7 @@ class BeamModel:
             ki = contacts if k_re is None else (k_re[:, i:i + m], k_im[:, i:i + m])
             self._few_kernel(omega[i:i + m], plan, ws, table_c, table_d, out[..., i:i + m], ki, wide)
         res = res.reshape((len(tab.orders),) + sh + res.shape[2:])
-        return {j: res[jj] for jj, j in enumerate(tab.orders)}
+        return res if stacked else dict(zip(tab.orders, res))
 
     def _overhang_singular(self, omega: np.ndarray) -> bool:
         """True where the overhang's free-end block G₂₂ is near-singular at some of ``omega`` (see :meth:`_solve_drives`)."""
@@ -1043,10 +1088,9 @@ def _wide_product(table: np.ndarray, coefs: list, pw: np.ndarray, out: np.ndarra
     out[...] = res.reshape(nj, nx, n_out, n).transpose(0, 2, 1, 3)
 
 
-#: :meth:`BeamModel.local_fields`: 1/(4n+k)! (k = 0..3 for S₁..S₄, n = 0..2), the powers of h of
-#: S₁..S₄, the index of d^d S_(i+1)/dh^d in [λ S, S] and the 6-point Gauss–Legendre rule on [0, 1].
+#: :meth:`BeamModel.local_fields`: 1/(4n+k)! (k = 0..3 for S₁..S₄, n = 0..2), the index of
+#: d^d S_(i+1)/dh^d in [λ S, S] and the 6-point Gauss–Legendre rule on [0, 1].
 _LOCAL_INV = np.array([[1.0 / math.factorial(4 * n + k) for n in range(3)] for k in range(4)])
-_LOCAL_POW = np.arange(4.0)
 _LOCAL_IDX = 4 + np.arange(4)[None, :] - np.arange(4)[:, None]  # (d, i)
 _GL6 = np.polynomial.legendre.leggauss(6)
 _LOCAL_GL_U, _LOCAL_GL_W = (1.0 + _GL6[0]) / 2.0, _GL6[1] / 2.0
@@ -1308,7 +1352,7 @@ class _ContactPlan:
         if p_mat is None:
             p_mat = np.asarray(bm.contact_terms(np.array([1.0]))[0]).reshape(-1, 2, 2)[0]
         self.p_mat, self.pr = p_mat, p_mat @ _JUMP  # P and P R (R of _JUMP)
-        self.pr_c = self.pr + 0j
+        self.pr_c, self.neg_pr = self.pr + 0j, -self.pr
         self.mass = None
         if bm.tip_mass_ratio:  # Kq += P diag(−m_T/m λ, −(H/4)² m_T/m λ) (Eqs. S6, S8)
             mvec = np.array([-bm.tip_mass_ratio, -(h / 4.0) ** 2 * bm.tip_mass_ratio])

@@ -901,7 +901,7 @@ class BeamModel:
             omega = np.broadcast_to(omega, sh).ravel()
         n = omega.size
         chunk = _FEW_CHUNK
-        wide = tab.n1 + tab.n2 >= _FEW_WIDE and tab.n1 + tab.n2 > min(n, chunk)
+        wide = tab.wide_only
         if wide:  # the kernel needs only the rows at x_c and the overhang's end (views, no copies)
             nt, nt_d = tab.terms(s_max)
             table_c, table_d = tab.table_c[:tab.solve_c, :nt], tab.table_d[:tab.solve_d, :nt_d]
@@ -1099,6 +1099,8 @@ _LOCAL_V = np.concatenate([[1.0], 1.0 - _LOCAL_GL_U])  # h and h − t over h
 #: in the overhang's (2, 4, n) block G (G₂₂ = columns 2, 3).
 _ADJ_SIGN = np.array([[1.0, -1.0], [-1.0, 1.0]])[:, :, None]
 _ADJ_ROWS, _ADJ_COLS = np.array([[1, 0], [1, 0]]), np.array([[3, 3], [2, 2]])
+
+
 def _levi_civita4() -> np.ndarray:
     """ε_ijkl / 4: Σ ε/4 W(top)_ij W(bottom)_kl is the Laplace expansion of a 4×4 determinant along its
     first two rows (each 2×2 minor appears in W twice, each pair of them four times)."""
@@ -1116,9 +1118,14 @@ def _wedge(rows: np.ndarray) -> np.ndarray:
     """The 2×2 minors of a stack of 2×4 blocks (n, 2, 4) as antisymmetric (n, 4, 4): W_ij = a_i b_j − a_j b_i."""
     outer = rows[:, 0, :, None] * rows[:, 1, None, :]
     return outer - outer.transpose(0, 2, 1)
-#: From this many positions (and more positions than frequencies) the kernel evaluates the fields
-#: as one matrix product with the positions' table (``wide``).
+
+
+#: From this many positions the kernel evaluates the fields as one matrix product with the positions'
+#: table (``wide``): only :meth:`BeamModel.grid_fields` reaches it, at ≤ GRID_FREQUENCIES frequencies
+#: (``fields`` takes ≤ FEW_POSITIONS positions here), so there are always more positions than frequencies.
 _FEW_WIDE = 32
+#: The blocks of :class:`_FewTable` at the evaluation positions (the rest are at x_c and the overhang's end).
+_POSITION_BLOCKS = frozenset(("e1", "e1u", "e1e", "e2", "e2e"))
 #: Up to this many frequencies per block the kernel prefers fewer, larger numpy operations.
 _FEW_SMALL = 256
 #: Workspaces of the few-position kernel kept for reuse (process-wide, least recently used dropped).
@@ -1218,6 +1225,9 @@ class _FewTable:
         self._all = (c_blocks, d_blocks)
         self._selected: dict = {}
         self.nmax = nmax
+        # many positions (a search grid): only ever evaluated in the kernel's wide mode, whose position
+        # blocks are :meth:`wide`'s layout, not rows of table_c/table_d (so they are not copied there)
+        self.wide_only = x.size >= _FEW_WIDE
 
     def select(self, has_u: bool, has_e: bool) -> "_FewTable":
         """The table restricted to the blocks used with (and without) base motion and load (cached)."""
@@ -1230,12 +1240,15 @@ class _FewTable:
             skip |= {"we", "e1e", "ge", "e2e"}
         out = object.__new__(_FewTable)
         out.__dict__.update({k: v for k, v in self.__dict__.items() if k not in ("_all", "_selected", "_truncated", "_complex_t", "_complex_last", "_wide")})
-        out.blocks = {}
+        out.blocks, out._positions = {}, {}
         tables = []
         for src in self._all:
             rows, start = [], 0
             for name, arr in src.items():
                 if name in skip:
+                    continue
+                if self.wide_only and name in _POSITION_BLOCKS:
+                    out._positions[name] = arr
                     continue
                 flat = arr.reshape(-1, self.nmax)
                 out.blocks[name] = (start, start + flat.shape[0], arr.shape[:-1])
@@ -1256,22 +1269,19 @@ class _FewTable:
         hit = self.__dict__.get("_wide")
         if hit is not None:
             return hit
+        if not self.wide_only:
+            raise ValueError(f"a table on {self.n1 + self.n2} positions has no wide form (≥ {_FEW_WIDE})")
         nj = len(self.orders)
 
-        def part(src, names, nx):
-            blocks = []
-            for name in names:
-                if name in self.blocks:
-                    start, stop, shape = self.blocks[name]
-                    blocks.append(src[start:stop].reshape(shape[:1] + (-1, nx, self.nmax)))  # (nj, basis, nx, k)
+        def part(names, nx):
+            blocks = [self._positions[name].reshape((nj, -1, nx, self.nmax)) for name in names
+                      if name in self._positions]  # (nj, basis, nx, k)
             if not blocks:
                 return np.zeros((0, 0))
             return np.ascontiguousarray(np.concatenate(blocks, axis=1).transpose(0, 2, 3, 1).reshape(nj * nx, -1))
 
-        hit = self._wide = (part(self.table_c, ("e1", "e1u", "e1e"), self.n1),
-                            part(self.table_d, ("e2", "e2e"), self.n2))
+        hit = self._wide = (part(("e1", "e1u", "e1e"), self.n1), part(("e2", "e2e"), self.n2))
         return hit
-
 
     def terms(self, s_max: float) -> tuple[int, int]:
         """λ-series terms of the clamped segment's and the overhang's tables for |α|L ≤ ``s_max``."""

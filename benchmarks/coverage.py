@@ -25,7 +25,7 @@ default noise floor and 4× it):
 The analysis inputs are simulated directly: a :class:`VirtualInstrument` whose noiseless detected
 response is computed once per detection × load and reused by every seed (the noise, the tune and
 image layouts are the instrument's own), stacked in memory as the readers would return them, then
-the package's analysis functions. Each worker uses one BLAS thread (:func:`single_threaded_blas`).
+the package's analysis functions. Each worker uses one BLAS thread (:func:`nullspot.parallel.limit_blas_threads`).
 Printed per case: coverage (fraction of intervals containing the
 truth), its binomial standard error, the mean bias (estimate − truth), the mean half-width and the
 spread (standard deviation) of the estimates — a half-width far above 1.96 × spread + |bias| is an
@@ -48,35 +48,13 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
 
+from nullspot.defaults import DETECTIONS
+from nullspot.parallel import limit_blas_threads
 
-def single_threaded_blas() -> None:
-    """Pool-worker initializer: one BLAS thread in this process, also when numpy was imported
-    before the environment variables were set (e.g. under pytest): the OpenBLAS libraries numpy
-    and scipy load are told directly (their ``*_set_num_threads`` entry points)."""
-    import ctypes
-
-    try:
-        with open("/proc/self/maps") as fh:
-            libs = {line.split()[-1] for line in fh if "openblas" in line and ".so" in line}
-    except OSError:  # not Linux: the environment variables are all there is
-        return
-    for path in libs:
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for name in ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
-                     "openblas_set_num_threads64_", "openblas_set_num_threads"):
-            fn = getattr(lib, name, None)
-            if fn is not None:
-                fn(1)
-                break
-
-
-DETECTIONS = ("displacement", "slope")
 LOADS_NN = (250.0, 1000.0, 1750.0)
 NOISE_FACTORS = {"noise1x": 1.0, "noise4x": 4.0}
 LEVEL_Z = 1.959963984540054  # two-sided 95 % normal quantile
@@ -316,7 +294,7 @@ def run(n: int = 200, *, jobs: int = 2, select: list[str] | None = None, adaptiv
                 tasks.append((_fit_task, (names, list(range(i, min(i + chunk, n))))))
     rows: dict[str, list] = {}
     if jobs > 1:
-        with ProcessPoolExecutor(jobs, initializer=single_threaded_blas) as ex:
+        with ProcessPoolExecutor(jobs, initializer=partial(limit_blas_threads, 1)) as ex:
             futs = [ex.submit(fn, a) for fn, a in tasks]
             results = [f.result() for f in futs]
     else:

@@ -339,6 +339,6 @@ def test_command_line_runs_one_blas_thread_unless_the_user_chose(monkeypatch):
     assert all(os.environ[v] == "1" for v in _BLAS_ENV)
     for v in _BLAS_ENV:
         monkeypatch.delenv(v, raising=False)
-    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")  # the user's count: kept, and carried to the other variables
     assert main(["--help"]) == 0
-    assert os.environ["OMP_NUM_THREADS"] == "3" and "OPENBLAS_NUM_THREADS" not in os.environ
+    assert all(os.environ[v] == "3" for v in _BLAS_ENV)

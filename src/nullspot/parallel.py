@@ -33,9 +33,9 @@ _BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def limit_blas_threads(n: int) -> None:
-    """At most ``n`` threads for the BLAS in this process, unless the user chose a count in the
-    environment (:data:`_BLAS_ENV`). The command line takes one (``nullspot.cli.main``), a pool
-    worker the machine's CPUs shared among the workers.
+    """``n`` threads for the BLAS in this process, or the count the user chose in the environment
+    (:data:`_BLAS_ENV`, the first one set). The command line takes one (``nullspot.cli.main``), a
+    pool worker the machine's CPUs shared among the workers.
 
     OpenBLAS starts one thread per CPU for each matrix product above a small size, and its waiting
     threads spin. The solver's products are small to medium, so on few cores the threads only
@@ -43,13 +43,13 @@ def limit_blas_threads(n: int) -> None:
     threads against 2.2 s with one (the series products ``_series.moment_table``/``series_sum``
     10–15× slower), ``nullspot operating-points`` 0.46 s CPU against 0.28 s, ``nullspot map``
     1.9 s wall against 1.5 s. The environment covers libraries loaded later (numpy, on its first
-    import, or scipy's own copy); ``threadpoolctl`` sets the ones already loaded.
+    import, or scipy's own copy); ``threadpoolctl`` sets the ones already loaded, which read the
+    environment only when they loaded.
     """
-    if any(os.environ.get(v) for v in _BLAS_ENV):
-        return
-    n = max(1, int(n))
+    chosen = next((os.environ[v].strip() for v in _BLAS_ENV if os.environ.get(v, "").strip()), "")
+    n = int(chosen) if chosen.isdigit() and int(chosen) > 0 else max(1, int(n))
     for v in _BLAS_ENV:
-        os.environ[v] = str(n)
+        os.environ.setdefault(v, str(n))
     if "numpy" in sys.modules or "scipy" in sys.modules:  # a BLAS may be loaded already
         from threadpoolctl import threadpool_limits
 

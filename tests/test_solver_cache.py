@@ -46,7 +46,7 @@ def test_cache_is_bounded():
 
 
 def _clear_plans():
-    for cache in (solver._PLANS, solver._TABLES, solver._GEOMETRY, solver._MOMENTS):
+    for cache in (solver._PLANS, solver._TABLES, solver._GEOMETRY, solver._MOMENTS, solver._POWERS):
         cache.clear()
 
 

@@ -129,6 +129,29 @@ def _load_moments(bm: "BeamModel", segment: int, xs: np.ndarray, m_max: int) -> 
 #: What a :class:`BeamModel` takes from its probe, model and overhang width alone (layout, scales, the
 #: load and its particular solutions at x_c and the free end as λ-series), per geometry (BeamModel._geometry).
 _GEOMETRY: dict = {}
+_POWERS: "OrderedDict[tuple, np.ndarray]" = OrderedDict()
+
+
+def _power_table(xs: np.ndarray, m_max: int) -> np.ndarray:
+    """:func:`nullspot._series.power_table` of ``xs`` padded for :func:`nullspot._series.series_rows`,
+    memoised by the positions alone: a design study's tilt or tip height changes the probe, and so
+    every other table, but not the positions (x/L) of the search grid or of x_c."""
+    xs = np.ascontiguousarray(xs, float)
+    key = (xs.shape, xs.tobytes(), m_max)
+    with _MOMENTS_LOCK:
+        tab = _POWERS.get(key)
+        if tab is not None:
+            _POWERS.move_to_end(key)
+            return tab
+    tab = ser.pad_table(ser.power_table(xs, m_max))
+    tab.setflags(write=False)
+    with _MOMENTS_LOCK:
+        _POWERS[key] = tab
+        while len(_POWERS) > _MOMENTS_MAX:
+            _POWERS.popitem(last=False)
+    return tab
+
+
 _TABLES: "OrderedDict[tuple, _FewTable]" = OrderedDict()
 #: :class:`_ContactPlan` and :class:`_FewPlan` per geometry (and positions, orders, drives), shared by all contacts.
 _PLANS: dict = {}
@@ -1186,7 +1209,7 @@ class _FewTable:
         def power(xs, r, j):  # rows of the bases r for the derivatives j (broadcast, shape B): B + (nmax, nx)
             tab = padded.get(id(xs))
             if tab is None:
-                tab = padded[id(xs)] = ser.pad_table(ser.power_table(xs, m_max))
+                tab = padded[id(xs)] = _power_table(xs, m_max)
             return ser.series_rows(tab, r, j, nmax)
 
         def moment(load, xs, j):  # the load's particular solution (r = 3): j.shape + (nmax, nx)

@@ -30,7 +30,9 @@ import itertools
 import math
 import threading
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -105,6 +107,27 @@ _MOMENTS_MAX = 32  # entries; one on a 601-point grid is ≲ 1 MB
 _MOMENTS_LOCK = threading.Lock()
 
 
+def _memoised(cache: "OrderedDict", key: tuple, build: Callable[[], Any], limit: int):
+    """``cache[key]``, built by ``build()`` on a miss (outside the lock), the least recently used
+    entries beyond ``limit`` dropped: the one memo of the per-geometry tables below."""
+    with _MOMENTS_LOCK:
+        hit = cache.get(key)
+        if hit is not None:
+            cache.move_to_end(key)
+            return hit
+    value = build()
+    with _MOMENTS_LOCK:
+        cache[key] = value
+        while len(cache) > limit:
+            cache.popitem(last=False)
+    return value
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
 def _load_moments(bm: "BeamModel", segment: int, xs: np.ndarray, m_max: int) -> np.ndarray:
     """:func:`nullspot._series.moment_table` of the electrostatic load (Eq. S4) on segment 1 (clamped)
     or 2 (overhang) at ``xs``, memoised: it depends on the probe, the model and the overhang's
@@ -112,18 +135,8 @@ def _load_moments(bm: "BeamModel", segment: int, xs: np.ndarray, m_max: int) -> 
     :class:`BeamModel` per contact (the tables were ~⅓ of one ``operating_points`` call)."""
     xs = np.ascontiguousarray(xs, float)
     key = (bm.probe, bm.model, bm.overhang_width_ratio, segment, xs.shape, xs.tobytes(), m_max)
-    with _MOMENTS_LOCK:
-        tab = _MOMENTS.get(key)
-        if tab is not None:
-            _MOMENTS.move_to_end(key)
-            return tab
-    tab = ser.moment_table(bm._load1 if segment == 1 else bm._load2, 0.0, xs.ravel(), m_max)
-    tab.setflags(write=False)
-    with _MOMENTS_LOCK:
-        _MOMENTS[key] = tab
-        while len(_MOMENTS) > _MOMENTS_MAX:
-            _MOMENTS.popitem(last=False)
-    return tab
+    load = bm._load1 if segment == 1 else bm._load2
+    return _memoised(_MOMENTS, key, lambda: _read_only(ser.moment_table(load, 0.0, xs.ravel(), m_max)), _MOMENTS_MAX)
 
 
 #: What a :class:`BeamModel` takes from its probe, model and overhang width alone (layout, scales, the
@@ -137,19 +150,8 @@ def _power_table(xs: np.ndarray, m_max: int) -> np.ndarray:
     memoised by the positions alone: a design study's tilt or tip height changes the probe, and so
     every other table, but not the positions (x/L) of the search grid or of x_c."""
     xs = np.ascontiguousarray(xs, float)
-    key = (xs.shape, xs.tobytes(), m_max)
-    with _MOMENTS_LOCK:
-        tab = _POWERS.get(key)
-        if tab is not None:
-            _POWERS.move_to_end(key)
-            return tab
-    tab = ser.pad_table(ser.power_table(xs, m_max))
-    tab.setflags(write=False)
-    with _MOMENTS_LOCK:
-        _POWERS[key] = tab
-        while len(_POWERS) > _MOMENTS_MAX:
-            _POWERS.popitem(last=False)
-    return tab
+    return _memoised(_POWERS, (xs.shape, xs.tobytes(), m_max),
+                     lambda: _read_only(ser.pad_table(ser.power_table(xs, m_max))), _MOMENTS_MAX)
 
 
 _TABLES: "OrderedDict[tuple, _FewTable]" = OrderedDict()
@@ -165,17 +167,7 @@ def _few_table(bm: "BeamModel", x: np.ndarray, orders: tuple[int, ...]) -> "_Few
     """The :class:`_FewTable` of ``bm``'s geometry at positions ``x``, memoised across models: like
     :func:`_load_moments` it depends on the probe, the model and the overhang's width only."""
     key = (bm.probe, bm.model, bm.overhang_width_ratio, x.shape, x.tobytes(), orders)
-    with _MOMENTS_LOCK:
-        tab = _TABLES.get(key)
-        if tab is not None:
-            _TABLES.move_to_end(key)
-            return tab
-    tab = _FewTable(bm, x, orders)
-    with _MOMENTS_LOCK:
-        _TABLES[key] = tab
-        while len(_TABLES) > _TABLES_MAX:
-            _TABLES.popitem(last=False)
-    return tab
+    return _memoised(_TABLES, key, lambda: _FewTable(bm, x, orders), _TABLES_MAX)
 
 
 class BeamModel:

@@ -13,7 +13,10 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from ._lazy import lazy_exports
+from ._lazy_dask import install as _install_lazy_dask
 from ._version import __version__
+
+_install_lazy_dask()  # xarray's first Dataset would import dask.array (0.4 s CPU) to check for dask arrays
 
 #: public name -> submodule that defines it
 _LAZY = {

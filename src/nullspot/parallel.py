@@ -28,7 +28,7 @@ def _init_worker(parent_pid: int, blas_threads: int) -> None:
     limit_blas_threads(blas_threads)
 
 
-#: Environment variables that set a BLAS's thread count; one set by the user is left as it is.
+#: Environment variables that set a BLAS's thread count; the first one the user set wins (see limit_blas_threads).
 _BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 

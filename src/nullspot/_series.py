@@ -16,6 +16,7 @@ series instead. Field maps on many positions keep the series (two real matrix pr
 
 from __future__ import annotations
 
+import functools
 from bisect import bisect_left
 from math import lgamma, log
 
@@ -131,15 +132,14 @@ def moment_table(f, x0: float, x: np.ndarray, m_max: int) -> np.ndarray:
         return (_gl_powers(m_max) @ fw.T) * scale
 
 
-def _gl_powers(m_max: int, _cache: dict = {}) -> np.ndarray:  # noqa: B006 - a memo of constants
-    """u_g^m of the Gauss–Legendre nodes for m = 0..m_max, (m_max + 1, g) (memoised per m_max)."""
-    hit = _cache.get(m_max)
-    if hit is None:
-        with np.errstate(under="ignore"):
-            hit = _GL_U[None, :] ** np.arange(m_max + 1.0)[:, None]
-        hit[hit < 1e-290] = 0.0  # no subnormals (slow in the product); their share is below 1e-290 anyway
-        _cache[m_max] = hit
-    return hit
+@functools.cache
+def _gl_powers(m_max: int) -> np.ndarray:
+    """u_g^m of the Gauss–Legendre nodes for m = 0..m_max, (m_max + 1, g) (memoised per m_max, read-only)."""
+    with np.errstate(under="ignore"):
+        powers = _GL_U[None, :] ** np.arange(m_max + 1.0)[:, None]
+    powers[powers < 1e-290] = 0.0  # no subnormals (slow in the product); their share is below 1e-290 anyway
+    powers.setflags(write=False)
+    return powers
 
 
 #: Zero rows put in front of a table so that the index 4k + r − j (≥ −3) never needs a mask.

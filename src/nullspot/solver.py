@@ -109,7 +109,8 @@ _MOMENTS_LOCK = threading.Lock()
 
 def _memoised(cache: "OrderedDict", key: tuple, build: Callable[[], Any], limit: int):
     """``cache[key]``, built by ``build()`` on a miss (outside the lock), the least recently used
-    entries beyond ``limit`` dropped: the one memo of the per-geometry tables below."""
+    entries beyond ``limit`` dropped: the one memo of what depends on the geometry alone (tables,
+    model attributes, plans), shared by every contact."""
     with _MOMENTS_LOCK:
         hit = cache.get(key)
         if hit is not None:
@@ -141,7 +142,7 @@ def _load_moments(bm: "BeamModel", segment: int, xs: np.ndarray, m_max: int) -> 
 
 #: What a :class:`BeamModel` takes from its probe, model and overhang width alone (layout, scales, the
 #: load and its particular solutions at x_c and the free end as λ-series), per geometry (BeamModel._geometry).
-_GEOMETRY: dict = {}
+_GEOMETRY: "OrderedDict[tuple, dict]" = OrderedDict()
 _POWERS: "OrderedDict[tuple, np.ndarray]" = OrderedDict()
 
 
@@ -156,7 +157,7 @@ def _power_table(xs: np.ndarray, m_max: int) -> np.ndarray:
 
 _TABLES: "OrderedDict[tuple, _FewTable]" = OrderedDict()
 #: :class:`_ContactPlan` and :class:`_FewPlan` per geometry (and positions, orders, drives), shared by all contacts.
-_PLANS: dict = {}
+_PLANS: "OrderedDict[tuple, object]" = OrderedDict()
 #: Entries of _TABLES and of _PLANS (whose plans hold their tables): a table on ≤ 16 positions is
 #: ≲ 0.1 MB, one on a 601-point operating-point grid ~3 MB (with its wide form), so ≲ 150 MB if every
 #: entry is such a grid of a different geometry, a few MB in the usual one-probe use.
@@ -194,10 +195,8 @@ class BeamModel:
         self.contact = contact
         self.model = model
         width_ratio = float(overhang_width_ratio)
-        geometry = _GEOMETRY.get((probe, model, width_ratio))
-        if geometry is None:
-            geometry = self._geometry(probe, model, width_ratio)
-        self.__dict__.update(geometry)
+        self.__dict__.update(_memoised(_GEOMETRY, (probe, model, width_ratio),
+                                       lambda: self._geometry(probe, model, width_ratio), _MOMENTS_MAX))
         self.tip_model = effective_tip_model(model, contact)
         self.theta = probe.tilt + contact.sample_slope
 
@@ -214,8 +213,8 @@ class BeamModel:
 
     def _geometry(self, probe: Probe, model: str, width_ratio: float) -> dict:
         """The attributes that depend on the probe, the model and the overhang's width only (not the
-        contact), set on ``self`` and memoised in :data:`_GEOMETRY`: every stiffness or
-        operating-point search builds a new :class:`BeamModel` per contact."""
+        contact), set on ``self`` and returned, to be memoised in :data:`_GEOMETRY`: every stiffness
+        or operating-point search builds a new :class:`BeamModel` per contact."""
         self.layout = Layout.for_model(model, probe)
         L = probe.length
         ei = probe.flexural_rigidity
@@ -259,12 +258,7 @@ class BeamModel:
             self._load_matrix = mat
         names = ("layout", "stiffness_unit", "_per_length", "lam_scale", "g", "h", "tip_mass_ratio", "force_unit",
                  "overhang_width_ratio", "min_gap", "_load1", "_load2", "_load_at", "n_max", "_load_matrix")
-        geometry = {name: self.__dict__[name] for name in names}
-        with _MOMENTS_LOCK:
-            if len(_GEOMETRY) >= _MOMENTS_MAX:
-                _GEOMETRY.clear()
-            _GEOMETRY[(probe, model, width_ratio)] = geometry
-        return geometry
+        return {name: self.__dict__[name] for name in names}
 
     # -- batches -----------------------------------------------------------------------------
     @property
@@ -517,15 +511,7 @@ class BeamModel:
         """The contact rows reduced to constants (:class:`_ContactPlan`), memoised per geometry."""
         cp = self.__dict__.get("_cplan")
         if cp is None:
-            key = self._geometry_key()
-            cp = _PLANS.get(key)
-            if cp is None:
-                cp = _ContactPlan(self)
-                with _MOMENTS_LOCK:
-                    if len(_PLANS) >= 2 * _TABLES_MAX:
-                        _PLANS.clear()
-                    _PLANS[key] = cp
-            self._cplan = cp
+            cp = self._cplan = _memoised(_PLANS, self._geometry_key(), lambda: _ContactPlan(self), 2 * _TABLES_MAX)
         return cp
 
     def _springs(self) -> tuple[np.ndarray, np.ndarray]:
@@ -862,15 +848,12 @@ class BeamModel:
         x = np.asarray(x_over_l, float).ravel()
         amps = np.asarray(amplitudes, float)
         key = (self._geometry_key(), x.tobytes(), tuple(orders), amps.tobytes(), amps.shape)
-        plan = _PLANS.get(key)
-        if plan is None:  # (a plan exists only for drives the geometry's gap admits)
+
+        def build():  # (a plan exists only for drives the geometry's gap admits)
             self._require_load(amps)
-            plan = _FewPlan(self, _few_table(self, x, tuple(orders)), x, amps)
-            with _MOMENTS_LOCK:
-                if len(_PLANS) >= 2 * _TABLES_MAX:
-                    _PLANS.clear()
-                _PLANS[key] = plan
-        return plan
+            return _FewPlan(self, _few_table(self, x, tuple(orders)), x, amps)
+
+        return _memoised(_PLANS, key, build, 2 * _TABLES_MAX)
 
     def _general_fields(self, omega: np.ndarray, amps: np.ndarray, x: np.ndarray, orders, stacked: bool):
         """:meth:`BeamSolution.fields` of one solve, as a dict or stacked (the fallback of :meth:`_few_fields`)."""

@@ -258,14 +258,6 @@ def _fine_tables() -> tuple[np.ndarray, np.ndarray]:
     return shifted.reshape(_FINE.size, _CHEB_N, 3 * _TAYLOR), np.ascontiguousarray(deriv[0].T)
 
 
-def _on_fine_grid(c: np.ndarray) -> np.ndarray:
-    """Values (…, N) of interpolants with (real or complex) coefficients ``c`` (…, K) on the fine grid."""
-    values = _fine_tables()[1]
-    if np.iscomplexobj(c):
-        return c.real @ values + 1j * (c.imag @ values)
-    return c @ values
-
-
 def _chebyshev_fit(vals: np.ndarray):
     """Chebyshev coefficients (…, K) of the interpolant through values at :data:`_CHEB_NODES`, and
     whether it resolves them (the last two coefficients below :data:`_CHEB_TAIL` of the largest)."""

@@ -89,9 +89,6 @@ def rebound(z_on_resonance: np.ndarray) -> np.ndarray | float:
     """
     a = np.abs(np.asarray(z_on_resonance))
     peak = a.max(axis=-1)
-    if a.ndim == 1:  # one curve: plain floats
-        p = float(peak)
-        return float(a[-1]) / p if p > 0 else math.nan
     with np.errstate(invalid="ignore", divide="ignore"):
         r = np.where(peak > 0, a[..., -1] / np.where(peak > 0, peak, 1.0), np.nan)
     return float(r) if r.ndim == 0 else r
@@ -254,9 +251,8 @@ def _search_rows(nb: int, xc: float, dwin: tuple, swin: tuple):
     """Per-row constants of the four searches of ``nb`` entries as one (rows entry + nb·point, in the
     order of :data:`_POINTS`): derivative order, group, drive amplitudes, window and kink (read-only, memoised)."""
     slope = np.array([s for *_, s in _POINTS])
-    out = (np.repeat(_ORDERS, nb), np.repeat(_GROUPS, nb),
-           np.stack([{"piezo": PIEZO_UNIT, "electrostatic": ES_UNIT}[drive] for _, drive, _, _ in _POINTS])[
-               np.repeat(np.arange(4), nb)],
+    group = np.repeat(_GROUPS, nb)
+    out = (np.repeat(_ORDERS, nb), group, _BOTH[group],
            np.repeat(np.where(slope, swin[0], dwin[0]), nb), np.repeat(np.where(slope, swin[1], dwin[1]), nb),
            np.repeat(np.where(slope, xc, np.nan), nb))
     for a in out:

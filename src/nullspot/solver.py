@@ -813,7 +813,7 @@ class BeamModel:
         """
         omega, load, x0, x = (np.asarray(a, float) for a in (omega, load, x0, x))
         xc = self.layout.contact
-        lam = self.lam_scale * omega * (omega - 1j * self.g)
+        lam = self.lam(omega)
         seg2 = x0 > xc * (1 + 1e-15)
         if self.layout.cubic:
             lam = np.where(seg2, 0.0, lam)
